@@ -1,0 +1,290 @@
+//! Running episodes with a controller and the test protocol of VI-C: success
+//! rate and time per UGV speed (Table III), landing-point statistics (Table IV)
+//! and trajectory errors of successful landings (Table V).
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ConfigError, SimConfig};
+use crate::env::{Action, LandingEnv, Observation, Outcome};
+use crate::rng::derive_seed;
+use crate::trajectory::TrajectorySpec;
+
+/// Anything that maps observations to actions: the baseline, a learned policy, a human.
+pub trait Controller {
+    fn reset(&mut self);
+    fn act(&mut self, obs: &Observation) -> Action;
+}
+
+/// Salt of evaluation seeds; training uses a different one, so test episodes
+/// never repeat a training episode.
+pub const EVAL_SEED_SALT: u64 = 0x7e57_7e57;
+
+/// One recorded step of an episode's trajectory (true values, world frame).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryPoint {
+    pub t_s: f32,
+    pub uav_m: [f32; 3],
+    pub ugv_m: [f32; 3],
+    pub rel_m: [f32; 2],
+    pub rel_mps: [f32; 2],
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeSummary {
+    pub seed: u64,
+    pub outcome: Outcome,
+    pub success: bool,
+    pub time_s: f32,
+    pub steps: u32,
+    pub episode_return: f32,
+    pub landing_point_lp_m: Option<[f32; 2]>,
+    pub landing_distance_m: Option<f32>,
+    pub safe: bool,
+    pub final_state_hash: String,
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub trajectory: Vec<TrajectoryPoint>,
+}
+
+/// Runs one episode to its end. `record` keeps the trajectory.
+pub fn run_episode(env: &mut LandingEnv, controller: &mut dyn Controller, seed: u64, record: bool) -> EpisodeSummary {
+    controller.reset();
+    let mut obs = env.reset(seed);
+    let mut ret = 0.0;
+    let mut trajectory = Vec::new();
+    loop {
+        let action = controller.act(&obs);
+        let r = match env.step(action) {
+            Ok(r) => r,
+            // A controller that emits NaN ends the episode as a failure.
+            Err(_) => {
+                return EpisodeSummary {
+                    seed,
+                    outcome: Outcome::Missed,
+                    success: false,
+                    time_s: 0.0,
+                    steps: 0,
+                    episode_return: ret,
+                    landing_point_lp_m: None,
+                    landing_distance_m: None,
+                    safe: false,
+                    final_state_hash: env.state_hash(),
+                    trajectory,
+                }
+            }
+        };
+        ret += r.reward;
+        if record {
+            let i = &r.info;
+            trajectory.push(TrajectoryPoint {
+                t_s: i.t_s,
+                uav_m: i.uav.position_m,
+                ugv_m: i.lp_center_m,
+                rel_m: [i.truth.dx_m, i.truth.dy_m],
+                rel_mps: [i.truth.dvx_mps, i.truth.dvy_mps],
+            });
+        }
+        obs = r.observation;
+        if let Some(outcome) = r.info.outcome {
+            let g = &env.config().ugv;
+            let safe_x = 0.5 * g.lp_length_m * g.safe_zone_fraction;
+            let safe_y = 0.5 * g.lp_width_m * g.safe_zone_fraction;
+            let p = r.info.landing_point_lp_m;
+            let safe = outcome.is_success() && p.is_some_and(|p| p[0].abs() <= safe_x && p[1].abs() <= safe_y);
+            return EpisodeSummary {
+                seed,
+                outcome,
+                success: outcome.is_success(),
+                time_s: r.info.t_s,
+                steps: r.info.step_idx,
+                episode_return: ret,
+                landing_point_lp_m: p,
+                landing_distance_m: p.map(|p| (p[0] * p[0] + p[1] * p[1]).sqrt()),
+                safe,
+                final_state_hash: r.info.state_hash,
+                trajectory,
+            };
+        }
+    }
+}
+
+/// Which UGV motions to test.
+#[derive(Clone, Debug)]
+pub enum TestConditions {
+    /// Constant speeds on a straight line (VI-C: 0, 0.2, 0.5, 1.0 m/s).
+    Speeds(Vec<f32>),
+    /// One user-defined trajectory.
+    Trajectory(TrajectorySpec),
+}
+
+#[derive(Clone, Debug)]
+pub struct EvalSettings {
+    pub conditions: TestConditions,
+    pub trials: u32,
+    pub seed: u64,
+}
+
+/// Mean and (population) standard deviation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MeanStd {
+    pub mean: f64,
+    pub std: f64,
+}
+
+impl MeanStd {
+    pub fn of(xs: &[f64]) -> Option<Self> {
+        if xs.is_empty() {
+            return None;
+        }
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n;
+        Some(MeanStd { mean, std: var.sqrt() })
+    }
+}
+
+/// Table IV: where the UAV came down, LP frame, over episodes that reached the LP's height.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LandingPointStats {
+    pub count: u32,
+    pub abs_x_m: Option<MeanStd>,
+    pub abs_y_m: Option<MeanStd>,
+    pub mean_distance_m: Option<f64>,
+    /// Radial standard deviation sqrt(var x + var y) of the points (the 2-sigma circle's sigma).
+    pub sigma_m: Option<f64>,
+    pub safe_landings: u32,
+    pub points_m: Vec<[f32; 2]>,
+}
+
+/// Table V: errors along the trajectories of up to 10 successful landings.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryErrorStats {
+    pub episodes: u32,
+    pub abs_dx_m: MeanStd,
+    pub abs_dy_m: MeanStd,
+    pub distance_m: MeanStd,
+    pub abs_dvx_mps: MeanStd,
+    pub abs_dvy_mps: MeanStd,
+    pub speed_mps: MeanStd,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpeedReport {
+    /// The constant UGV speed, or null for a user-defined trajectory.
+    pub speed_mps: Option<f32>,
+    pub condition: String,
+    pub trials: u32,
+    pub successes: u32,
+    pub success_rate: f64,
+    /// Mean episode time of successful landings.
+    pub mean_time_s: Option<f64>,
+    /// Mean distance of the landing point from the LP centre.
+    pub mean_landing_distance_m: Option<f64>,
+    pub safe_landings: u32,
+    pub mean_return: f64,
+    pub outcomes: BTreeMap<String, u32>,
+    pub landing_points: LandingPointStats,
+    pub trajectory_errors: Option<TrajectoryErrorStats>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalReport {
+    pub controller: String,
+    pub seed: u64,
+    pub trials_per_condition: u32,
+    pub speeds: Vec<SpeedReport>,
+    pub mean_success_rate: f64,
+}
+
+const TABLE_V_EPISODES: usize = 10;
+
+/// Runs the test protocol with `controller` on variations of `base`.
+pub fn evaluate(base: &SimConfig, controller: &mut dyn Controller, name: &str, s: &EvalSettings) -> Result<EvalReport, ConfigError> {
+    let conditions: Vec<(Option<f32>, TrajectorySpec)> = match &s.conditions {
+        TestConditions::Speeds(v) => v.iter().map(|&x| (Some(x), TrajectorySpec::Straight { speed_mps: x })).collect(),
+        TestConditions::Trajectory(t) => vec![(None, t.clone())],
+    };
+    let mut speeds = Vec::new();
+    for (ci, (speed, spec)) in conditions.into_iter().enumerate() {
+        let cfg = SimConfig { trajectory: spec.clone(), ..base.clone() };
+        let mut env = LandingEnv::new(cfg)?;
+        let mut episodes = Vec::with_capacity(s.trials as usize);
+        let mut recorded = 0;
+        for trial in 0..s.trials {
+            let seed = derive_seed(s.seed, EVAL_SEED_SALT, (ci as u64) << 32 | trial as u64);
+            let ep = run_episode(&mut env, controller, seed, recorded < TABLE_V_EPISODES);
+            if ep.success {
+                recorded += 1;
+            }
+            episodes.push(ep);
+        }
+        speeds.push(summarise(speed, spec.describe(), &episodes));
+    }
+    let mean_success_rate = if speeds.is_empty() { 0.0 } else { speeds.iter().map(|r| r.success_rate).sum::<f64>() / speeds.len() as f64 };
+    Ok(EvalReport { controller: name.to_string(), seed: s.seed, trials_per_condition: s.trials, speeds, mean_success_rate })
+}
+
+/// Aggregates episodes of one test condition.
+pub fn summarise(speed_mps: Option<f32>, condition: String, episodes: &[EpisodeSummary]) -> SpeedReport {
+    let trials = episodes.len() as u32;
+    let successes = episodes.iter().filter(|e| e.success).count() as u32;
+    let times: Vec<f64> = episodes.iter().filter(|e| e.success).map(|e| e.time_s as f64).collect();
+    let mut outcomes = BTreeMap::new();
+    for e in episodes {
+        *outcomes.entry(e.outcome.as_str().to_string()).or_insert(0) += 1;
+    }
+    let points: Vec<[f32; 2]> = episodes.iter().filter_map(|e| e.landing_point_lp_m).collect();
+    let xs: Vec<f64> = points.iter().map(|p| p[0].abs() as f64).collect();
+    let ys: Vec<f64> = points.iter().map(|p| p[1].abs() as f64).collect();
+    let dists: Vec<f64> = points.iter().map(|p| ((p[0] * p[0] + p[1] * p[1]) as f64).sqrt()).collect();
+    let raw_x: Vec<f64> = points.iter().map(|p| p[0] as f64).collect();
+    let raw_y: Vec<f64> = points.iter().map(|p| p[1] as f64).collect();
+    let sigma = match (MeanStd::of(&raw_x), MeanStd::of(&raw_y)) {
+        (Some(a), Some(b)) => Some((a.std * a.std + b.std * b.std).sqrt()),
+        _ => None,
+    };
+    let safe_landings = episodes.iter().filter(|e| e.safe).count() as u32;
+    let landing_points = LandingPointStats {
+        count: points.len() as u32,
+        abs_x_m: MeanStd::of(&xs),
+        abs_y_m: MeanStd::of(&ys),
+        mean_distance_m: MeanStd::of(&dists).map(|m| m.mean),
+        sigma_m: sigma,
+        safe_landings,
+        points_m: points,
+    };
+    SpeedReport {
+        speed_mps,
+        condition,
+        trials,
+        successes,
+        success_rate: if trials == 0 { 0.0 } else { successes as f64 / trials as f64 },
+        mean_time_s: MeanStd::of(&times).map(|m| m.mean),
+        mean_landing_distance_m: landing_points.mean_distance_m,
+        safe_landings,
+        mean_return: MeanStd::of(&episodes.iter().map(|e| e.episode_return as f64).collect::<Vec<_>>()).map_or(0.0, |m| m.mean),
+        outcomes,
+        landing_points,
+        trajectory_errors: trajectory_errors(episodes),
+    }
+}
+
+fn trajectory_errors(episodes: &[EpisodeSummary]) -> Option<TrajectoryErrorStats> {
+    let chosen: Vec<&EpisodeSummary> =
+        episodes.iter().filter(|e| e.success && !e.trajectory.is_empty()).take(TABLE_V_EPISODES).collect();
+    if chosen.is_empty() {
+        return None;
+    }
+    let pts: Vec<&TrajectoryPoint> = chosen.iter().flat_map(|e| e.trajectory.iter()).collect();
+    let col = |f: &dyn Fn(&TrajectoryPoint) -> f32| MeanStd::of(&pts.iter().map(|p| f(p) as f64).collect::<Vec<_>>()).unwrap_or_default();
+    Some(TrajectoryErrorStats {
+        episodes: chosen.len() as u32,
+        abs_dx_m: col(&|p| p.rel_m[0].abs()),
+        abs_dy_m: col(&|p| p.rel_m[1].abs()),
+        distance_m: col(&|p| (p.rel_m[0] * p.rel_m[0] + p.rel_m[1] * p.rel_m[1]).sqrt()),
+        abs_dvx_mps: col(&|p| p.rel_mps[0].abs()),
+        abs_dvy_mps: col(&|p| p.rel_mps[1].abs()),
+        speed_mps: col(&|p| (p.rel_mps[0] * p.rel_mps[0] + p.rel_mps[1] * p.rel_mps[1]).sqrt()),
+    })
+}

@@ -1,0 +1,220 @@
+// End-to-end test of the live view: starts the real server binary, opens the page in
+// headless Chromium (software WebGL2), and checks that the scene draws, the baseline
+// lands or fails an episode with an outcome, and the keyboard pilot's keys reach the
+// simulator. Prints the frame rate and the in-browser step rate; screenshots go to
+// tests/browser/screenshots/ (1366x768) for a person to look at.
+//
+// Needs: web/pkg (scripts/build-wasm.sh) and the server binary (cargo build -p
+// landing-lab, or LANDING_LAB_BIN=/path/to/landing-lab).
+
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { spawn } from 'node:child_process';
+import { existsSync, mkdirSync } from 'node:fs';
+import { createInterface } from 'node:readline';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const root = fileURLToPath(new URL('../../', import.meta.url));
+const screenshotDir = `${root}tests/browser/screenshots`;
+const serverBin = process.env.LANDING_LAB_BIN ?? `${root}target/debug/landing-lab`;
+const chromiumPath = process.env.CHROMIUM_PATH ?? '/usr/bin/chromium';
+const VIEWPORT = { width: 1366, height: 768 };
+const SPEED = 4;
+const OUTCOMES = ['landed', 'off_center', 'lost', 'hit_edge', 'missed', 'timeout'];
+
+let server;
+let browser;
+let page;
+let baseUrl;
+const pageErrors = [];
+
+/** Starts `landing-lab serve --port 0` and resolves with the URL it prints. */
+function startServer() {
+  assert.ok(existsSync(serverBin), `${serverBin} is missing: cargo build -p landing-lab (or set LANDING_LAB_BIN)`);
+  const child = spawn(serverBin, ['serve', '--port', '0', '--web-dir', 'web'], {
+    cwd: root,
+    stdio: ['ignore', 'pipe', 'pipe'],
+  });
+  let stderr = '';
+  child.stderr.on('data', (chunk) => {
+    stderr += chunk;
+  });
+  const url = new Promise((resolve, reject) => {
+    const timer = setTimeout(() => reject(new Error(`no "listening on" line within 30 s; stderr:\n${stderr}`)), 30_000);
+    createInterface({ input: child.stdout }).on('line', (line) => {
+      const match = line.match(/listening on (http:\/\/127\.0\.0\.1:\d+)/);
+      if (match) {
+        clearTimeout(timer);
+        resolve(match[1]);
+      }
+    });
+    child.on('exit', (code, signal) => {
+      clearTimeout(timer);
+      reject(new Error(`server exited early (code ${code}, signal ${signal}); stderr:\n${stderr}`));
+    });
+  });
+  return { child, url };
+}
+
+async function shot(name) {
+  const path = `${screenshotDir}/${name}.png`;
+  await page.screenshot({ path });
+  return path;
+}
+
+/** Distinct colours and the most common colour's share of the canvas's pixels. */
+async function canvasColourStats() {
+  const png = await page.locator('#view').screenshot();
+  return page.evaluate(async (b64) => {
+    const img = new Image();
+    img.src = `data:image/png;base64,${b64}`;
+    await img.decode();
+    const c = document.createElement('canvas');
+    c.width = img.width;
+    c.height = img.height;
+    const g = c.getContext('2d');
+    g.drawImage(img, 0, 0);
+    const data = g.getImageData(0, 0, c.width, c.height).data;
+    const counts = new Map();
+    for (let i = 0; i < data.length; i += 4) {
+      const key = (data[i] << 16) | (data[i + 1] << 8) | data[i + 2];
+      counts.set(key, (counts.get(key) ?? 0) + 1);
+    }
+    let top = 0;
+    for (const n of counts.values()) top = Math.max(top, n);
+    return { distinct: counts.size, topShare: top / (data.length / 4), width: c.width, height: c.height };
+  }, png.toString('base64'));
+}
+
+const hud = () => page.evaluate(() => window.landingLab.hud());
+
+before(async () => {
+  mkdirSync(screenshotDir, { recursive: true });
+  assert.ok(existsSync(`${root}web/pkg/sim_wasm_bg.wasm`), 'web/pkg is missing: run scripts/build-wasm.sh first');
+  server = startServer();
+  baseUrl = await server.url;
+  browser = await chromium.launch({
+    executablePath: chromiumPath,
+    headless: true,
+    args: [
+      '--headless',
+      '--no-sandbox',
+      '--disable-gpu',
+      '--disable-background-networking',
+      '--disable-component-update',
+      '--disable-sync',
+      '--no-first-run',
+      '--disable-quic',
+    ],
+  });
+  const context = await browser.newContext({ viewport: VIEWPORT });
+  page = await context.newPage();
+  page.on('pageerror', (error) => pageErrors.push(String(error)));
+  page.on('console', (msg) => {
+    if (msg.type() === 'error') pageErrors.push(`console: ${msg.text()}`);
+  });
+});
+
+after(async () => {
+  await browser?.close();
+  server?.child.kill('SIGTERM');
+});
+
+test('the server serves the wasm with its MIME type', async () => {
+  const response = await fetch(`${baseUrl}/pkg/sim_wasm_bg.wasm`);
+  assert.equal(response.status, 200);
+  // instantiateStreaming needs it; without it the page falls back to a slower path.
+  assert.equal(response.headers.get('content-type'), 'application/wasm');
+});
+
+test('the page loads and draws a varied scene', async () => {
+  await page.goto(`${baseUrl}/?speed=${SPEED}&scenario=a&seed=7`);
+  await page.waitForFunction(() => window.landingLab?.ready && window.landingLab.frames > 10, null, { timeout: 30_000 });
+  assert.deepEqual(pageErrors, []);
+  const stats = await canvasColourStats();
+  console.log(`canvas ${stats.width}x${stats.height}: ${stats.distinct} distinct colours, top colour ${(stats.topShare * 100).toFixed(1)} %`);
+  assert.ok(stats.width > 800 && stats.height > 600, `canvas too small: ${stats.width}x${stats.height}`);
+  assert.ok(stats.distinct > 100, `only ${stats.distinct} distinct colours: the canvas looks blank`);
+  assert.ok(stats.topShare < 0.8, `one colour covers ${(stats.topShare * 100).toFixed(1)} % of the canvas`);
+  await shot('01-start');
+});
+
+test('frame rate over 3 s', async () => {
+  const { frames, seconds } = await page.evaluate(
+    () =>
+      new Promise((resolve) => {
+        let frames = 0;
+        const t0 = performance.now();
+        const tick = (t) => {
+          frames += 1;
+          if (t - t0 < 3000) requestAnimationFrame(tick);
+          else resolve({ frames, seconds: (t - t0) / 1000 });
+        };
+        requestAnimationFrame(tick);
+      }),
+  );
+  const fps = frames / seconds;
+  console.log(`live frame rate: ${fps.toFixed(1)} fps (${frames} frames in ${seconds.toFixed(2)} s, headless software WebGL)`);
+  assert.ok(fps > 2, `frame rate ${fps.toFixed(1)} fps is too low to be usable`);
+});
+
+test('the baseline pilot ends an episode with an outcome', async () => {
+  const start = await hud();
+  assert.equal(start.pilot, 'baseline');
+  assert.equal(start.seed, 7);
+  await shot('02-flying');
+  await page.waitForFunction(() => window.landingLab.episodesFinished >= 1, null, { timeout: 120_000 });
+  const outcome = await page.evaluate(() => window.landingLab.lastOutcome);
+  assert.ok(OUTCOMES.includes(outcome), `unexpected outcome ${outcome}`);
+  const end = await hud();
+  console.log(`episode 1 (seed 7, scenario A): ${outcome} at t = ${end.t_s.toFixed(2)} s, return ${end.return.toFixed(2)}`);
+  const badge = (await page.locator('#outcome').textContent()).trim();
+  assert.equal(badge, outcome.replaceAll('_', ' '));
+  await shot('03-outcome');
+  // It starts the next episode (seed + 1) by itself after 2 s.
+  await page.waitForFunction(() => window.landingLab.hud().seed === 8 && !window.landingLab.hud().done, null, {
+    timeout: 10_000,
+  });
+  assert.deepEqual(pageErrors, []);
+});
+
+test('the keyboard pilot flies the commanded velocity', async () => {
+  await page.selectOption('#pilot', 'keyboard');
+  await page.locator('#view').click();
+  await page.keyboard.down('ArrowUp');
+  await page.waitForFunction(() => window.landingLab.hud().commanded_velocity_mps[0] > 0.5, null, { timeout: 10_000 });
+  const forward = await hud();
+  assert.equal(forward.pilot, 'keyboard');
+  const cmdText = (await page.locator('#hud-cmd').textContent()).trim();
+  assert.match(cmdText, /^1\.0 /, `HUD shows command "${cmdText}"`);
+  await shot('04-keyboard');
+  await page.keyboard.up('ArrowUp');
+  await page.keyboard.down('KeyR');
+  await page.waitForFunction(
+    () => {
+      const v = window.landingLab.hud().commanded_velocity_mps;
+      return v[2] > 0.2 && Math.abs(v[0]) < 1e-6;
+    },
+    null,
+    { timeout: 10_000 },
+  );
+  await page.keyboard.up('KeyR');
+
+  await page.keyboard.press('Space');
+  assert.equal(await page.evaluate(() => window.landingLab.paused), true);
+  await page.keyboard.press('Space');
+  assert.equal(await page.evaluate(() => window.landingLab.paused), false);
+
+  const log = await page.evaluate(() => window.landingLab.episodeLog());
+  assert.equal(log.seed, (await hud()).seed);
+  assert.ok(log.actions.length > 0);
+  assert.deepEqual(pageErrors, []);
+});
+
+test('in-browser simulation speed', async () => {
+  const nSteps = 4000;
+  const stepsPerSecond = await page.evaluate((n) => window.landingLab.bench(n), nSteps);
+  console.log(`in-browser sim: ${stepsPerSecond.toFixed(0)} control steps/s (baseline, default config, ${nSteps} steps)`);
+  assert.ok(stepsPerSecond > 20, `only ${stepsPerSecond} steps/s`);
+});
