@@ -29,6 +29,8 @@ pub mod trajectory;
 pub mod wind;
 pub mod world;
 
+pub use rapier3d;
+
 pub use baseline::PdLander;
 pub use config::{ConfigError, Ending, SimConfig};
 pub use env::{Action, BodyState, EnvError, LandingEnv, Observation, Outcome, StepInfo, StepResult};

@@ -102,10 +102,6 @@ impl SimWorld {
         self.pw.step();
     }
 
-    /// A bare rapier step of this world with no user forces (for the bench).
-    pub fn step_bare(&mut self) {
-        self.pw.step();
-    }
 
     pub fn contacts(&self) -> Contacts {
         let touching = |other: ColliderHandle| {

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Installs what Landing Lab needs and is missing on a fresh machine of this kind.
+#   scripts/setup.sh          what running the platform needs (wasm toolchain)
+#   scripts/setup.sh --test   plus what the tests need (Debian chromium, npm packages)
+# Idempotent: each step checks first. The wasm toolchain itself (rustup target,
+# wasm-bindgen-cli, binaryen) is handled by scripts/build-wasm.sh.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+export PATH="$HOME/.cargo/bin:$PATH"
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+command -v cargo >/dev/null || { log "cargo is required (rustup toolchain)"; exit 1; }
+
+apt_updated=0
+apt_install() {
+  if [ "$apt_updated" = 0 ]; then apt-get update -qq; apt_updated=1; fi
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null
+}
+
+if [ "${1:-}" = "--test" ]; then
+  if [ ! -x /usr/bin/chromium ]; then
+    log "installing Debian's chromium for the browser tests"
+    apt_install chromium
+  fi
+  command -v node >/dev/null || { log "installing nodejs + npm"; apt_install nodejs npm; }
+  if [ ! -d node_modules/playwright-core ] || [ package-lock.json -nt node_modules/.package-lock.json ]; then
+    log "npm ci"
+    npm ci --no-audit --no-fund --loglevel=error
+  fi
+fi

@@ -1,0 +1,94 @@
+//! Command-line arguments, as parsed; validation happens in each subcommand.
+
+use std::net::IpAddr;
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+#[derive(Parser, Debug)]
+#[command(name = "landing-lab", version, about = "Landing Lab: learn to land a quadrotor on a moving UGV")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run the web server: the dashboard and the live view.
+    Serve(ServeArgs),
+    /// Evaluate a controller over the test speeds of VI-C (or a trajectory file).
+    Evaluate(EvaluateArgs),
+    /// Print performance figures (run in release mode).
+    Bench(BenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct ServeArgs {
+    /// Address to bind; loopback by default.
+    #[arg(long, default_value = "127.0.0.1")]
+    pub host: IpAddr,
+    /// Port; 0 picks a free one (the chosen address is printed).
+    #[arg(long, default_value_t = 8080)]
+    pub port: u16,
+    /// Directory with the dashboard (index.html, pkg/ with the wasm build).
+    #[arg(long, default_value = "web")]
+    pub web_dir: PathBuf,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ControllerKind {
+    /// The hand-tuned PD landing controller (the non-learned baseline).
+    Pd,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum EndingArg {
+    /// Stop 0.2 m above the LP, as in the paper.
+    Paper,
+    /// Fly to touchdown; rapier contacts decide.
+    Contact,
+}
+
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    #[arg(long, value_enum, default_value = "pd")]
+    pub controller: ControllerKind,
+    /// Comma-separated constant UGV speeds in m/s.
+    #[arg(long, default_value = "0,0.2,0.5,1.0", conflicts_with = "trajectory")]
+    pub speeds: String,
+    /// A trajectory file (JSON or TOML list of segments) instead of --speeds.
+    #[arg(long)]
+    pub trajectory: Option<PathBuf>,
+    /// Episodes per speed.
+    #[arg(long, default_value_t = 100)]
+    pub trials: u32,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// A SimConfig JSON file to start from (defaults otherwise).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    #[arg(long, value_enum)]
+    pub ending: Option<EndingArg>,
+    /// Turn the wind disturbance off.
+    #[arg(long)]
+    pub no_wind: bool,
+    /// Write the report here as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    pub what: BenchWhat,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum BenchWhat {
+    /// Simulator throughput on one core.
+    Sim {
+        /// Control steps per measurement.
+        #[arg(long, default_value_t = 200_000)]
+        steps: u32,
+    },
+}

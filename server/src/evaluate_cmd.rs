@@ -1,0 +1,89 @@
+//! `landing-lab evaluate`: the test protocol of VI-C for a controller.
+
+use anyhow::{bail, Context};
+use landing_sim::evaluate::{evaluate, EvalReport, EvalSettings, TestConditions};
+use landing_sim::trajectory::TrajectoryFile;
+use landing_sim::{Ending, PdLander, SimConfig, TrajectorySpec};
+
+use crate::cli::{ControllerKind, EndingArg, EvaluateArgs};
+
+/// Parses "0,0.2,0.5" into speeds, naming the bad item.
+pub fn parse_speeds(text: &str) -> anyhow::Result<Vec<f32>> {
+    let mut out = Vec::new();
+    for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let v: f32 = item.parse().with_context(|| format!("--speeds: `{item}` is not a number"))?;
+        if !v.is_finite() || !(0.0..=5.0).contains(&v) {
+            bail!("--speeds: {v} m/s is outside [0, 5] m/s");
+        }
+        out.push(v);
+    }
+    if out.is_empty() {
+        bail!("--speeds: give at least one speed");
+    }
+    Ok(out)
+}
+
+pub fn load_base_config(path: Option<&std::path::Path>) -> anyhow::Result<SimConfig> {
+    match path {
+        None => Ok(SimConfig::default()),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read config {}", p.display()))?;
+            SimConfig::from_json(&text).with_context(|| format!("config {}", p.display()))
+        }
+    }
+}
+
+pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
+    if args.trials == 0 || args.trials > 100_000 {
+        bail!("--trials must be within [1, 100000], got {}", args.trials);
+    }
+    let mut base = load_base_config(args.config.as_deref())?;
+    if let Some(e) = args.ending {
+        base.ending = match e {
+            EndingArg::Paper => Ending::Paper,
+            EndingArg::Contact => Ending::Contact,
+        };
+    }
+    if args.no_wind {
+        base.wind.enabled = false;
+    }
+    let conditions = match &args.trajectory {
+        Some(path) => TestConditions::Trajectory(TrajectorySpec::Segments(TrajectoryFile::load(path)?)),
+        None => TestConditions::Speeds(parse_speeds(&args.speeds)?),
+    };
+    let settings = EvalSettings { conditions, trials: args.trials, seed: args.seed };
+    let started = std::time::Instant::now();
+    let report = match args.controller {
+        ControllerKind::Pd => evaluate(&base, &mut PdLander::default(), "pd", &settings)?,
+    };
+    print_table(&report);
+    eprintln!("({} episodes in {:.1} s)", report.speeds.iter().map(|s| s.trials).sum::<u32>(), started.elapsed().as_secs_f64());
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&report)?;
+        std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
+    v.map_or("-".into(), |x| format!("{:.*}", digits, x * scale))
+}
+
+fn print_table(r: &EvalReport) {
+    println!("controller {}  seed {}  trials/condition {}", r.controller, r.seed, r.trials_per_condition);
+    println!("{:>10} {:>9} {:>9} {:>12} {:>6}  outcomes", "speed m/s", "success", "time s", "landing cm", "safe");
+    for s in &r.speeds {
+        let speed = s.speed_mps.map_or(s.condition.clone(), |v| format!("{v:.2}"));
+        let outcomes: Vec<String> = s.outcomes.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        println!(
+            "{:>10} {:>8.1}% {:>9} {:>12} {:>6}  {}",
+            speed,
+            100.0 * s.success_rate,
+            opt(s.mean_time_s, 1.0, 2),
+            opt(s.mean_landing_distance_m, 100.0, 1),
+            s.safe_landings,
+            outcomes.join(" ")
+        );
+    }
+    println!("mean success rate {:.1}%", 100.0 * r.mean_success_rate);
+}

@@ -1,0 +1,26 @@
+//! `landing-lab`: a thin shell over the libraries. Parsing produces the
+//! argument structs of [`cli`]; each subcommand module validates them and calls
+//! into `landing-sim` (and later the learning and storage crates).
+
+mod bench;
+mod cli;
+mod evaluate_cmd;
+mod serve;
+
+use clap::Parser;
+
+fn main() -> std::process::ExitCode {
+    let args = cli::Cli::parse();
+    let result = match args.command {
+        cli::Command::Serve(a) => serve::run(a),
+        cli::Command::Evaluate(a) => evaluate_cmd::run(a),
+        cli::Command::Bench(a) => bench::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}

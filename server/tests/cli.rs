@@ -1,0 +1,128 @@
+//! End-to-end tests of the real `landing-lab` binary: evaluate's JSON, bad
+//! input, and `serve` on a loopback port.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_landing-lab"))
+}
+
+fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("landing-lab-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn evaluate_writes_the_report_json() {
+    let out = tmp("eval.json");
+    let status = bin()
+        .args(["evaluate", "--controller", "pd", "--speeds", "0,0.5,1.0", "--trials", "6", "--seed", "11", "--json"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let speeds = v["speeds"].as_array().unwrap();
+    assert_eq!(speeds.len(), 3);
+    for (s, want) in speeds.iter().zip([0.0, 0.5, 1.0]) {
+        assert!((s["speed_mps"].as_f64().unwrap() - want).abs() < 1e-6);
+        for key in ["success_rate", "mean_time_s", "mean_landing_distance_m", "safe_landings"] {
+            assert!(s[key].is_number(), "{key} in {s}");
+        }
+    }
+    assert!(v["mean_success_rate"].as_f64().unwrap() > 0.8);
+    // Same seed, same report.
+    let out2 = tmp("eval2.json");
+    bin().args(["evaluate", "--speeds", "0,0.5,1.0", "--trials", "6", "--seed", "11", "--json"]).arg(&out2).status().unwrap();
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), std::fs::read_to_string(&out2).unwrap());
+}
+
+#[test]
+fn evaluate_on_a_trajectory_file() {
+    let path = tmp("traj.toml");
+    std::fs::write(&path, "[[segments]]\nduration_s = 4\nspeed_mps = 0.3\n\n[[segments]]\nduration_s = 6\naccel_mps2 = 0.1\nyaw_rate_rps = 0.1\n").unwrap();
+    let out = tmp("traj.json");
+    let status = bin().args(["evaluate", "--trials", "4", "--trajectory"]).arg(&path).arg("--json").arg(&out).status().unwrap();
+    assert!(status.success());
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(v["speeds"].as_array().unwrap().len(), 1);
+    assert!(v["speeds"][0]["speed_mps"].is_null());
+}
+
+#[test]
+fn bad_input_is_a_clear_error_not_a_panic() {
+    let bad = tmp("bad.toml");
+    std::fs::write(&bad, "[[segments]]\nduration_s = 2\nspeed_mps = 0.3\n\n[[segments]]\nduration_s = 2\nspeed_mps = -4\n").unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (vec!["evaluate".into(), "--speeds".into(), "0,fast".into()], "--speeds"),
+        (vec!["evaluate".into(), "--speeds".into(), "9".into()], "--speeds"),
+        (vec!["evaluate".into(), "--trials".into(), "0".into()], "--trials"),
+        (vec!["evaluate".into(), "--trajectory".into(), bad.display().to_string()], "line 5"),
+        (vec!["evaluate".into(), "--trajectory".into(), "/nonexistent/file.toml".into()], "cannot read"),
+    ];
+    for (args, needle) in cases {
+        let out = bin().args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} should fail");
+        assert!(stderr.contains(needle), "{args:?}: stderr {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    let cfg = tmp("cfg.json");
+    std::fs::write(&cfg, r#"{"wind": {"max_speed_mps": -3}}"#).unwrap();
+    let out = bin().args(["evaluate", "--trials", "1", "--config"]).arg(&cfg).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("wind.max_speed_mps"));
+}
+
+fn http_get(port: u16, path: &str) -> (u16, String) {
+    let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    write!(s, "GET {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n").unwrap();
+    let mut buf = String::new();
+    s.read_to_string(&mut buf).unwrap();
+    let status = buf.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    let body = buf.split_once("\r\n\r\n").map(|(_, b)| b.to_string()).unwrap_or_default();
+    (status, body)
+}
+
+#[test]
+fn serve_answers_on_loopback() {
+    let mut child = bin()
+        .args(["serve", "--port", "0", "--web-dir"])
+        .arg(repo_root().join("web"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let port: u16 = line.trim().rsplit(':').next().and_then(|p| p.parse().ok()).unwrap_or_else(|| panic!("bad line {line:?}"));
+    assert!(line.contains("127.0.0.1"), "binds loopback by default: {line}");
+    let (status, body) = http_get(port, "/");
+    assert_eq!(status, 200);
+    assert!(body.contains("<canvas"), "index.html served");
+    let (status, body) = http_get(port, "/api/health");
+    assert_eq!(status, 200);
+    assert!(body.contains("\"ok\""));
+    let (status, body) = http_get(port, "/api/sim/default-config");
+    assert_eq!(status, 200);
+    assert!(body.contains("physics_hz"));
+    let (status, body) = http_get(port, "/api/nope");
+    assert_eq!(status, 404);
+    assert!(body.contains("error"), "JSON error, not HTML: {body}");
+    child.kill().ok();
+    child.wait().ok();
+}
+
+#[test]
+fn serve_refuses_a_missing_web_dir() {
+    let out = bin().args(["serve", "--port", "0", "--web-dir", "/nonexistent"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("index.html"));
+}
