@@ -1,0 +1,266 @@
+//! Runs, their tags and their per-episode metrics.
+
+use serde::Serialize;
+use sqlx::Row;
+
+use crate::{Db, DbError, DbResult};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunStatus {
+    Queued,
+    Running,
+    Completed,
+    Failed,
+    Cancelled,
+    Interrupted,
+}
+
+impl RunStatus {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            RunStatus::Queued => "queued",
+            RunStatus::Running => "running",
+            RunStatus::Completed => "completed",
+            RunStatus::Failed => "failed",
+            RunStatus::Cancelled => "cancelled",
+            RunStatus::Interrupted => "interrupted",
+        }
+    }
+    pub fn parse(s: &str) -> Option<RunStatus> {
+        Some(match s {
+            "queued" => RunStatus::Queued,
+            "running" => RunStatus::Running,
+            "completed" => RunStatus::Completed,
+            "failed" => RunStatus::Failed,
+            "cancelled" => RunStatus::Cancelled,
+            "interrupted" => RunStatus::Interrupted,
+            _ => return None,
+        })
+    }
+    pub fn is_final(&self) -> bool {
+        matches!(self, RunStatus::Completed | RunStatus::Failed | RunStatus::Cancelled | RunStatus::Interrupted)
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct NewRun {
+    pub name: String,
+    pub algo: String,
+    pub scenario: String,
+    pub seed: u64,
+    pub config_json: String,
+    pub episodes_total: u32,
+    pub accepts_web_advice: bool,
+    pub tags: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RunRow {
+    pub id: i64,
+    pub name: String,
+    pub algo: String,
+    pub scenario: String,
+    pub seed: u64,
+    pub config: serde_json::Value,
+    pub status: RunStatus,
+    pub episodes_total: u32,
+    pub episodes_done: u32,
+    pub accepts_web_advice: bool,
+    pub error: Option<String>,
+    pub tags: Vec<String>,
+    pub created_at: String,
+    pub started_at: Option<String>,
+    pub finished_at: Option<String>,
+    pub updated_at: String,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct RunFilter {
+    pub status: Option<RunStatus>,
+    pub algo: Option<String>,
+    pub scenario: Option<String>,
+    pub tag: Option<String>,
+    pub limit: u32,
+    pub offset: u32,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct EpisodeRow {
+    pub episode_idx: u32,
+    pub episode_return: f64,
+    pub success: bool,
+    pub metrics: serde_json::Value,
+}
+
+/// The run columns, as a macro so that queries stay `&'static str` literals.
+macro_rules! run_columns {
+    () => {
+        "id, name, algo, scenario, seed, config_json, status, episodes_total, episodes_done, \
+     accepts_web_advice, error, created_at, started_at, finished_at, updated_at, \
+     (SELECT group_concat(tag, char(31)) FROM run_tags t WHERE t.run_id = runs.id) AS tags"
+    };
+}
+macro_rules! run_filter {
+    () => {
+        "(?1 IS NULL OR status = ?1) AND (?2 IS NULL OR algo = ?2) AND (?3 IS NULL OR scenario = ?3) \
+         AND (?4 IS NULL OR EXISTS (SELECT 1 FROM run_tags t WHERE t.run_id = runs.id AND t.tag = ?4))"
+    };
+}
+
+fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
+    let status: String = row.try_get("status")?;
+    let config: String = row.try_get("config_json")?;
+    let tags: Option<String> = row.try_get("tags")?;
+    let mut tags: Vec<String> = tags.map(|t| t.split('\u{1f}').map(str::to_string).collect()).unwrap_or_default();
+    tags.sort();
+    Ok(RunRow {
+        id: row.try_get("id")?,
+        name: row.try_get("name")?,
+        algo: row.try_get("algo")?,
+        scenario: row.try_get("scenario")?,
+        seed: row.try_get::<i64, _>("seed")? as u64,
+        config: serde_json::from_str(&config).map_err(|e| DbError::Corrupt(format!("runs.config_json: {e}")))?,
+        status: RunStatus::parse(&status).ok_or_else(|| DbError::Corrupt(format!("runs.status {status}")))?,
+        episodes_total: row.try_get::<i64, _>("episodes_total")? as u32,
+        episodes_done: row.try_get::<i64, _>("episodes_done")? as u32,
+        accepts_web_advice: row.try_get::<i64, _>("accepts_web_advice")? != 0,
+        error: row.try_get("error")?,
+        tags,
+        created_at: row.try_get("created_at")?,
+        started_at: row.try_get("started_at")?,
+        finished_at: row.try_get("finished_at")?,
+        updated_at: row.try_get("updated_at")?,
+    })
+}
+
+impl Db {
+    pub async fn insert_run(&self, run: &NewRun) -> DbResult<RunRow> {
+        let mut tx = self.pool.begin().await?;
+        let id: i64 = sqlx::query_scalar(
+            "INSERT INTO runs (name, algo, scenario, seed, config_json, status, episodes_total, accepts_web_advice) \
+             VALUES (?, ?, ?, ?, ?, 'queued', ?, ?) RETURNING id",
+        )
+        .bind(&run.name)
+        .bind(&run.algo)
+        .bind(&run.scenario)
+        .bind(run.seed as i64)
+        .bind(&run.config_json)
+        .bind(run.episodes_total as i64)
+        .bind(run.accepts_web_advice as i64)
+        .fetch_one(&mut *tx)
+        .await?;
+        for tag in &run.tags {
+            sqlx::query("INSERT OR IGNORE INTO run_tags (run_id, tag) VALUES (?, ?)").bind(id).bind(tag).execute(&mut *tx).await?;
+        }
+        tx.commit().await?;
+        self.get_run(id).await?.ok_or_else(|| DbError::Corrupt(format!("run {id} vanished after insert")))
+    }
+
+    pub async fn get_run(&self, id: i64) -> DbResult<Option<RunRow>> {
+        let row = sqlx::query(concat!("SELECT ", run_columns!(), " FROM runs WHERE id = ?")).bind(id).fetch_optional(&self.pool).await?;
+        row.as_ref().map(run_from_row).transpose()
+    }
+
+    /// Runs matching the filter, newest first, and the total count before paging.
+    pub async fn list_runs(&self, f: &RunFilter) -> DbResult<(Vec<RunRow>, u64)> {
+        let status = f.status.map(|s| s.as_str());
+        let total: i64 = sqlx::query_scalar(concat!("SELECT count(*) FROM runs WHERE ", run_filter!()))
+            .bind(status)
+            .bind(&f.algo)
+            .bind(&f.scenario)
+            .bind(&f.tag)
+            .fetch_one(&self.pool)
+            .await?;
+        let rows = sqlx::query(concat!("SELECT ", run_columns!(), " FROM runs WHERE ", run_filter!(), " ORDER BY id DESC LIMIT ?5 OFFSET ?6"))
+            .bind(status)
+            .bind(&f.algo)
+            .bind(&f.scenario)
+            .bind(&f.tag)
+            .bind(f.limit as i64)
+            .bind(f.offset as i64)
+            .fetch_all(&self.pool)
+            .await?;
+        let runs = rows.iter().map(run_from_row).collect::<DbResult<Vec<_>>>()?;
+        Ok((runs, total as u64))
+    }
+
+    pub async fn runs_with_status(&self, status: RunStatus) -> DbResult<Vec<RunRow>> {
+        let rows = sqlx::query(concat!("SELECT ", run_columns!(), " FROM runs WHERE status = ? ORDER BY id"))
+            .bind(status.as_str())
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter().map(run_from_row).collect()
+    }
+
+    /// Moves a run to `status`; stamps started_at / finished_at as fitting.
+    pub async fn set_run_status(&self, id: i64, status: RunStatus, error: Option<&str>) -> DbResult<()> {
+        sqlx::query(
+            "UPDATE runs SET status = ?2, error = ?3, \
+               started_at = CASE WHEN ?2 = 'running' AND started_at IS NULL THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE started_at END, \
+               finished_at = CASE WHEN ?2 IN ('completed', 'failed', 'cancelled', 'interrupted') THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE NULL END, \
+               updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
+        )
+        .bind(id)
+        .bind(status.as_str())
+        .bind(error)
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
+    pub async fn delete_run(&self, id: i64) -> DbResult<bool> {
+        let r = sqlx::query("DELETE FROM runs WHERE id = ?").bind(id).execute(&self.pool).await?;
+        Ok(r.rows_affected() > 0)
+    }
+
+    /// Stores one episode's metrics and advances the run's counter, atomically.
+    /// Re-storing an episode (after a resume recomputed it) replaces it.
+    pub async fn insert_episode(&self, run_id: i64, episode_idx: u32, episode_return: f64, success: bool, metrics_json: &str) -> DbResult<()> {
+        let mut tx = self.pool.begin().await?;
+        sqlx::query("INSERT OR REPLACE INTO episodes (run_id, episode_idx, episode_return, success, metrics_json) VALUES (?, ?, ?, ?, ?)")
+            .bind(run_id)
+            .bind(episode_idx as i64)
+            .bind(episode_return)
+            .bind(success as i64)
+            .bind(metrics_json)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query(
+            "UPDATE runs SET episodes_done = max(episodes_done, ?2), updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
+        )
+        .bind(run_id)
+        .bind(episode_idx as i64 + 1)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    pub async fn list_episodes(&self, run_id: i64, offset: u32, limit: u32) -> DbResult<Vec<EpisodeRow>> {
+        let rows: Vec<(i64, f64, i64, String)> = sqlx::query_as(
+            "SELECT episode_idx, episode_return, success, metrics_json FROM episodes WHERE run_id = ? \
+             AND episode_idx >= ? ORDER BY episode_idx LIMIT ?",
+        )
+        .bind(run_id)
+        .bind(offset as i64)
+        .bind(limit as i64)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.into_iter()
+            .map(|(idx, ret, success, m)| {
+                Ok(EpisodeRow {
+                    episode_idx: idx as u32,
+                    episode_return: ret,
+                    success: success != 0,
+                    metrics: serde_json::from_str(&m).map_err(|e| DbError::Corrupt(format!("episodes.metrics_json: {e}")))?,
+                })
+            })
+            .collect()
+    }
+
+    pub async fn count_episodes(&self, run_id: i64) -> DbResult<u64> {
+        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM episodes WHERE run_id = ?").bind(run_id).fetch_one(&self.pool).await?;
+        Ok(n as u64)
+    }
+}

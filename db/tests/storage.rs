@@ -1,0 +1,104 @@
+//! Storage round trips against a real SQLite file.
+
+use landing_db::{parse_version, CheckpointKind, Db, NewRecording, NewRun, RunFilter, RunStatus, MIN_SQLITE_VERSION};
+
+fn temp_db_path(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("landing-db-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir.join("nested").join("runs.db")
+}
+
+fn new_run(algo: &str, tags: &[&str]) -> NewRun {
+    NewRun {
+        name: format!("{algo} run"),
+        algo: algo.into(),
+        scenario: "b".into(),
+        seed: 7,
+        config_json: r#"{"episodes": 3}"#.into(),
+        episodes_total: 3,
+        accepts_web_advice: true,
+        tags: tags.iter().map(|t| t.to_string()).collect(),
+    }
+}
+
+#[tokio::test]
+async fn opens_with_wal_and_a_recent_sqlite() {
+    let db = Db::open(&temp_db_path("open")).await.unwrap();
+    let v = db.sqlite_version().await.unwrap();
+    assert!(parse_version(&v).unwrap() >= MIN_SQLITE_VERSION, "bundled SQLite {v} is too old");
+    assert_eq!(db.journal_mode().await.unwrap(), "wal");
+    assert_eq!(db.integrity_check().await.unwrap(), "ok");
+}
+
+#[tokio::test]
+async fn runs_episodes_checkpoints_round_trip() {
+    let path = temp_db_path("runs");
+    let db = Db::open(&path).await.unwrap();
+    let a = db.insert_run(&new_run("td3", &["baseline", "paper"])).await.unwrap();
+    let b = db.insert_run(&new_run("lcs", &["paper"])).await.unwrap();
+    assert_eq!(a.status, RunStatus::Queued);
+    assert_eq!(a.tags, vec!["baseline", "paper"]);
+
+    let (all, total) = db.list_runs(&RunFilter { limit: 10, ..Default::default() }).await.unwrap();
+    assert_eq!(total, 2);
+    assert_eq!(all[0].id, b.id, "newest first");
+    let (only, total) = db.list_runs(&RunFilter { tag: Some("baseline".into()), limit: 10, ..Default::default() }).await.unwrap();
+    assert_eq!((only.len(), total), (1, 1));
+    let (only, _) = db.list_runs(&RunFilter { algo: Some("lcs".into()), limit: 10, ..Default::default() }).await.unwrap();
+    assert_eq!(only[0].id, b.id);
+    let (page, total) = db.list_runs(&RunFilter { limit: 1, offset: 1, ..Default::default() }).await.unwrap();
+    assert_eq!((page[0].id, total), (a.id, 2));
+
+    db.set_run_status(a.id, RunStatus::Running, None).await.unwrap();
+    for i in 0..3 {
+        db.insert_episode(a.id, i, i as f64 * 1.5, i == 2, &format!(r#"{{"episode": {i}}}"#)).await.unwrap();
+    }
+    // Re-storing an episode replaces it; the counter does not move back.
+    db.insert_episode(a.id, 1, 1.5, false, r#"{"episode": 1}"#).await.unwrap();
+    let run = db.get_run(a.id).await.unwrap().unwrap();
+    assert_eq!(run.episodes_done, 3);
+    assert!(run.started_at.is_some());
+    let eps = db.list_episodes(a.id, 1, 10).await.unwrap();
+    assert_eq!(eps.len(), 2);
+    assert_eq!(eps[1].metrics["episode"], 2);
+
+    let c1 = db.insert_checkpoint(a.id, 1, CheckpointKind::TrainerState, b"state-1").await.unwrap();
+    let c2 = db.insert_checkpoint(a.id, 2, CheckpointKind::TrainerState, b"state-2").await.unwrap();
+    db.insert_checkpoint(a.id, 2, CheckpointKind::Policy, b"policy").await.unwrap();
+    let (meta, bytes) = db.latest_checkpoint(a.id, CheckpointKind::TrainerState).await.unwrap().unwrap();
+    assert_eq!((meta.id, bytes.as_slice()), (c2, &b"state-2"[..]));
+    assert!(db.get_checkpoint(c1).await.unwrap().is_none(), "older trainer states are pruned");
+    assert_eq!(db.list_checkpoints(a.id, Some(CheckpointKind::Policy)).await.unwrap().len(), 1);
+
+    let e = db.insert_evaluation(Some(a.id), None, r#"{"trials": 5}"#).await.unwrap();
+    db.set_evaluation_status(e, RunStatus::Completed, Some(r#"{"mean_success_rate": 0.5}"#), None).await.unwrap();
+    let ev = db.get_evaluation(e).await.unwrap().unwrap();
+    assert_eq!(ev.report.unwrap()["mean_success_rate"], 0.5);
+
+    db.insert_recording(&NewRecording {
+        id: "abc123".into(),
+        run_id: Some(a.id),
+        kind: "live".into(),
+        seed: 3,
+        sim_config_json: "{}".into(),
+        policy_checkpoint_id: None,
+        actions_json: "[[0.1, 0.0, -0.5]]".into(),
+        final_state_hash: "00ff".into(),
+        outcome: Some("landed".into()),
+    })
+    .await
+    .unwrap();
+    assert_eq!(db.get_recording("abc123").await.unwrap().unwrap().seed, 3);
+    db.insert_advice(a.id, Some("abc123"), 12, true, None).await.unwrap();
+    db.insert_advice(a.id, None, 0, false, Some("hash mismatch")).await.unwrap();
+    assert_eq!(db.advice_counts(a.id).await.unwrap(), (1, 1));
+
+    // Survives a reopen; delete cascades.
+    db.close().await;
+    let db = Db::open(&path).await.unwrap();
+    assert_eq!(db.count_episodes(a.id).await.unwrap(), 3);
+    assert!(db.delete_run(a.id).await.unwrap());
+    assert_eq!(db.count_episodes(a.id).await.unwrap(), 0);
+    assert!(db.get_recording("abc123").await.unwrap().is_none());
+    assert!(!db.delete_run(a.id).await.unwrap());
+}
