@@ -2,7 +2,7 @@
 # Builds sim-wasm for wasm32 and writes the browser package to web/pkg/:
 #   cargo (profile wasm-release, target dir target/wasm) -> wasm-bindgen --target web
 #   -> wasm-opt -Oz (when binaryen is there). Idempotent: a second run with nothing
-#   changed takes a few seconds. See docs in shared/design/wasm-toolchain.md.
+#   changed takes about a second. Paths 1 and 2: shared/design/wasm-toolchain.md.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -48,7 +48,7 @@ fi
 # Skip bindgen + opt when the package is newer than the compiled wasm.
 stamp="$OUT_DIR/.built-from"
 fingerprint="$(sha256sum "$wasm_file" | cut -d' ' -f1)"
-if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$fingerprint" ] && [ -f "$OUT_DIR/${ARTIFACT}_bg.wasm" ]; then
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$fingerprint" ] && [ -f "$OUT_DIR/${ARTIFACT}_bg.wasm" ] && [ -f "$OUT_DIR/${ARTIFACT}.js" ]; then
   log "web/pkg is up to date"
 else
   mkdir -p "$OUT_DIR"

@@ -2,7 +2,8 @@
 // loop, the controls and the HUD. All simulation and drawing happen in wasm
 // (sim-wasm's LiveView); this file only moves input in and numbers out.
 
-import init, { LiveView, bench_steps_per_second, scenario_config_json } from './pkg/sim_wasm.js';
+// Imported in main(), so a missing build shows a message instead of a blank page.
+let wasm = null;
 
 // winit (inside three-d's own window loop) leaves the JS call stack by throwing this;
 // it is not an error. We do not use winit, but a build that does must not look broken.
@@ -51,6 +52,8 @@ const state = {
   episodesFinished: 0,
   successes: 0,
   lastOutcome: null,
+  // The HUD record at the end of the last finished episode.
+  lastEpisode: null,
   // Set once the current episode's end has been counted; cleared by a reset.
   endHandled: false,
   autoResetAtMs: null,
@@ -87,7 +90,7 @@ function keyboardCommand() {
 }
 
 function applyScenario() {
-  state.view.set_config(scenario_config_json(elements.scenario.value));
+  state.view.set_config(wasm.scenario_config_json(elements.scenario.value));
   resetEpisode(currentSeed());
 }
 
@@ -109,6 +112,7 @@ function setPaused(paused) {
 
 function onEpisodeEnd(hud, nowMs) {
   state.endHandled = true;
+  state.lastEpisode = hud;
   state.episodesFinished += 1;
   state.lastOutcome = hud.outcome ?? 'ended';
   if (hud.success) state.successes += 1;
@@ -283,6 +287,9 @@ window.landingLab = {
   get lastOutcome() {
     return state.lastOutcome;
   },
+  get lastEpisode() {
+    return state.lastEpisode;
+  },
   get frames() {
     return state.frames;
   },
@@ -291,17 +298,22 @@ window.landingLab = {
   },
   speed,
   episodeLog: () => JSON.parse(state.view.episode_log_json()),
-  bench: (nSteps) => bench_steps_per_second(nSteps),
+  bench: (nSteps) => wasm.bench_steps_per_second(nSteps),
 };
 
 async function main() {
   try {
-    await init();
+    wasm = await import('./pkg/sim_wasm.js');
+  } catch (error) {
+    throw new Error(`could not load ./pkg/sim_wasm.js (build it with scripts/build-wasm.sh): ${error.message ?? error}`);
+  }
+  try {
+    await wasm.default();
   } catch (error) {
     if (!isControlFlowMessage(error)) throw error;
   }
   applyUrlParams();
-  state.view = new LiveView('view', scenario_config_json(elements.scenario.value));
+  state.view = new wasm.LiveView('view', wasm.scenario_config_json(elements.scenario.value));
   resetEpisode(currentSeed());
   wireControls();
   requestAnimationFrame(frame);

@@ -2,7 +2,9 @@
 //! and the log of actions. Plain Rust (no wasm-bindgen, no GL), so it is tested natively.
 
 use landing_sim::baseline::PdConfig;
-use landing_sim::{Action, BodyState, Controller, LandingEnv, Observation, Outcome, PdLander, SimConfig, StepInfo};
+use landing_sim::{
+    Action, BodyState, Controller, LandingEnv, Observation, Outcome, PdLander, SimConfig, StepInfo,
+};
 use serde::Serialize;
 
 /// Trail points are kept at this spacing in simulated time.
@@ -28,7 +30,9 @@ impl Pilot {
         match name {
             "baseline" => Ok(Pilot::Baseline),
             "keyboard" => Ok(Pilot::Keyboard),
-            other => Err(format!("unknown pilot `{other}`: expected `baseline` or `keyboard`")),
+            other => Err(format!(
+                "unknown pilot `{other}`: expected `baseline` or `keyboard`"
+            )),
         }
     }
 }
@@ -92,7 +96,10 @@ pub struct LiveEpisode {
 
 fn baseline_for(env: &LandingEnv) -> PdLander {
     // The PD's velocity estimate integrates with the env's control period.
-    PdLander::new(PdConfig { dt_s: env.control_dt_s(), ..PdConfig::default() })
+    PdLander::new(PdConfig {
+        dt_s: env.control_dt_s(),
+        ..PdConfig::default()
+    })
 }
 
 fn norm3(v: [f32; 3]) -> f32 {
@@ -158,9 +165,14 @@ impl LiveEpisode {
 
     /// Runs as many control steps as `dt_s` of (already speed-scaled) time holds.
     /// Returns the number of steps taken.
-    pub fn advance(&mut self, dt_s: f64, pilot: Pilot, keyboard_mps: [f32; 3]) -> Result<u32, String> {
+    pub fn advance(
+        &mut self,
+        dt_s: f64,
+        pilot: Pilot,
+        keyboard_mps: [f32; 3],
+    ) -> Result<u32, String> {
         self.last_pilot = pilot;
-        if self.done || !(dt_s > 0.0) {
+        if self.done || dt_s.is_nan() || dt_s <= 0.0 {
             return Ok(0);
         }
         let control_dt_s = f64::from(self.env.control_dt_s());
@@ -186,7 +198,8 @@ impl LiveEpisode {
 
     fn step(&mut self, action: Action) -> Result<(), String> {
         let result = self.env.step(action).map_err(|e| e.to_string())?;
-        self.actions.push([action.vx_mps, action.vy_mps, action.vz_mps]);
+        self.actions
+            .push([action.vx_mps, action.vy_mps, action.vz_mps]);
         self.observation = result.observation;
         self.last_reward = result.reward;
         self.return_sum += f64::from(result.reward);
@@ -226,7 +239,9 @@ impl LiveEpisode {
             return_sum: self.return_sum,
             done: self.done,
             outcome: self.outcome,
-            success: self.done.then(|| self.outcome.is_some_and(|o| o.is_success())),
+            success: self
+                .done
+                .then(|| self.outcome.is_some_and(|o| o.is_success())),
             uav: i.uav,
             ugv: i.ugv,
             uav_speed_mps: norm3(i.uav.velocity_mps),
@@ -267,8 +282,15 @@ fn start_info(config: &SimConfig, obs: &Observation) -> StepInfo {
     let [dx, dy, dz, ..] = obs.values;
     let lp_top_z_m = config.ugv.lp_top_z_m();
     StepInfo {
-        uav: BodyState { position_m: [dx, dy, lp_top_z_m + dz], rotation_xyzw: [0.0, 0.0, 0.0, 1.0], ..Default::default() },
-        ugv: BodyState { rotation_xyzw: [0.0, 0.0, 0.0, 1.0], ..Default::default() },
+        uav: BodyState {
+            position_m: [dx, dy, lp_top_z_m + dz],
+            rotation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            ..Default::default()
+        },
+        ugv: BodyState {
+            rotation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            ..Default::default()
+        },
         lp_center_m: [0.0, 0.0, lp_top_z_m],
         ..Default::default()
     }
@@ -362,13 +384,19 @@ mod tests {
         ep.advance(dt, Pilot::Keyboard, [0.0; 3]).unwrap();
         let after = ep.info().uav.position_m;
         for k in 0..3 {
-            assert!((start[k] - after[k]).abs() < 0.1, "axis {k}: {start:?} vs {after:?}");
+            assert!(
+                (start[k] - after[k]).abs() < 0.1,
+                "axis {k}: {start:?} vs {after:?}"
+            );
         }
     }
 
     #[test]
     fn invalid_config_is_an_error_not_a_panic() {
-        let cfg = SimConfig { control_hz: 0.0, ..SimConfig::default() };
+        let cfg = SimConfig {
+            control_hz: 0.0,
+            ..SimConfig::default()
+        };
         assert!(LiveEpisode::new(cfg, 0).is_err());
     }
 

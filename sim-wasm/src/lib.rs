@@ -1,17 +1,22 @@
 //! The browser face of the simulator, and the only crate that knows wasm-bindgen:
 //! the golden hash (to prove wasm32 == native), a step-rate benchmark, and
-//! [`LiveView`], which flies an episode in real time and draws it with three-d into
+//! `LiveView` (wasm32 only), which flies an episode in real time and draws it with three-d into
 //! a page's canvas. The page's JavaScript owns the animation loop.
 
 #[cfg(target_arch = "wasm32")]
 mod canvas;
 mod episode;
+#[cfg(target_arch = "wasm32")]
+mod live_view;
+#[cfg(target_arch = "wasm32")]
 mod scene;
 
 use landing_sim::SimConfig;
 use wasm_bindgen::prelude::*;
 
 pub use episode::{Hud, LiveEpisode, Pilot};
+#[cfg(target_arch = "wasm32")]
+pub use live_view::LiveView;
 
 /// The golden episode's trajectory hash (hex); equal to the native build's by design.
 #[wasm_bindgen]
@@ -41,121 +46,27 @@ fn scenario_config(name: &str) -> Result<SimConfig, String> {
                 .strip_prefix("speed-")
                 .and_then(|s| s.parse::<f32>().ok())
                 .filter(|v| v.is_finite() && *v >= 0.0)
-                .ok_or_else(|| format!("unknown scenario `{name}`: expected `a`, `b` or `speed-<m/s>`"))?;
+                .ok_or_else(|| {
+                    format!("unknown scenario `{name}`: expected `a`, `b` or `speed-<m/s>`")
+                })?;
             Ok(SimConfig::test_speed(speed))
         }
     }
 }
 
-/// A millisecond clock: `performance.now()` where there is one, else `Date.now()`.
+/// A millisecond clock: `performance.now()` where there is one (browsers, node), else `Date.now()`.
 fn now_ms() -> f64 {
-    let performance = js_sys::Reflect::get(&js_sys::global(), &JsValue::from_str("performance")).ok();
-    match performance.and_then(|p| p.dyn_into::<web_sys::Performance>().ok()) {
-        Some(p) => p.now(),
-        None => js_sys::Date::now(),
-    }
-}
-
-#[cfg_attr(not(target_arch = "wasm32"), allow(dead_code))]
-fn parse_config(json: &str) -> Result<SimConfig, JsError> {
-    SimConfig::from_json(json).map_err(|e| JsError::new(&e.to_string()))
-}
-
-#[cfg_attr(not(target_arch = "wasm32"), allow(dead_code))]
-fn scene_geometry(config: &SimConfig) -> scene::SceneGeometry {
-    let u = &config.ugv;
-    let c = &config.camera;
-    scene::SceneGeometry {
-        chassis_length_m: u.chassis_length_m,
-        chassis_width_m: u.chassis_width_m,
-        chassis_height_m: u.chassis_height_m,
-        lp_length_m: u.lp_length_m,
-        lp_width_m: u.lp_width_m,
-        lp_thickness_m: u.lp_thickness_m,
-        safe_zone_fraction: u.safe_zone_fraction,
-        camera_half_angle_rad: c.fov_deg.to_radians() * 0.5,
-        camera_aspect: c.image_height_px as f32 / c.image_width_px.max(1) as f32,
-    }
-}
-
-/// A live episode drawn into a canvas (wasm32 only: it needs a browser's WebGL2).
-#[cfg(target_arch = "wasm32")]
-#[wasm_bindgen]
-pub struct LiveView {
-    canvas: canvas::CanvasContext,
-    scene: scene::Scene,
-    orbit: scene::ChaseOrbit,
-    episode: LiveEpisode,
-}
-
-#[cfg(target_arch = "wasm32")]
-#[wasm_bindgen]
-impl LiveView {
-    /// `config_json` is a serialised `SimConfig`; `"{}"` means the defaults.
-    #[wasm_bindgen(constructor)]
-    pub fn new(canvas_id: &str, config_json: &str) -> Result<LiveView, JsError> {
-        let config = parse_config(config_json)?;
-        let canvas = canvas::CanvasContext::from_canvas_id(canvas_id)?;
-        let scene = scene::Scene::new(&canvas.context, scene_geometry(&config));
-        let episode = LiveEpisode::new(config, 0).map_err(|e| JsError::new(&e))?;
-        Ok(LiveView { canvas, scene, orbit: scene::ChaseOrbit::default(), episode })
-    }
-
-    pub fn reset(&mut self, seed: u64) {
-        self.episode.reset(seed);
-        self.scene.forget_heading();
-    }
-
-    /// Replaces the configuration and restarts the episode with the same seed.
-    pub fn set_config(&mut self, config_json: &str) -> Result<(), JsError> {
-        let config = parse_config(config_json)?;
-        self.scene.set_geometry(scene_geometry(&config));
-        self.episode.set_config(config).map_err(|e| JsError::new(&e))?;
-        self.scene.forget_heading();
-        Ok(())
-    }
-
-    /// Steps the episode by `dt_s` of simulated time (the page scales real time by
-    /// its speed factor). `mode` is `baseline` or `keyboard`; the velocity
-    /// (world frame, m/s) is used only by `keyboard`. Returns the control steps run.
-    pub fn advance(&mut self, dt_s: f64, mode: &str, vx: f32, vy: f32, vz: f32) -> Result<u32, JsError> {
-        let pilot = Pilot::parse(mode).map_err(|e| JsError::new(&e))?;
-        self.episode.advance(dt_s, pilot, [vx, vy, vz]).map_err(|e| JsError::new(&e))
-    }
-
-    pub fn render(&mut self) {
-        let info = self.episode.info();
-        let frame = scene::SceneFrame {
-            uav_position_m: info.uav.position_m,
-            uav_rotation_xyzw: info.uav.rotation_xyzw,
-            ugv_position_m: info.ugv.position_m,
-            ugv_yaw_rad: info.ugv.yaw_rad,
-            uav_trail_m: self.episode.uav_trail_m(),
-            ugv_trail_m: self.episode.ugv_trail_m(),
-        };
-        let (width_px, height_px) = self.canvas.size_px();
-        self.scene.render(&frame, &self.orbit, width_px, height_px);
-    }
-
-    /// Mouse drag in CSS pixels: orbits the chase camera.
-    pub fn orbit(&mut self, dx_px: f32, dy_px: f32) {
-        self.orbit.drag(dx_px, dy_px);
-    }
-
-    /// Multiplies the chase distance (>1 zooms out).
-    pub fn zoom(&mut self, factor: f32) {
-        self.orbit.zoom_by(factor);
-    }
-
-    /// JSON of [`Hud`]: observation, reward, return, time, outcome (null until the end), speeds.
-    pub fn hud_json(&self) -> String {
-        self.episode.hud_json()
-    }
-
-    /// JSON with the config, seed and every action so far, enough to replay the episode.
-    pub fn episode_log_json(&self) -> String {
-        self.episode.episode_log_json()
-    }
+    let performance = js_sys::Reflect::get(&js_sys::global(), &JsValue::from_str("performance"))
+        .ok()
+        .filter(|p| p.is_object());
+    let now = performance.as_ref().and_then(|p| {
+        let f = js_sys::Reflect::get(p, &JsValue::from_str("now"))
+            .ok()?
+            .dyn_into::<js_sys::Function>()
+            .ok()?;
+        f.call0(p).ok()?.as_f64()
+    });
+    now.unwrap_or_else(js_sys::Date::now)
 }
 
 #[cfg(test)]
@@ -166,8 +77,14 @@ mod tests {
     fn scenario_names_map_to_configs() {
         assert_eq!(scenario_config("a").unwrap(), SimConfig::scenario_a());
         assert_eq!(scenario_config("b").unwrap(), SimConfig::scenario_b());
-        assert_eq!(scenario_config("speed-0.5").unwrap(), SimConfig::test_speed(0.5));
-        assert_eq!(scenario_config("speed-0").unwrap(), SimConfig::test_speed(0.0));
+        assert_eq!(
+            scenario_config("speed-0.5").unwrap(),
+            SimConfig::test_speed(0.5)
+        );
+        assert_eq!(
+            scenario_config("speed-0").unwrap(),
+            SimConfig::test_speed(0.0)
+        );
         assert!(scenario_config("speed--1").is_err());
         assert!(scenario_config("c").unwrap_err().contains("`c`"));
     }

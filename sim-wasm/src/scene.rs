@@ -44,7 +44,11 @@ pub struct ChaseOrbit {
 
 impl Default for ChaseOrbit {
     fn default() -> Self {
-        Self { yaw_offset_rad: 0.5, pitch_rad: 0.45, zoom: 1.0 }
+        Self {
+            yaw_offset_rad: 0.5,
+            pitch_rad: 0.45,
+            zoom: 1.0,
+        }
     }
 }
 
@@ -62,9 +66,11 @@ impl ChaseOrbit {
 }
 
 const GROUND_HALF_SIZE_M: f32 = 60.0;
+/// The grid stops short of the horizon, where thin lines only alias into moire.
+const GRID_HALF_SIZE_M: f32 = 20.0;
 const GRID_SPACING_M: f32 = 1.0;
 const LINE_RADIUS_M: f32 = 0.012;
-const TRAIL_RADIUS_M: f32 = 0.018;
+const TRAIL_RADIUS_M: f32 = 0.012;
 const UAV_ARM_M: f32 = 0.17;
 const UAV_ROTOR_RADIUS_M: f32 = 0.1;
 
@@ -73,10 +79,11 @@ pub struct Scene {
     camera: Camera,
     ambient: AmbientLight,
     sun: DirectionalLight,
-    ground: Gm<Mesh, PhysicalMaterial>,
+    ground: Gm<Mesh, ColorMaterial>,
     grid: Gm<InstancedMesh, ColorMaterial>,
     ugv_chassis: Gm<Mesh, PhysicalMaterial>,
     ugv_wheels: Gm<InstancedMesh, PhysicalMaterial>,
+    ugv_wheel_caps: Gm<InstancedMesh, PhysicalMaterial>,
     landing_pad: Gm<Mesh, PhysicalMaterial>,
     safe_zone: Gm<InstancedMesh, ColorMaterial>,
     uav_body: Gm<Mesh, PhysicalMaterial>,
@@ -103,17 +110,29 @@ fn vec3_of(p: [f32; 3]) -> Vec3 {
 fn lit(context: &Context, albedo: Srgba, roughness: f32, metallic: f32) -> PhysicalMaterial {
     PhysicalMaterial::new_opaque(
         context,
-        &CpuMaterial { albedo, roughness, metallic, ..Default::default() },
+        &CpuMaterial {
+            albedo,
+            roughness,
+            metallic,
+            ..Default::default()
+        },
     )
 }
 
 fn unlit(context: &Context, color: Srgba) -> ColorMaterial {
-    ColorMaterial::new_opaque(context, &CpuMaterial { albedo: color, ..Default::default() })
+    ColorMaterial::new_opaque(
+        context,
+        &CpuMaterial {
+            albedo: color,
+            ..Default::default()
+        },
+    )
 }
 
 /// A box centred at `center` with the given full sizes, in a unit cube's frame.
 fn box_transform(center: Vec3, size: Vec3) -> Mat4 {
-    Mat4::from_translation(center) * Mat4::from_nonuniform_scale(size.x / 2.0, size.y / 2.0, size.z / 2.0)
+    Mat4::from_translation(center)
+        * Mat4::from_nonuniform_scale(size.x / 2.0, size.y / 2.0, size.z / 2.0)
 }
 
 /// The transform that turns three-d's unit cylinder (x in [0,1], radius 1) into a rod
@@ -130,15 +149,20 @@ fn segment_transform(a: Vec3, b: Vec3, radius_m: f32) -> Mat4 {
 
 fn rods(segments: &[(Vec3, Vec3)], radius_m: f32) -> Instances {
     Instances {
-        transformations: segments.iter().map(|&(a, b)| segment_transform(a, b, radius_m)).collect(),
+        transformations: segments
+            .iter()
+            .map(|&(a, b)| segment_transform(a, b, radius_m))
+            .collect(),
         ..Default::default()
     }
 }
 
 /// Rods joining consecutive points of a trail.
 fn strip(points: &[[f32; 3]], radius_m: f32) -> Instances {
-    let segments: Vec<(Vec3, Vec3)> =
-        points.windows(2).map(|w| (vec3_of(w[0]), vec3_of(w[1]))).collect();
+    let segments: Vec<(Vec3, Vec3)> = points
+        .windows(2)
+        .map(|w| (vec3_of(w[0]), vec3_of(w[1])))
+        .collect();
     rods(&segments, radius_m)
 }
 
@@ -154,12 +178,13 @@ fn rectangle(half_x: f32, half_y: f32, z: f32) -> Vec<(Vec3, Vec3)> {
 }
 
 fn grid_lines() -> Vec<(Vec3, Vec3)> {
-    let n = (GROUND_HALF_SIZE_M / GRID_SPACING_M) as i32;
+    let n = (GRID_HALF_SIZE_M / GRID_SPACING_M) as i32;
+    let h = GRID_HALF_SIZE_M;
     let mut lines = Vec::new();
     for i in -n..=n {
         let c = i as f32 * GRID_SPACING_M;
-        lines.push((vec3(c, -GROUND_HALF_SIZE_M, 0.002), vec3(c, GROUND_HALF_SIZE_M, 0.002)));
-        lines.push((vec3(-GROUND_HALF_SIZE_M, c, 0.002), vec3(GROUND_HALF_SIZE_M, c, 0.002)));
+        lines.push((vec3(c, -h, 0.002), vec3(c, h, 0.002)));
+        lines.push((vec3(-h, c, 0.002), vec3(h, c, 0.002)));
     }
     lines
 }
@@ -178,14 +203,20 @@ impl Scene {
         let ambient = AmbientLight::new(context, 0.45, Srgba::WHITE);
         let sun = DirectionalLight::new(context, 2.2, Srgba::WHITE, vec3(-0.4, 0.3, -1.0));
 
+        // Unlit: a flat plane under a directional light is one colour anyway, and the
+        // ground covers most pixels, where a PBR shader is the frame's main cost.
         let mut ground = Gm::new(
             Mesh::new(context, &CpuMesh::square()),
-            lit(context, Srgba::new(120, 138, 112, 255), 0.95, 0.0),
+            unlit(context, Srgba::new(150, 170, 140, 255)),
         );
         ground.set_transformation(Mat4::from_scale(GROUND_HALF_SIZE_M));
 
         let grid = Gm::new(
-            InstancedMesh::new(context, &rods(&grid_lines(), LINE_RADIUS_M), &CpuMesh::cylinder(4)),
+            InstancedMesh::new(
+                context,
+                &rods(&grid_lines(), LINE_RADIUS_M),
+                &CpuMesh::cylinder(4),
+            ),
             unlit(context, Srgba::new(88, 102, 84, 255)),
         );
 
@@ -196,6 +227,10 @@ impl Scene {
         let ugv_wheels = Gm::new(
             InstancedMesh::new(context, &Instances::default(), &CpuMesh::cylinder(16)),
             lit(context, Srgba::new(30, 30, 30, 255), 0.9, 0.0),
+        );
+        let ugv_wheel_caps = Gm::new(
+            InstancedMesh::new(context, &Instances::default(), &CpuMesh::circle(16)),
+            lit(context, Srgba::new(45, 45, 45, 255), 0.9, 0.0),
         );
         let landing_pad = Gm::new(
             Mesh::new(context, &CpuMesh::cube()),
@@ -241,6 +276,7 @@ impl Scene {
             grid,
             ugv_chassis,
             ugv_wheels,
+            ugv_wheel_caps,
             landing_pad,
             safe_zone,
             uav_body,
@@ -267,17 +303,40 @@ impl Scene {
         let mut wheels = Vec::new();
         for sx in [-1.0f32, 1.0] {
             for sy in [-1.0f32, 1.0] {
-                let centre = vec3(sx * half_l * 0.7, sy * (half_w + wheel_width_m / 2.0), wheel_radius_m);
+                let centre = vec3(
+                    sx * half_l * 0.7,
+                    sy * (half_w + wheel_width_m / 2.0),
+                    wheel_radius_m,
+                );
                 let a = centre - vec3(0.0, wheel_width_m / 2.0, 0.0);
                 let b = centre + vec3(0.0, wheel_width_m / 2.0, 0.0);
                 wheels.push((a, b));
             }
         }
-        self.ugv_wheels.set_instances(&rods(&wheels, wheel_radius_m));
+        self.ugv_wheels
+            .set_instances(&rods(&wheels, wheel_radius_m));
+        // Discs closing both ends of each wheel's tube (circles face +z; turn them to face y).
+        let caps: Vec<Mat4> = wheels
+            .iter()
+            .flat_map(|&(a, b)| [a, b])
+            .map(|c| {
+                Mat4::from_translation(c)
+                    * Mat4::from_angle_x(degrees(90.0))
+                    * Mat4::from_scale(wheel_radius_m)
+            })
+            .collect();
+        self.ugv_wheel_caps.set_instances(&Instances {
+            transformations: caps,
+            ..Default::default()
+        });
 
         let lp_top = self.lp_top_m();
         let f = g.safe_zone_fraction;
-        let outline = rectangle(g.lp_length_m * f / 2.0, g.lp_width_m * f / 2.0, lp_top + 0.004);
+        let outline = rectangle(
+            g.lp_length_m * f / 2.0,
+            g.lp_width_m * f / 2.0,
+            lp_top + 0.004,
+        );
         self.safe_zone.set_instances(&rods(&outline, 0.012));
 
         let arms: Vec<(Vec3, Vec3)> = [(1.0f32, 1.0f32), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
@@ -287,9 +346,15 @@ impl Scene {
         self.uav_arms.set_instances(&rods(&arms, 0.012));
         let rotors: Vec<Mat4> = arms
             .iter()
-            .map(|&(_, tip)| Mat4::from_translation(tip + vec3(0.0, 0.0, 0.03)) * Mat4::from_scale(UAV_ROTOR_RADIUS_M))
+            .map(|&(_, tip)| {
+                Mat4::from_translation(tip + vec3(0.0, 0.0, 0.03))
+                    * Mat4::from_scale(UAV_ROTOR_RADIUS_M)
+            })
             .collect();
-        self.uav_rotors.set_instances(&Instances { transformations: rotors, ..Default::default() });
+        self.uav_rotors.set_instances(&Instances {
+            transformations: rotors,
+            ..Default::default()
+        });
     }
 
     /// Height of the landing pad's surface above the ground (as in `UgvGeometry::lp_top_z_m`).
@@ -302,13 +367,20 @@ impl Scene {
         self.chase_yaw_rad = None;
     }
 
-    pub fn render(&mut self, frame: &SceneFrame, orbit: &ChaseOrbit, width_px: u32, height_px: u32) {
+    pub fn render(
+        &mut self,
+        frame: &SceneFrame,
+        orbit: &ChaseOrbit,
+        width_px: u32,
+        height_px: u32,
+    ) {
         let g = self.geometry;
         let ugv_pos = vec3_of(frame.ugv_position_m);
         let uav_pos = vec3_of(frame.uav_position_m);
         let q = frame.uav_rotation_xyzw;
         let uav_rotation = Quat::new(q[3], q[0], q[1], q[2]);
-        let ugv_pose = Mat4::from_translation(vec3(ugv_pos.x, ugv_pos.y, 0.0)) * Mat4::from_angle_z(radians(frame.ugv_yaw_rad));
+        let ugv_pose = Mat4::from_translation(vec3(ugv_pos.x, ugv_pos.y, 0.0))
+            * Mat4::from_angle_z(radians(frame.ugv_yaw_rad));
         let uav_pose = Mat4::from_translation(uav_pos) * Mat4::from(uav_rotation);
 
         // The simulator's chassis is a box from the ground up; wheels are decoration
@@ -328,24 +400,57 @@ impl Scene {
                 ),
         );
         self.ugv_wheels.set_transformation(ugv_pose);
+        self.ugv_wheel_caps.set_transformation(ugv_pose);
         self.safe_zone.set_transformation(ugv_pose);
 
-        self.uav_body.set_transformation(uav_pose * box_transform(Vec3::zero(), vec3(0.16, 0.12, 0.06)));
+        self.uav_body
+            .set_transformation(uav_pose * box_transform(Vec3::zero(), vec3(0.16, 0.12, 0.06)));
         self.uav_arms.set_transformation(uav_pose);
         self.uav_rotors.set_transformation(uav_pose);
 
         if frame.uav_trail_m.len() != self.uav_trail_len {
             self.uav_trail_len = frame.uav_trail_m.len();
-            self.uav_trail.set_instances(&strip(frame.uav_trail_m, TRAIL_RADIUS_M));
+            self.uav_trail
+                .set_instances(&strip(frame.uav_trail_m, TRAIL_RADIUS_M));
         }
         if frame.ugv_trail_m.len() != self.ugv_trail_len {
             self.ugv_trail_len = frame.ugv_trail_m.len();
-            let lifted: Vec<[f32; 3]> = frame.ugv_trail_m.iter().map(|p| [p[0], p[1], 0.01]).collect();
-            self.ugv_trail.set_instances(&strip(&lifted, TRAIL_RADIUS_M));
+            let lifted: Vec<[f32; 3]> = frame
+                .ugv_trail_m
+                .iter()
+                .map(|p| [p[0], p[1], 0.01])
+                .collect();
+            self.ugv_trail
+                .set_instances(&strip(&lifted, TRAIL_RADIUS_M));
         }
-        self.frustum.set_instances(&rods(&frustum_edges(uav_pos, uav_rotation, g.camera_half_angle_rad, g.camera_aspect), 0.008));
+        self.frustum.set_instances(&rods(
+            &frustum_edges(
+                uav_pos,
+                uav_rotation,
+                g.camera_half_angle_rad,
+                g.camera_aspect,
+            ),
+            0.008,
+        ));
 
-        self.place_camera(uav_pos, ugv_pos, frame.ugv_yaw_rad, orbit, width_px, height_px);
+        // Ground and grid travel with the UGV in whole grid cells, so the grid looks
+        // fixed to the world however far the UGV drives.
+        let cell = |v: f32| (v / GRID_SPACING_M).round() * GRID_SPACING_M;
+        let ground_centre = vec3(cell(ugv_pos.x), cell(ugv_pos.y), 0.0);
+        self.ground.set_transformation(
+            Mat4::from_translation(ground_centre) * Mat4::from_scale(GROUND_HALF_SIZE_M),
+        );
+        self.grid
+            .set_transformation(Mat4::from_translation(ground_centre));
+
+        self.place_camera(
+            uav_pos,
+            ugv_pos,
+            frame.ugv_yaw_rad,
+            orbit,
+            width_px,
+            height_px,
+        );
 
         let screen = RenderTarget::screen(&self.context, width_px, height_px);
         screen.clear(ClearState::color_and_depth(0.70, 0.80, 0.90, 1.0, 1.0));
@@ -354,6 +459,7 @@ impl Scene {
             &self.grid,
             &self.ugv_chassis,
             &self.ugv_wheels,
+            &self.ugv_wheel_caps,
             &self.landing_pad,
             &self.safe_zone,
             &self.uav_body,
@@ -372,7 +478,15 @@ impl Scene {
 
     /// Chase camera: behind the UGV (following its smoothed heading), looking at a point
     /// between the UGV and the UAV, far enough back that both stay in view.
-    fn place_camera(&mut self, uav: Vec3, ugv: Vec3, ugv_yaw_rad: f32, orbit: &ChaseOrbit, width_px: u32, height_px: u32) {
+    fn place_camera(
+        &mut self,
+        uav: Vec3,
+        ugv: Vec3,
+        ugv_yaw_rad: f32,
+        orbit: &ChaseOrbit,
+        width_px: u32,
+        height_px: u32,
+    ) {
         let yaw = match self.chase_yaw_rad {
             None => ugv_yaw_rad,
             Some(prev) => {
@@ -397,29 +511,48 @@ impl Scene {
             orbit.pitch_rad.cos() * azimuth.sin(),
             orbit.pitch_rad.sin(),
         ) * distance;
-        self.camera.set_viewport(Viewport::new_at_origo(width_px.max(1), height_px.max(1)));
-        self.camera.set_view(target + offset, target, Vec3::unit_z());
+        self.camera
+            .set_viewport(Viewport::new_at_origo(width_px.max(1), height_px.max(1)));
+        self.camera
+            .set_view(target + offset, target, Vec3::unit_z());
     }
 }
 
 /// The edges of the downward camera's view pyramid: four rays from the UAV to where
 /// they meet the ground (or 30 m out when they point above the horizon), and the
 /// footprint joining those points.
-fn frustum_edges(apex: Vec3, rotation: Quat, half_angle_rad: f32, aspect: f32) -> Vec<(Vec3, Vec3)> {
+fn frustum_edges(
+    apex: Vec3,
+    rotation: Quat,
+    half_angle_rad: f32,
+    aspect: f32,
+) -> Vec<(Vec3, Vec3)> {
     let tx = half_angle_rad.tan();
     let ty = tx * aspect;
-    let corners_body = [vec3(tx, ty, -1.0), vec3(tx, -ty, -1.0), vec3(-tx, -ty, -1.0), vec3(-tx, ty, -1.0)];
+    let corners_body = [
+        vec3(tx, ty, -1.0),
+        vec3(tx, -ty, -1.0),
+        vec3(-tx, -ty, -1.0),
+        vec3(-tx, ty, -1.0),
+    ];
     let ends: Vec<Vec3> = corners_body
         .iter()
         .map(|&c| {
             let dir = rotation.rotate_vector(c).normalize();
-            let reach = if dir.z < -1e-3 { (apex.z / -dir.z).min(30.0) } else { 30.0 };
+            let reach = if dir.z < -1e-3 {
+                (apex.z / -dir.z).min(30.0)
+            } else {
+                30.0
+            };
             apex + dir * reach.max(0.0)
         })
         .collect();
     let mut edges: Vec<(Vec3, Vec3)> = ends.iter().map(|&e| (apex, e)).collect();
     for i in 0..4 {
-        edges.push((ends[i] + vec3(0.0, 0.0, 0.01), ends[(i + 1) % 4] + vec3(0.0, 0.0, 0.01)));
+        edges.push((
+            ends[i] + vec3(0.0, 0.0, 0.01),
+            ends[(i + 1) % 4] + vec3(0.0, 0.0, 0.01),
+        ));
     }
     edges
 }

@@ -59,6 +59,10 @@ impl PdLander {
     pub fn new(cfg: PdConfig) -> Self {
         Self { cfg, ..Self::default() }
     }
+    /// The default gains, integrating at the env's control period.
+    pub fn for_env(env: &crate::LandingEnv) -> Self {
+        Self::new(PdConfig { dt_s: env.control_dt_s(), ..PdConfig::default() })
+    }
 }
 
 impl Controller for PdLander {
@@ -76,8 +80,8 @@ impl Controller for PdLander {
         let raw = [self.last_command_mps[0] - dvx, self.last_command_mps[1] - dvy];
         if self.started {
             let k = c.dt_s / (c.ff_tau_s + c.dt_s);
-            for i in 0..2 {
-                self.ugv_velocity_estimate_mps[i] += (raw[i] - self.ugv_velocity_estimate_mps[i]) * k;
+            for (est, raw) in self.ugv_velocity_estimate_mps.iter_mut().zip(raw) {
+                *est += (raw - *est) * k;
             }
         } else {
             self.started = true;

@@ -320,7 +320,15 @@ impl LandingEnv {
         };
         let terms = self.reward.step(rc, d, truth.horizontal_speed_mps(), terminal);
         self.done = outcome.is_some();
-        let info = self.info(command, truth, terms, outcome);
+        let mut info = self.build_info(command, truth, terms, outcome);
+        let h = &mut self.hasher;
+        h.write_f32s(&info.uav.position_m);
+        h.write_f32s(&info.uav.velocity_mps);
+        h.write_f32s(&info.uav.rotation_xyzw);
+        h.write_f32s(&info.ugv.position_m[..2]);
+        h.write_f32(info.ugv.yaw_rad);
+        h.write_f32(terms.total);
+        info.state_hash = h.hex();
         let observation = self.perception.observe(&truth, &self.cfg.reward);
         Ok(StepResult {
             observation,
@@ -368,7 +376,14 @@ impl LandingEnv {
         [c * dx + s * dy, -s * dx + c * dy]
     }
 
-    fn info(&mut self, command: Vector, truth: RelativeState, terms: RewardTerms, outcome: Option<Outcome>) -> StepInfo {
+    /// The true state now, e.g. right after `reset` (no action, no reward yet).
+    pub fn info(&self) -> StepInfo {
+        let mut info = self.build_info(Vector::ZERO, self.relative_state(), RewardTerms::default(), None);
+        info.state_hash = self.hasher.hex();
+        info
+    }
+
+    fn build_info(&self, command: Vector, truth: RelativeState, terms: RewardTerms, outcome: Option<Outcome>) -> StepInfo {
         let uav = body_state(self.world.uav());
         let u: UgvPlanarState = *self.ugv.state();
         let (vx, vy) = u.velocity_mps();
@@ -379,13 +394,6 @@ impl LandingEnv {
             rotation_xyzw: [0.0, 0.0, fmath::sin(half_yaw), fmath::cos(half_yaw)],
             yaw_rad: u.yaw_rad,
         };
-        let h = &mut self.hasher;
-        h.write_f32s(&uav.position_m);
-        h.write_f32s(&uav.velocity_mps);
-        h.write_f32s(&uav.rotation_xyzw);
-        h.write_f32s(&ugv.position_m[..2]);
-        h.write_f32(u.yaw_rad);
-        h.write_f32(terms.total);
         let landed_somewhere = matches!(outcome, Some(o) if o != Outcome::Lost && o != Outcome::Timeout);
         StepInfo {
             t_s: self.t_s,
@@ -403,7 +411,7 @@ impl LandingEnv {
             motor_thrusts_n: self.fc.motor_thrusts_n(),
             landing_point_lp_m: landed_somewhere.then(|| self.landing_point_lp()),
             outcome,
-            state_hash: self.hasher.hex(),
+            state_hash: String::new(),
         }
     }
 }

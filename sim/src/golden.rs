@@ -13,7 +13,8 @@ pub fn golden_episode_hash(seed: u64) -> String {
     let configs = [SimConfig::scenario_b(), SimConfig { ending: Ending::Contact, ..SimConfig::test_speed(0.5) }];
     for cfg in configs {
         let mut env = LandingEnv::new(cfg).expect("default configs are valid");
-        let ep = run_episode(&mut env, &mut PdLander::default(), seed, false);
+        let mut pd = PdLander::for_env(&env);
+        let ep = run_episode(&mut env, &mut pd, seed, false);
         for b in ep.final_state_hash.bytes() {
             h.write_u32(b as u32);
         }

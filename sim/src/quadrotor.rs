@@ -87,7 +87,8 @@ impl QuadrotorParams {
         }
         check_range("uav.arm_length_m", self.arm_length_m, 0.02, 5.0)?;
         let hover_per_motor = self.mass_kg * GRAVITY_MPS2 / 4.0;
-        if !(self.max_thrust_per_motor_n > hover_per_motor * 1.1) {
+        // written so that NaN fails too
+        if self.max_thrust_per_motor_n.is_nan() || self.max_thrust_per_motor_n <= hover_per_motor * 1.1 {
             return Err(ConfigError::new(
                 "uav.max_thrust_per_motor_n",
                 format!("must exceed 1.1x the hover thrust per motor ({hover_per_motor:.2} N)"),
