@@ -22,6 +22,7 @@ impl CheckpointKind {
 }
 
 #[derive(Clone, Debug, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CheckpointMeta {
     pub id: i64,
     pub run_id: i64,

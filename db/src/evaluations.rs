@@ -6,12 +6,15 @@ use crate::runs::RunStatus;
 use crate::{Db, DbError, DbResult};
 
 #[derive(Clone, Debug, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct EvaluationRow {
     pub id: i64,
     pub run_id: Option<i64>,
     pub checkpoint_id: Option<i64>,
     pub status: RunStatus,
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub settings: serde_json::Value,
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<Object>))]
     pub report: Option<serde_json::Value>,
     pub error: Option<String>,
     pub created_at: String,

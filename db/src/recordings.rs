@@ -18,13 +18,16 @@ pub struct NewRecording {
 }
 
 #[derive(Clone, Debug, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RecordingRow {
     pub id: String,
     pub run_id: Option<i64>,
     pub kind: String,
     pub seed: u64,
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub sim_config: serde_json::Value,
     pub policy_checkpoint_id: Option<i64>,
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub actions: serde_json::Value,
     pub final_state_hash: String,
     pub outcome: Option<String>,
@@ -32,6 +35,7 @@ pub struct RecordingRow {
 }
 
 #[derive(Clone, Debug, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct AdviceRow {
     pub id: i64,
     pub run_id: i64,

@@ -6,6 +6,7 @@ use sqlx::Row;
 use crate::{Db, DbError, DbResult};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum RunStatus {
     Queued,
@@ -56,12 +57,14 @@ pub struct NewRun {
 }
 
 #[derive(Clone, Debug, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RunRow {
     pub id: i64,
     pub name: String,
     pub algo: String,
     pub scenario: String,
     pub seed: u64,
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub config: serde_json::Value,
     pub status: RunStatus,
     pub episodes_total: u32,
@@ -86,10 +89,12 @@ pub struct RunFilter {
 }
 
 #[derive(Clone, Debug, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct EpisodeRow {
     pub episode_idx: u32,
     pub episode_return: f64,
     pub success: bool,
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub metrics: serde_json::Value,
 }
 

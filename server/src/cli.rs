@@ -20,6 +20,8 @@ pub enum Command {
     Evaluate(EvaluateArgs),
     /// Print performance figures (run in release mode).
     Bench(BenchArgs),
+    /// Train a landing policy (TD3, TD3+ACOACH, MCTD3 or LCS) on the simulator.
+    Train(TrainArgs),
 }
 
 #[derive(Args, Debug)]
@@ -33,6 +35,18 @@ pub struct ServeArgs {
     /// Directory with the dashboard (index.html, pkg/ with the wasm build).
     #[arg(long, default_value = "web")]
     pub web_dir: PathBuf,
+    /// The SQLite database file (created if missing).
+    #[arg(long, default_value = "data/landing-lab.db")]
+    pub db: PathBuf,
+    /// When set, every mutating request needs `Authorization: Bearer <token>`.
+    #[arg(long, env = "LANDING_LAB_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Jobs (training runs, evaluations) running at once; default: one per core.
+    #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+    pub max_jobs: usize,
+    /// Save the trainer state (to resume after a restart) every this many episodes.
+    #[arg(long, default_value_t = 10)]
+    pub checkpoint_every: u32,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -53,6 +67,9 @@ pub enum EndingArg {
 pub struct EvaluateArgs {
     #[arg(long, value_enum, default_value = "pd")]
     pub controller: ControllerKind,
+    /// A policy checkpoint written by `train` (evaluated instead of --controller).
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
     /// Comma-separated constant UGV speeds in m/s.
     #[arg(long, default_value = "0,0.2,0.5,1.0", conflicts_with = "trajectory")]
     pub speeds: String,
@@ -91,4 +108,61 @@ pub enum BenchWhat {
         #[arg(long, default_value_t = 200_000)]
         steps: u32,
     },
+    /// TD3 gradient updates per second (batch 16, 32, 256) and a full training run's wall time.
+    Learn {
+        /// Updates timed per batch size.
+        #[arg(long, default_value_t = 2000)]
+        updates: u32,
+        /// Episodes of the timed `lcs` run on scenario B (0 skips it).
+        #[arg(long, default_value_t = 400)]
+        episodes: usize,
+    },
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum AlgoArg {
+    Td3,
+    Td3Acoach,
+    Mctd3,
+    Lcs,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ScenarioArg {
+    A,
+    B,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ObservationArg {
+    /// The paper's 6-D state.
+    Paper,
+    /// The 6-D state plus the previous action (9-D).
+    PreviousAction,
+}
+
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    #[arg(long, value_enum, default_value = "lcs")]
+    pub algo: AlgoArg,
+    #[arg(long, value_enum, default_value = "b")]
+    pub scenario: ScenarioArg,
+    #[arg(long, default_value_t = 400)]
+    pub episodes: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory: config.json, metrics.jsonl, policy.llp (and state.bin with --save-state).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// A TrainConfig JSON file to start from; --algo/--scenario/--episodes/--seed override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    #[arg(long, value_enum)]
+    pub observation: Option<ObservationArg>,
+    /// Also write the full trainer state (to resume or inspect).
+    #[arg(long)]
+    pub save_state: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }

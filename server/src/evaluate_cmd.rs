@@ -53,8 +53,18 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
     };
     let settings = EvalSettings { conditions, trials: args.trials, seed: args.seed };
     let started = std::time::Instant::now();
-    let report = match args.controller {
-        ControllerKind::Pd => evaluate(&base, &mut PdLander::default(), "pd", &settings)?,
+    let report = match (&args.policy, args.controller) {
+        (Some(path), _) => {
+            let bytes = std::fs::read(path).with_context(|| format!("cannot read policy {}", path.display()))?;
+            let mut policy = landing_learn::PolicyController::from_checkpoint(&bytes).with_context(|| format!("policy {}", path.display()))?;
+            let h = policy.header();
+            let name = format!("{} (seed {}, {} episodes, {} observation)", h.algo, h.seed, h.episodes, h.net.observation.as_str());
+            evaluate(&base, &mut policy, &name, &settings)?
+        }
+        (None, ControllerKind::Pd) => {
+            let mut pd = PdLander::new(landing_sim::baseline::PdConfig { dt_s: 1.0 / base.control_hz, ..Default::default() });
+            evaluate(&base, &mut pd, "pd", &settings)?
+        }
     };
     print_table(&report);
     eprintln!("({} episodes in {:.1} s)", report.speeds.iter().map(|s| s.trials).sum::<u32>(), started.elapsed().as_secs_f64());
@@ -86,4 +96,48 @@ fn print_table(r: &EvalReport) {
         );
     }
     println!("mean success rate {:.1}%", 100.0 * r.mean_success_rate);
+    print_precision(r);
+}
+
+fn ms(m: &Option<landing_sim::evaluate::MeanStd>, scale: f64) -> String {
+    m.map_or("-".into(), |m| format!("{:.1} +- {:.1}", m.mean * scale, m.std * scale))
+}
+
+/// Table IV (landing points) and Table V (trajectory errors of 10 successful landings), per condition.
+fn print_precision(r: &EvalReport) {
+    println!("landing points (Table IV), cm: {:>10} {:>16} {:>16} {:>9} {:>7} {:>6}", "speed", "|x|", "|y|", "distance", "sigma", "safe");
+    for s in &r.speeds {
+        let lp = &s.landing_points;
+        let speed = s.speed_mps.map_or(s.condition.clone(), |v| format!("{v:.2}"));
+        println!(
+            "{:>41} {:>16} {:>16} {:>9} {:>7} {:>6}",
+            speed,
+            ms(&lp.abs_x_m, 100.0),
+            ms(&lp.abs_y_m, 100.0),
+            opt(lp.mean_distance_m, 100.0, 1),
+            opt(lp.sigma_m, 100.0, 1),
+            lp.safe_landings
+        );
+    }
+    println!("trajectory errors (Table V), cm and cm/s: {:>6} {:>3} {:>14} {:>14} {:>14} {:>14} {:>14} {:>14}", "speed", "n", "|dx|", "|dy|", "distance", "|dvx|", "|dvy|", "speed");
+    for s in &r.speeds {
+        let speed = s.speed_mps.map_or(s.condition.clone(), |v| format!("{v:.2}"));
+        match &s.trajectory_errors {
+            None => println!("{speed:>48}   - (no successful landing)"),
+            Some(t) => {
+                let f = |m: &landing_sim::evaluate::MeanStd| format!("{:.1} +- {:.1}", m.mean * 100.0, m.std * 100.0);
+                println!(
+                    "{:>48} {:>3} {:>14} {:>14} {:>14} {:>14} {:>14} {:>14}",
+                    speed,
+                    t.episodes,
+                    f(&t.abs_dx_m),
+                    f(&t.abs_dy_m),
+                    f(&t.distance_m),
+                    f(&t.abs_dvx_mps),
+                    f(&t.abs_dvy_mps),
+                    f(&t.speed_mps)
+                );
+            }
+        }
+    }
 }

@@ -2,10 +2,15 @@
 //! argument structs of [`cli`]; each subcommand module validates them and calls
 //! into `landing-sim` (and later the learning and storage crates).
 
+mod api;
+mod app;
 mod bench;
+mod bench_learn;
 mod cli;
 mod evaluate_cmd;
+mod jobs;
 mod serve;
+mod train_cmd;
 
 use clap::Parser;
 
@@ -15,6 +20,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Serve(a) => serve::run(a),
         cli::Command::Evaluate(a) => evaluate_cmd::run(a),
         cli::Command::Bench(a) => bench::run(a),
+        cli::Command::Train(a) => train_cmd::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,417 @@
+//! The training configuration: one struct per subsystem, with the paper's
+//! values (Table II, VI-B) as defaults and the source of each in a comment.
+//!
+//! # The paper's inconsistencies, and what we chose
+//! - **Discount factor**: Table II lists gamma = 5e-3, the same value as tau; a
+//!   discount that small makes the critic a one-step reward model and cannot
+//!   propagate the terminal landing reward back over a ~7 s (140-step) episode.
+//!   It is read as a copy error; we use TD3's 0.99 (Fujimoto et al. 2018).
+//! - **Batch and updates**: Table II says N_batch = 16 and N_update = 100; VI-B
+//!   says a batch of 32 with 10 iterations "whenever the UAV landed". 10 updates
+//!   per episode is 4,000 updates in 400 episodes, too few to learn anything from
+//!   scratch in our simulator, so we keep Table II's N_update = 100 updates per
+//!   episode and VI-B's batch of 32, and add `updates_per_step` (updates per
+//!   environment step of the finished episode) on top; see [`Td3Config`].
+//! - **Learning rates**: Table II's actor rate of 1e-4 and critic-1 rate of 1e-4
+//!   are replaced by 1e-5 and 1e-3 after measurement (see [`Td3Config::actor_lr`]).
+//! - **Exploration noise** N(0, 0.2) (Table II N_t, VI-B) is applied in the
+//!   policy's normalised action space [-1, 1]^3, i.e. 0.4 m/s horizontally.
+
+use landing_sim::SimConfig;
+use serde::{Deserialize, Serialize};
+
+/// An invalid training configuration value, named by its dotted path (`td3.batch_size`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid training config field `{field}`: {message}")]
+pub struct ConfigError {
+    pub field: String,
+    pub message: String,
+}
+
+impl ConfigError {
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self { field: field.into(), message: message.into() }
+    }
+}
+
+fn check_f(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    if !v.is_finite() || v < lo || v > hi {
+        return Err(ConfigError::new(field, format!("must be within [{lo}, {hi}], got {v}")));
+    }
+    Ok(())
+}
+
+fn check_u(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
+    if v < lo || v > hi {
+        return Err(ConfigError::new(field, format!("must be within [{lo}, {hi}], got {v}")));
+    }
+    Ok(())
+}
+
+/// The four training algorithms of VI-B.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algo {
+    /// Plain TD3 (II-A) with a uniform replay buffer.
+    Td3,
+    /// TD3 with ACOACH (V-B) during the advised episodes.
+    Td3Acoach,
+    /// MCTD3 (V-A): PER, the mandatory-sampling buffer B_v and the TD-error discriminator.
+    Mctd3,
+    /// The Landing Control System: MCTD3 + ACOACH.
+    #[default]
+    Lcs,
+}
+
+impl Algo {
+    pub fn uses_mctd3(self) -> bool {
+        matches!(self, Algo::Mctd3 | Algo::Lcs)
+    }
+    pub fn uses_acoach(self) -> bool {
+        matches!(self, Algo::Td3Acoach | Algo::Lcs)
+    }
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Algo::Td3 => "td3",
+            Algo::Td3Acoach => "td3-acoach",
+            Algo::Mctd3 => "mctd3",
+            Algo::Lcs => "lcs",
+        }
+    }
+    pub fn parse(text: &str) -> Option<Self> {
+        [Algo::Td3, Algo::Td3Acoach, Algo::Mctd3, Algo::Lcs].into_iter().find(|a| a.as_str() == text)
+    }
+}
+
+/// Training scenario of VI-B.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Scenario {
+    /// Straight line at 0.2 m/s.
+    A,
+    /// Curved, speed changing in [0.2, 0.8] m/s.
+    #[default]
+    B,
+}
+
+impl Scenario {
+    pub fn sim_config(self) -> SimConfig {
+        match self {
+            Scenario::A => SimConfig::scenario_a(),
+            Scenario::B => SimConfig::scenario_b(),
+        }
+    }
+}
+
+/// What the networks see besides the paper's 6-D state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ObservationMode {
+    /// The paper's 6-D state (III-1) only: actor 6-150-75-3, critics 9-200-150-1 (Table I).
+    Paper,
+    /// The 6-D state plus the previous executed action (normalised): 9-D. The
+    /// state has no memory of the UGV's speed, so a memoryless policy following a
+    /// 1 m/s UGV must hold a position offset; the previous command gives it the
+    /// feed-forward the PD baseline computes internally. Actor 9-150-75-3, critics 12-200-150-1.
+    #[default]
+    PreviousAction,
+}
+
+impl ObservationMode {
+    pub fn input_dim(self) -> usize {
+        match self {
+            ObservationMode::Paper => 6,
+            ObservationMode::PreviousAction => 9,
+        }
+    }
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ObservationMode::Paper => "paper",
+            ObservationMode::PreviousAction => "previous_action",
+        }
+    }
+}
+
+/// Network sizes (Table I) and TD3 (II-A, Table II, VI-B).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Td3Config {
+    /// Actor hidden layers: Table I, 150 and 75.
+    pub actor_hidden: [usize; 2],
+    /// Critic hidden layers: Table I, 200 and 150.
+    pub critic_hidden: [usize; 2],
+    /// Discount: TD3's 0.99 (Table II's 5e-3 is read as a copy of tau, see the module docs).
+    pub gamma: f64,
+    /// Soft-update rate of eq. 6: Table II, 5e-3.
+    pub tau: f64,
+    /// Actor learning rate. Table II alpha is 1e-4; we use 1e-5 (measured: with
+    /// 1e-4 the policy gradient of a still-untrained critic erases what ACOACH taught
+    /// within 2-5 episodes after the advice stops, and every run collapses to
+    /// diving off-centre or flying away; with 1e-5 the LCS keeps landing).
+    pub actor_lr: f64,
+    /// Critic 1 learning rate. Table II alpha_1 is 1e-4 and alpha_2 1e-3; we use 1e-3
+    /// for both (Q1 drives the actor, so it must be the better-trained one).
+    pub critic1_lr: f64,
+    /// Critic 2 learning rate: Table II alpha_2, 1e-3.
+    pub critic2_lr: f64,
+    /// Mini-batch: VI-B, 32 (Table II says 16).
+    pub batch_size: usize,
+    /// Updates after every episode: Table II N_update, 100.
+    pub updates_per_episode: usize,
+    /// Extra updates per environment step of the finished episode (0.5 doubles the
+    /// data reuse of a ~150-step episode). Ours, not the paper's.
+    pub updates_per_step: f64,
+    /// Policy (and target) update delay: Table II N_policy, 2.
+    pub policy_delay: usize,
+    /// Exploration noise std, normalised action units: Table II N_t / VI-B, 0.2.
+    pub exploration_std: f64,
+    /// Target policy smoothing noise std and clip: TD3's 0.2 and 0.5.
+    pub target_noise_std: f64,
+    pub target_noise_clip: f64,
+    /// Rewards are multiplied by this before the critics see them (ours: eq. 9's
+    /// +-200 terminal rewards make Q values of several hundred, which slows Adam's
+    /// critics; scaling changes no optimal policy).
+    pub reward_scale: f64,
+    /// Replay buffer B size: Table II N, 1.6e5.
+    pub buffer_size: usize,
+    /// Episodes with uniformly random actions before the policy acts (ours; 0 = none).
+    pub random_episodes: usize,
+    /// Transitions needed in B before updates start.
+    pub min_buffer: usize,
+}
+
+impl Default for Td3Config {
+    fn default() -> Self {
+        Self {
+            actor_hidden: [150, 75],
+            critic_hidden: [200, 150],
+            gamma: 0.99,
+            tau: 5e-3,
+            actor_lr: 1e-5,
+            critic1_lr: 1e-3,
+            critic2_lr: 1e-3,
+            batch_size: 32,
+            updates_per_episode: 100,
+            updates_per_step: 0.5,
+            policy_delay: 2,
+            exploration_std: 0.2,
+            target_noise_std: 0.2,
+            target_noise_clip: 0.5,
+            reward_scale: 0.1,
+            buffer_size: 160_000,
+            random_episodes: 0,
+            min_buffer: 256,
+        }
+    }
+}
+
+/// MCTD3 (V-A).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Mctd3Config {
+    /// Size of the mandatory-sampling buffer B_v: Table II N_v, 1.6e3.
+    pub bv_size: usize,
+    /// Copies of each terminal transition put into B_v: Table II N_Bv, 5.
+    pub bv_copies: usize,
+    /// Share of each batch drawn from B_v (the text: "drawn from both buffers"; the share is ours).
+    pub bv_fraction: f64,
+    /// PER exponents (Schaul et al. 2016, the paper's [11]): alpha 0.6, beta annealed from 0.4 to 1.
+    pub per_alpha: f64,
+    pub per_beta_start: f64,
+    /// Added to |TD error| so no transition gets zero priority.
+    pub per_epsilon: f64,
+    /// Weight of the TD-error discriminator (eq. 13) in the actor loss, relative to
+    /// the mean |Q| of the batch (0.4 would be TD3+BC's alpha of 2.5; 2.0 measured better).
+    pub discriminator_weight: f64,
+}
+
+impl Default for Mctd3Config {
+    fn default() -> Self {
+        Self {
+            bv_size: 1_600,
+            bv_copies: 5,
+            bv_fraction: 0.25,
+            per_alpha: 0.6,
+            per_beta_start: 0.4,
+            per_epsilon: 1e-3,
+            discriminator_weight: 2.0,
+        }
+    }
+}
+
+/// ACOACH (V-B, Algorithm 2) and the scripted expert.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AcoachConfig {
+    /// Eq. 14: alpha = gain * |A_e| + bias. `bias` is "the default value of the
+    /// learning rate": the actor's, 1e-4 (Table II).
+    pub bias: f64,
+    /// Eq. 14's scale of |A_e| (the correction's norm in normalised action units); ours.
+    pub gain: f64,
+    /// Eq. 15's xi ~ N(mu, sigma^2); the paper gives no values. Measured with the
+    /// scripted expert on an untrained policy (20 advised episodes, scenario B):
+    /// mu = 0.2 or 0.5 amplifies consecutive corrections and the expert lands 0-30 %,
+    /// mu = 0 lands 85-100 %.
+    pub smoother_mu: f64,
+    pub smoother_sigma: f64,
+    /// Eq. 15's eta ~ dz / H, kept at least this large so advice near the LP still
+    /// acts (eta_min 0.5: the expert lands 10-20 %, 0.7: 85 %, 1.0: 95 %).
+    pub eta_min: f64,
+    /// Episodes with advice: VI-B, "the initial ten training episodes".
+    pub advised_episodes: usize,
+    /// Scripted expert: it corrects only when the policy's command differs from its
+    /// own by more than this (m/s, any axis), as a person corrects what looks wrong...
+    pub expert_threshold_mps: f64,
+    /// ...and then only on this fraction of such steps (sparse).
+    pub expert_rate: f64,
+    /// Scripted expert: reaction delay, control steps (0.15 s at 20 Hz; 0.2 s makes
+    /// the delayed PD oscillate and land under 20 %).
+    pub expert_delay_steps: usize,
+    /// Scripted expert: std of the noise on its commands, m/s.
+    pub expert_noise_mps: f64,
+}
+
+impl Default for AcoachConfig {
+    fn default() -> Self {
+        Self {
+            bias: 1e-4,
+            gain: 1e-3,
+            smoother_mu: 0.0,
+            smoother_sigma: 0.1,
+            eta_min: 0.7,
+            advised_episodes: 10,
+            expert_threshold_mps: 0.15,
+            expert_rate: 0.6,
+            expert_delay_steps: 3,
+            expert_noise_mps: 0.1,
+        }
+    }
+}
+
+/// Everything that defines a training run. Same config + seed give the same run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    pub algo: Algo,
+    pub scenario: Scenario,
+    pub episodes: usize,
+    pub seed: u64,
+    pub observation: ObservationMode,
+    /// Replaces the scenario's simulator config when set.
+    pub sim: Option<SimConfig>,
+    pub td3: Td3Config,
+    pub mctd3: Mctd3Config,
+    pub acoach: AcoachConfig,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            algo: Algo::Lcs,
+            scenario: Scenario::B,
+            // Table II T, VI-B: 400 episodes per trial.
+            episodes: 400,
+            seed: 0,
+            observation: ObservationMode::default(),
+            sim: None,
+            td3: Td3Config::default(),
+            mctd3: Mctd3Config::default(),
+            acoach: AcoachConfig::default(),
+        }
+    }
+}
+
+impl TrainConfig {
+    /// The simulator config the run trains on.
+    pub fn sim_config(&self) -> SimConfig {
+        self.sim.clone().unwrap_or_else(|| self.scenario.sim_config())
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_u("episodes", self.episodes, 1, 1_000_000)?;
+        if let Some(sim) = &self.sim {
+            sim.validate().map_err(|e| ConfigError::new(format!("sim.{}", e.field), e.message))?;
+        }
+        let t = &self.td3;
+        for (i, h) in t.actor_hidden.iter().enumerate() {
+            check_u(&format!("td3.actor_hidden[{i}]"), *h, 1, 4096)?;
+        }
+        for (i, h) in t.critic_hidden.iter().enumerate() {
+            check_u(&format!("td3.critic_hidden[{i}]"), *h, 1, 4096)?;
+        }
+        check_f("td3.gamma", t.gamma, 0.0, 1.0)?;
+        check_f("td3.tau", t.tau, 0.0, 1.0)?;
+        check_f("td3.actor_lr", t.actor_lr, 0.0, 1.0)?;
+        check_f("td3.critic1_lr", t.critic1_lr, 0.0, 1.0)?;
+        check_f("td3.critic2_lr", t.critic2_lr, 0.0, 1.0)?;
+        check_u("td3.batch_size", t.batch_size, 1, 65_536)?;
+        check_u("td3.updates_per_episode", t.updates_per_episode, 0, 1_000_000)?;
+        check_f("td3.updates_per_step", t.updates_per_step, 0.0, 100.0)?;
+        check_u("td3.policy_delay", t.policy_delay, 1, 1000)?;
+        check_f("td3.exploration_std", t.exploration_std, 0.0, 10.0)?;
+        check_f("td3.target_noise_std", t.target_noise_std, 0.0, 10.0)?;
+        check_f("td3.target_noise_clip", t.target_noise_clip, 0.0, 10.0)?;
+        check_f("td3.reward_scale", t.reward_scale, 1e-6, 1e3)?;
+        check_u("td3.buffer_size", t.buffer_size, 1, 10_000_000)?;
+        check_u("td3.random_episodes", t.random_episodes, 0, 1_000_000)?;
+        check_u("td3.min_buffer", t.min_buffer, 1, t.buffer_size.max(1))?;
+        let m = &self.mctd3;
+        check_u("mctd3.bv_size", m.bv_size, 1, 10_000_000)?;
+        check_u("mctd3.bv_copies", m.bv_copies, 0, 1000)?;
+        check_f("mctd3.bv_fraction", m.bv_fraction, 0.0, 1.0)?;
+        check_f("mctd3.per_alpha", m.per_alpha, 0.0, 1.0)?;
+        check_f("mctd3.per_beta_start", m.per_beta_start, 0.0, 1.0)?;
+        check_f("mctd3.per_epsilon", m.per_epsilon, 1e-12, 10.0)?;
+        check_f("mctd3.discriminator_weight", m.discriminator_weight, 0.0, 100.0)?;
+        let a = &self.acoach;
+        check_f("acoach.bias", a.bias, 0.0, 1.0)?;
+        check_f("acoach.gain", a.gain, 0.0, 1.0)?;
+        check_f("acoach.smoother_mu", a.smoother_mu, -10.0, 10.0)?;
+        check_f("acoach.smoother_sigma", a.smoother_sigma, 0.0, 10.0)?;
+        check_f("acoach.eta_min", a.eta_min, 0.0, 1.0)?;
+        check_u("acoach.advised_episodes", a.advised_episodes, 0, 1_000_000)?;
+        check_f("acoach.expert_threshold_mps", a.expert_threshold_mps, 0.0, 100.0)?;
+        check_f("acoach.expert_rate", a.expert_rate, 0.0, 1.0)?;
+        check_u("acoach.expert_delay_steps", a.expert_delay_steps, 0, 1000)?;
+        check_f("acoach.expert_noise_mps", a.expert_noise_mps, 0.0, 10.0)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_round_trip_through_json() {
+        let cfg = TrainConfig::default();
+        cfg.validate().unwrap();
+        let text = serde_json::to_string(&cfg).unwrap();
+        let back: TrainConfig = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, cfg);
+        assert!(text.contains("\"algo\":\"lcs\""));
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let mut cfg = TrainConfig::default();
+        cfg.td3.batch_size = 0;
+        assert_eq!(cfg.validate().unwrap_err().field, "td3.batch_size");
+        let mut cfg = TrainConfig::default();
+        cfg.mctd3.bv_fraction = 1.5;
+        assert_eq!(cfg.validate().unwrap_err().field, "mctd3.bv_fraction");
+        let mut cfg = TrainConfig::default();
+        let mut sim = SimConfig::scenario_b();
+        sim.control_hz = 0.0;
+        cfg.sim = Some(sim);
+        assert_eq!(cfg.validate().unwrap_err().field, "sim.control_hz");
+    }
+
+    #[test]
+    fn algo_names_parse() {
+        for a in [Algo::Td3, Algo::Td3Acoach, Algo::Mctd3, Algo::Lcs] {
+            assert_eq!(Algo::parse(a.as_str()), Some(a));
+        }
+        assert_eq!(Algo::parse("ppo"), None);
+    }
+}

@@ -1,0 +1,161 @@
+//! The actor and critic networks of Table I, defined once: the device a module
+//! is created on picks the backend (`Device::flex()` for inference natively and
+//! in wasm, `Device::flex().autodiff()` for training).
+
+use burn::module::{Module, Param};
+use burn::nn::Linear;
+use burn::tensor::activation::{leaky_relu, tanh};
+use burn::tensor::{Device, Tensor, TensorData};
+use landing_sim::config::ActionLimits;
+use landing_sim::{Action, Observation};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::config::ObservationMode;
+
+/// Negative slope of the Leaky ReLU of Table I (its usual value; the paper gives none).
+pub const LEAKY_SLOPE: f64 = 0.01;
+/// The action is 3-D (III-2): vx, vy, vz.
+pub const ACTION_DIM: usize = 3;
+
+/// Actor: state -> normalised action in [-1, 1]^3 (Table I: 6-150-75-3, Leaky ReLU, tanh).
+#[derive(Module, Debug)]
+pub struct Actor {
+    pub fc1: Linear,
+    pub fc2: Linear,
+    pub out: Linear,
+}
+
+/// Critic: (state, action) -> Q (Table I: 9-200-150-1, Leaky ReLU).
+#[derive(Module, Debug)]
+pub struct Critic {
+    pub fc1: Linear,
+    pub fc2: Linear,
+    pub out: Linear,
+}
+
+/// The shapes of the networks, as written in a checkpoint's header.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NetSpec {
+    pub observation: ObservationMode,
+    pub actor_hidden: [usize; 2],
+}
+
+impl NetSpec {
+    pub fn input_dim(&self) -> usize {
+        self.observation.input_dim()
+    }
+}
+
+/// A dense layer with PyTorch's default initialisation, U(-1/sqrt(fan_in), 1/sqrt(fan_in)),
+/// drawn from our own seeded stream so a run is reproducible without burn's global RNG.
+fn dense(rng: &mut ChaCha8Rng, d_in: usize, d_out: usize, bound: Option<f32>, device: &Device) -> Linear {
+    let k = bound.unwrap_or(1.0 / (d_in as f32).sqrt());
+    let w: Vec<f32> = (0..d_in * d_out).map(|_| rng.random_range(-k..k)).collect();
+    let b: Vec<f32> = (0..d_out).map(|_| rng.random_range(-k..k)).collect();
+    Linear {
+        weight: Param::from_tensor(Tensor::from_data(TensorData::new(w, [d_in, d_out]), device)),
+        bias: Some(Param::from_tensor(Tensor::from_data(TensorData::new(b, [d_out]), device))),
+    }
+}
+
+impl Actor {
+    pub fn new(rng: &mut ChaCha8Rng, input_dim: usize, hidden: [usize; 2], device: &Device) -> Self {
+        Actor {
+            fc1: dense(rng, input_dim, hidden[0], None, device),
+            fc2: dense(rng, hidden[0], hidden[1], None, device),
+            // Small last layer (DDPG's 3e-3): the first policy hovers instead of diving.
+            out: dense(rng, hidden[1], ACTION_DIM, Some(3e-3), device),
+        }
+    }
+
+    /// `[batch, input_dim]` -> `[batch, 3]` in [-1, 1].
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let x = leaky_relu(self.fc1.forward(x), LEAKY_SLOPE);
+        let x = leaky_relu(self.fc2.forward(x), LEAKY_SLOPE);
+        tanh(self.out.forward(x))
+    }
+
+    /// Shapes of the parameters, for error messages.
+    pub fn dims(&self) -> (usize, [usize; 2]) {
+        let [d_in, h1] = self.fc1.weight.val().dims();
+        let [_, h2] = self.fc2.weight.val().dims();
+        (d_in, [h1, h2])
+    }
+}
+
+impl Critic {
+    pub fn new(rng: &mut ChaCha8Rng, input_dim: usize, hidden: [usize; 2], device: &Device) -> Self {
+        Critic {
+            fc1: dense(rng, input_dim + ACTION_DIM, hidden[0], None, device),
+            fc2: dense(rng, hidden[0], hidden[1], None, device),
+            out: dense(rng, hidden[1], 1, None, device),
+        }
+    }
+
+    /// `[batch, input_dim]`, `[batch, 3]` -> `[batch, 1]`.
+    pub fn forward(&self, s: Tensor<2>, a: Tensor<2>) -> Tensor<2> {
+        let x = Tensor::cat(vec![s, a], 1);
+        let x = leaky_relu(self.fc1.forward(x), LEAKY_SLOPE);
+        let x = leaky_relu(self.fc2.forward(x), LEAKY_SLOPE);
+        self.out.forward(x)
+    }
+}
+
+/// theta' <- tau theta + (1 - tau) theta' (eq. 6), keeping the target's parameter ids.
+/// `online` may live on the autodiff device; the target stays on the plain one.
+fn soft_linear(target: Linear, online: &Linear, tau: f64) -> Linear {
+    let mix = |t: Tensor<2>, o: Tensor<2>| t.mul_scalar(1.0 - tau) + o.inner().mul_scalar(tau);
+    let (wid, w, _) = target.weight.consume();
+    let weight = Param::initialized(wid, mix(w, online.weight.val()));
+    let bias = match (target.bias, &online.bias) {
+        (Some(tb), Some(ob)) => {
+            let (bid, b, _) = tb.consume();
+            Some(Param::initialized(bid, b.mul_scalar(1.0 - tau) + ob.val().inner().mul_scalar(tau)))
+        }
+        (b, _) => b,
+    };
+    Linear { weight, bias }
+}
+
+impl Actor {
+    pub fn soft_update(self, online: &Actor, tau: f64) -> Actor {
+        Actor { fc1: soft_linear(self.fc1, &online.fc1, tau), fc2: soft_linear(self.fc2, &online.fc2, tau), out: soft_linear(self.out, &online.out, tau) }
+    }
+}
+
+impl Critic {
+    pub fn soft_update(self, online: &Critic, tau: f64) -> Critic {
+        Critic { fc1: soft_linear(self.fc1, &online.fc1, tau), fc2: soft_linear(self.fc2, &online.fc2, tau), out: soft_linear(self.out, &online.out, tau) }
+    }
+}
+
+/// The one place where normalised actions in [-1, 1]^3 meet the simulator's velocity limits.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ActionScale {
+    pub max_mps: [f32; 3],
+}
+
+impl ActionScale {
+    pub fn from_limits(l: &ActionLimits) -> Self {
+        Self { max_mps: [l.max_horizontal_mps, l.max_horizontal_mps, l.max_vertical_mps] }
+    }
+    pub fn to_action(&self, a: [f32; 3]) -> Action {
+        Action::new(a[0] * self.max_mps[0], a[1] * self.max_mps[1], a[2] * self.max_mps[2])
+    }
+    /// Normalises (and clips) a velocity command.
+    pub fn to_normalised(&self, a: &Action) -> [f32; 3] {
+        let v = [a.vx_mps, a.vy_mps, a.vz_mps];
+        std::array::from_fn(|i| (v[i] / self.max_mps[i]).clamp(-1.0, 1.0))
+    }
+}
+
+/// The network input for an observation: the 6-D state, plus the previous
+/// executed normalised action in [`ObservationMode::PreviousAction`].
+pub fn features(mode: ObservationMode, obs: &Observation, prev_action: &[f32; 3], out: &mut Vec<f32>) {
+    out.extend_from_slice(&obs.values);
+    if mode == ObservationMode::PreviousAction {
+        out.extend_from_slice(prev_action);
+    }
+}

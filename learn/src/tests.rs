@@ -1,0 +1,140 @@
+//! Crate-level tests: resume equivalence, checkpoints, advice plumbing. Tiny
+//! networks and short episodes keep them fast; the real experiments live in the CLI.
+
+use landing_sim::evaluate::{run_episode, Controller};
+use landing_sim::{LandingEnv, Observation, SimConfig};
+
+use super::*;
+
+fn tiny(algo: Algo) -> TrainConfig {
+    let mut cfg = TrainConfig { algo, episodes: 4, seed: 11, ..TrainConfig::default() };
+    cfg.sim = Some(SimConfig { time_limit_s: 2.0, ..SimConfig::scenario_b() });
+    cfg.td3.actor_hidden = [16, 8];
+    cfg.td3.critic_hidden = [16, 8];
+    cfg.td3.batch_size = 8;
+    cfg.td3.min_buffer = 16;
+    cfg.td3.updates_per_episode = 6;
+    cfg.td3.updates_per_step = 0.0;
+    cfg.acoach.advised_episodes = 2;
+    cfg
+}
+
+fn assert_send<T: Send>() {}
+
+#[test]
+fn trainer_is_send() {
+    assert_send::<Trainer>();
+    assert_send::<PolicyController>();
+}
+
+#[test]
+fn resumed_run_matches_uninterrupted_run() {
+    for algo in [Algo::Lcs, Algo::Td3] {
+        let cfg = tiny(algo);
+        let mut straight = Trainer::new(cfg.clone(), default_advisor(&cfg)).unwrap();
+        let all: Vec<EpisodeMetrics> = (0..4).map(|_| straight.run_episode()).collect();
+        assert!(all.iter().any(|m| m.updates > 0), "{all:?}");
+        if algo == Algo::Lcs {
+            assert!(all[0].advised_steps > 0 && all[3].advised_steps == 0, "{all:?}");
+        }
+
+        let mut first = Trainer::new(cfg.clone(), default_advisor(&cfg)).unwrap();
+        let mut resumed_metrics: Vec<EpisodeMetrics> = (0..2).map(|_| first.run_episode()).collect();
+        let bytes = first.save_state();
+        drop(first);
+        let mut resumed = Trainer::resume(cfg.clone(), default_advisor(&cfg), &bytes).unwrap();
+        assert_eq!(resumed.episodes_done(), 2);
+        resumed_metrics.extend((0..2).map(|_| resumed.run_episode()));
+        assert_eq!(all, resumed_metrics, "{algo:?}");
+        // Same weights (the bytes differ only in burn's random parameter ids).
+        let mut a = PolicyController::from_checkpoint(&straight.policy_checkpoint()).unwrap();
+        let mut b = PolicyController::from_checkpoint(&resumed.policy_checkpoint()).unwrap();
+        for k in 0..5 {
+            let obs = Observation { values: [0.3 * k as f32, -0.2, 2.0, 0.1, 0.0, -1.0] };
+            assert_eq!(a.act(&obs), b.act(&obs));
+        }
+    }
+}
+
+#[test]
+fn resume_rejects_other_configs_and_corrupt_states() {
+    let cfg = tiny(Algo::Mctd3);
+    let mut t = Trainer::new(cfg.clone(), Box::new(NoAdvisor)).unwrap();
+    t.run_episode();
+    let bytes = t.save_state();
+    let other = TrainConfig { seed: 12, ..cfg.clone() };
+    assert!(matches!(Trainer::resume(other, Box::new(NoAdvisor), &bytes), Err(LearnError::State(_))));
+    assert!(Trainer::resume(cfg.clone(), Box::new(NoAdvisor), &bytes[..bytes.len() / 2]).is_err());
+    assert!(Trainer::resume(cfg.clone(), Box::new(NoAdvisor), b"garbage").is_err());
+    // more episodes is allowed
+    let longer = TrainConfig { episodes: 10, ..cfg };
+    assert!(Trainer::resume(longer, Box::new(NoAdvisor), &bytes).is_ok());
+}
+
+#[test]
+fn policy_checkpoint_round_trips_and_bad_ones_are_errors() {
+    let cfg = tiny(Algo::Td3);
+    let mut t = Trainer::new(cfg.clone(), Box::new(NoAdvisor)).unwrap();
+    t.run_episode();
+    let bytes = t.policy_checkpoint();
+    let mut p = PolicyController::from_checkpoint(&bytes).unwrap();
+    assert_eq!(p.header().net.actor_hidden, [16, 8]);
+    let mut env = LandingEnv::new(SimConfig { time_limit_s: 2.0, ..SimConfig::test_speed(0.5) }).unwrap();
+    let ep = run_episode(&mut env, &mut p, 5, false);
+    assert!(ep.steps > 0);
+    p.reset();
+    let a = p.act(&Observation { values: [0.5, 0.0, 2.0, 0.0, 0.0, -1.0] });
+    assert!(a.vx_mps.abs() <= 2.0 && a.vz_mps.abs() <= 1.0);
+
+    // corrupt: every truncation and some flipped bytes
+    for cut in [0, 4, 8, 20, bytes.len() / 2, bytes.len() - 1] {
+        assert!(PolicyController::from_checkpoint(&bytes[..cut]).is_err(), "cut at {cut}");
+    }
+    let mut flipped = bytes.clone();
+    let n = flipped.len();
+    for b in &mut flipped[n - 200..] {
+        *b ^= 0x5a;
+    }
+    assert!(PolicyController::from_checkpoint(&flipped).is_err());
+    // weights of a 16-8 actor under a header that claims Table I's 150-75
+    let header = String::from_utf8_lossy(&bytes).contains("[16,8]");
+    assert!(header);
+    let wrong = crate::state::write_container(
+        b"LLPOLCY1",
+        &[
+            ("header", br#"{"format_version":1,"net":{"observation":"previous_action","actor_hidden":[150,75]},"action_scale":{"max_mps":[2.0,2.0,1.0]},"algo":"td3","seed":0,"episodes":1}"#),
+            ("actor", &t.learner_actor_bytes()),
+        ],
+    );
+    match PolicyController::from_checkpoint(&wrong) {
+        Err(LearnError::Checkpoint(msg)) => assert!(msg.contains("do not fit"), "{msg}"),
+        Err(e) => panic!("wrong error kind: {e}"),
+        Ok(_) => panic!("a checkpoint for other network sizes loaded"),
+    }
+}
+
+#[test]
+fn channel_advice_replaces_actions_and_ingest_feeds_acoach() {
+    let cfg = tiny(Algo::Lcs);
+    let (advisor, tx) = ChannelAdvisor::channel();
+    let mut t = Trainer::new(cfg.clone(), Box::new(advisor)).unwrap();
+    for _ in 0..5 {
+        tx.send(landing_sim::Action::new(0.5, 0.0, -0.5)).unwrap();
+    }
+    let m = t.run_episode();
+    assert_eq!(m.advised_steps, 1, "queued messages collapse into one piece of advice");
+    let before = t.buffer_len();
+    let tr = Transition {
+        obs: [0.3, 0.1, 2.0, 0.0, 0.0, -1.0],
+        action: [0.2, 0.0, -0.5],
+        reward: -1.0,
+        next_obs: [0.28, 0.1, 1.95, 0.0, 0.0, -1.0],
+        done: true,
+        advised: true,
+        ..Default::default()
+    };
+    let bad = Transition { reward: f32::NAN, ..tr };
+    assert_eq!(t.ingest_advised_transitions(&[tr, tr, bad]), 2);
+    assert_eq!(t.buffer_len(), before + 2);
+    assert!(t.mandatory_len() >= 10);
+}

@@ -1,0 +1,372 @@
+//! The one training loop all four algorithms share: an episode on the
+//! simulator (exploration, advice, ACOACH updates), then the TD3/MCTD3 updates;
+//! plus saving and resuming everything it holds.
+
+use landing_sim::rng::derive_seed;
+use landing_sim::{LandingEnv, Observation};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::advisor::{ActionSmoother, AdviceRequest, Advisor};
+use crate::agent::{Batch, Learner};
+use crate::config::TrainConfig;
+use crate::nets::{features, ActionScale};
+use crate::replay::{ReplayBuffer, Transition};
+use crate::state::{write_container, Container, Reader, Writer};
+use crate::LearnError;
+
+/// Salt of training episode seeds; differs from [`landing_sim::evaluate::EVAL_SEED_SALT`],
+/// so no test episode repeats a training episode.
+pub const TRAIN_SEED_SALT: u64 = 0x7a1_7a1;
+const _: () = assert!(TRAIN_SEED_SALT != landing_sim::evaluate::EVAL_SEED_SALT);
+
+const STATE_MAGIC: &[u8; 8] = b"LLTRAIN1";
+
+/// What one training episode did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeMetrics {
+    pub episode_idx: usize,
+    pub seed: u64,
+    pub episode_return: f32,
+    pub success: bool,
+    pub outcome: String,
+    /// Where the UAV came down in the LP frame (x along the UGV's heading), if it reached the LP's height.
+    pub landing_point_lp_m: Option<[f32; 2]>,
+    pub landing_distance_m: Option<f32>,
+    pub time_s: f32,
+    pub steps: u32,
+    pub advised_steps: u32,
+    /// Gradient updates after this episode (TD3/MCTD3; ACOACH steps are counted in `advised_steps`).
+    pub updates: u32,
+    pub updates_total: u64,
+    pub mean_critic_loss: Option<f32>,
+}
+
+/// Serialised counters and random state.
+#[derive(Serialize, Deserialize)]
+struct Meta {
+    version: u32,
+    config: TrainConfig,
+    episodes_done: usize,
+    total_steps: u64,
+    updates_done: u64,
+    rng: ChaCha8Rng,
+}
+
+/// A training run in progress. `Send`: the server runs it on a worker thread.
+pub struct Trainer {
+    cfg: TrainConfig,
+    env: LandingEnv,
+    learner: Learner,
+    buffer: ReplayBuffer,
+    mandatory: Option<ReplayBuffer>,
+    rng: ChaCha8Rng,
+    advisor: Box<dyn Advisor + Send>,
+    scale: ActionScale,
+    smoother: ActionSmoother,
+    episodes_done: usize,
+    total_steps: u64,
+}
+
+fn new_buffers(cfg: &TrainConfig) -> (ReplayBuffer, Option<ReplayBuffer>) {
+    if cfg.algo.uses_mctd3() {
+        let m = &cfg.mctd3;
+        (ReplayBuffer::prioritized(cfg.td3.buffer_size, m.per_alpha, m.per_epsilon), Some(ReplayBuffer::uniform(m.bv_size)))
+    } else {
+        (ReplayBuffer::uniform(cfg.td3.buffer_size), None)
+    }
+}
+
+impl Trainer {
+    pub fn new(cfg: TrainConfig, advisor: Box<dyn Advisor + Send>) -> Result<Trainer, LearnError> {
+        cfg.validate()?;
+        let env = LandingEnv::new(cfg.sim_config())?;
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, TRAIN_SEED_SALT, u64::MAX));
+        let learner = Learner::new(&cfg, &mut rng);
+        let (buffer, mandatory) = new_buffers(&cfg);
+        let scale = ActionScale::from_limits(&env.config().action_limits);
+        Ok(Trainer { cfg, env, learner, buffer, mandatory, rng, advisor, scale, smoother: ActionSmoother::default(), episodes_done: 0, total_steps: 0 })
+    }
+
+    pub fn config(&self) -> &TrainConfig {
+        &self.cfg
+    }
+    pub fn episodes_done(&self) -> usize {
+        self.episodes_done
+    }
+    pub fn is_finished(&self) -> bool {
+        self.episodes_done >= self.cfg.episodes
+    }
+    pub fn updates_done(&self) -> u64 {
+        self.learner.updates_done
+    }
+    pub fn buffer_len(&self) -> usize {
+        self.buffer.len()
+    }
+    pub fn mandatory_len(&self) -> usize {
+        self.mandatory.as_ref().map_or(0, ReplayBuffer::len)
+    }
+
+    fn normal(&mut self, std: f64) -> f32 {
+        let u1: f64 = 1.0 - self.rng.random::<f64>();
+        let u2: f64 = self.rng.random::<f64>();
+        (std * libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(std::f64::consts::TAU * u2)) as f32
+    }
+
+    fn input(&self, obs: &Observation, prev: &[f32; 3]) -> Vec<f32> {
+        let mut v = Vec::with_capacity(self.learner.in_dim());
+        features(self.cfg.observation, obs, prev, &mut v);
+        v
+    }
+
+    /// Stores a transition in B, and `bv_copies` copies of a terminal one in B_v (V-A 1).
+    fn store(&mut self, t: Transition) {
+        self.buffer.push(t);
+        if t.done {
+            if let Some(bv) = &mut self.mandatory {
+                for _ in 0..self.cfg.mctd3.bv_copies {
+                    bv.push(t);
+                }
+            }
+        }
+    }
+
+    /// Runs one episode plus its updates.
+    pub fn run_episode(&mut self) -> EpisodeMetrics {
+        let episode_idx = self.episodes_done;
+        let seed = derive_seed(self.cfg.seed, TRAIN_SEED_SALT, episode_idx as u64);
+        let mut obs = self.env.reset(seed);
+        let acoach = self.cfg.algo.uses_acoach();
+        if acoach {
+            self.advisor.begin_episode(episode_idx);
+        }
+        self.smoother.reset();
+        let random = episode_idx < self.cfg.td3.random_episodes;
+        let take_off_height_m = self.env.config().start.height_above_lp_m;
+        let mut prev = [0.0f32; 3];
+        let (mut ret, mut advised_steps, mut step_idx) = (0.0f32, 0u32, 0u32);
+        let last = loop {
+            let input = self.input(&obs, &prev);
+            let policy: [f32; 3] = if random {
+                std::array::from_fn(|_| self.rng.random_range(-1.0f32..1.0))
+            } else {
+                let a = self.learner.act(&input);
+                let std = self.cfg.td3.exploration_std;
+                std::array::from_fn(|i| (a[i] + self.normal(std)).clamp(-1.0, 1.0))
+            };
+            let advice = if acoach {
+                let req = AdviceRequest {
+                    episode_idx,
+                    step_idx,
+                    observation: obs,
+                    policy_action: self.scale.to_action(policy),
+                    previous_executed: self.scale.to_action(prev),
+                };
+                self.advisor.advise(&req).filter(|a| a.vx_mps.is_finite() && a.vy_mps.is_finite() && a.vz_mps.is_finite())
+            } else {
+                None
+            };
+            let ac = &self.cfg.acoach;
+            let eta = (obs.values[2] / take_off_height_m).clamp(ac.eta_min as f32, 1.0);
+            let xi = ac.smoother_mu as f32 + self.normal(ac.smoother_sigma);
+            let smoothed = self.smoother.step(advice.map(|a| self.scale.to_normalised(&a)), eta, xi);
+            let action = smoothed.unwrap_or(policy);
+            let r = self.env.step(self.scale.to_action(action)).expect("finite action on a running episode");
+            let done = r.terminated || r.truncated;
+            let t = Transition {
+                obs: obs.values,
+                prev_action: prev,
+                action,
+                reward: r.reward,
+                next_obs: r.observation.values,
+                done,
+                advised: smoothed.is_some(),
+                policy_action: policy,
+            };
+            self.store(t);
+            if smoothed.is_some() {
+                advised_steps += 1;
+                self.learner.coach_update(&input, action, policy);
+            }
+            ret += r.reward;
+            self.total_steps += 1;
+            prev = action;
+            obs = r.observation;
+            step_idx += 1;
+            if done {
+                break r;
+            }
+        };
+        let (updates, loss) = self.train_after_episode(last.info.step_idx);
+        self.episodes_done += 1;
+        let outcome = last.info.outcome.expect("terminal step has an outcome");
+        let p = last.info.landing_point_lp_m;
+        EpisodeMetrics {
+            episode_idx,
+            seed,
+            episode_return: ret,
+            success: outcome.is_success(),
+            outcome: outcome.as_str().to_string(),
+            landing_point_lp_m: p,
+            landing_distance_m: p.map(|p| (p[0] * p[0] + p[1] * p[1]).sqrt()),
+            time_s: last.info.t_s,
+            steps: last.info.step_idx,
+            advised_steps,
+            updates,
+            updates_total: self.learner.updates_done,
+            mean_critic_loss: loss,
+        }
+    }
+
+    /// Number of updates after an episode of `steps` steps.
+    fn updates_for(&self, steps: u32) -> usize {
+        let t = &self.cfg.td3;
+        t.updates_per_episode + libm::round(t.updates_per_step * steps as f64) as usize
+    }
+
+    fn train_after_episode(&mut self, steps: u32) -> (u32, Option<f32>) {
+        if self.buffer.len() < self.cfg.td3.min_buffer {
+            return (0, None);
+        }
+        let n_updates = self.updates_for(steps);
+        let mut loss_sum = 0.0;
+        for _ in 0..n_updates {
+            loss_sum += self.one_update();
+        }
+        (n_updates as u32, (n_updates > 0).then(|| loss_sum / n_updates as f32))
+    }
+
+    /// Draws a batch from B (PER under MCTD3) and B_v, updates, and feeds the TD errors back.
+    pub fn one_update(&mut self) -> f32 {
+        let cfg = &self.cfg;
+        let n = cfg.td3.batch_size;
+        let n_v = match &self.mandatory {
+            Some(bv) if !bv.is_empty() => libm::round(cfg.mctd3.bv_fraction * n as f64) as usize,
+            _ => 0,
+        };
+        let progress = (self.episodes_done as f64 / cfg.episodes.max(1) as f64).min(1.0);
+        let beta = cfg.mctd3.per_beta_start + (1.0 - cfg.mctd3.per_beta_start) * progress;
+        let drawn = self.buffer.sample(n - n_v, beta, &mut self.rng);
+        let drawn_v = self.mandatory.as_ref().filter(|_| n_v > 0).map(|bv| bv.sample(n_v, 1.0, &mut self.rng));
+        let mut batch = Batch::with_capacity(n, self.learner.in_dim());
+        for (&i, &w) in drawn.indices.iter().zip(&drawn.weights) {
+            batch.push(cfg, self.buffer.get(i), w);
+        }
+        if let (Some(dv), Some(bv)) = (&drawn_v, &self.mandatory) {
+            for &i in &dv.indices {
+                batch.push(cfg, bv.get(i), 1.0);
+            }
+        }
+        let (std, clip) = (self.cfg.td3.target_noise_std, self.cfg.td3.target_noise_clip as f32);
+        for _ in 0..batch.n * 3 {
+            let e = self.normal(std).clamp(-clip, clip);
+            batch.target_noise.push(e);
+        }
+        let stats = self.learner.update(&batch);
+        self.buffer.update_priorities(&drawn.indices, &stats.td_errors[..drawn.indices.len()]);
+        stats.critic_loss
+    }
+
+    /// Feeds externally recorded transitions (e.g. a browser episode replayed
+    /// natively) into the run: all go to B (terminal ones to B_v too), and every
+    /// advised one gets ACOACH's update (eq. 14). Returns the number of ACOACH updates.
+    pub fn ingest_advised_transitions(&mut self, transitions: &[Transition]) -> usize {
+        let mut coached = 0;
+        for t in transitions {
+            let ok = t.obs.iter().chain(&t.next_obs).chain(&t.action).chain(&t.prev_action).chain(&t.policy_action).all(|x| x.is_finite())
+                && t.reward.is_finite();
+            if !ok {
+                continue;
+            }
+            let mut t = *t;
+            for a in [&mut t.action, &mut t.prev_action, &mut t.policy_action] {
+                for x in a.iter_mut() {
+                    *x = x.clamp(-1.0, 1.0);
+                }
+            }
+            self.store(t);
+            if t.advised {
+                let input = self.input(&Observation { values: t.obs }, &t.prev_action);
+                self.learner.coach_update(&input, t.action, t.policy_action);
+                coached += 1;
+            }
+        }
+        coached
+    }
+
+    /// The trained actor as a policy checkpoint (see [`crate::policy`]).
+    pub fn policy_checkpoint(&self) -> Vec<u8> {
+        crate::policy::write_checkpoint(&self.cfg, &self.scale, &self.learner.actor_record_bytes())
+    }
+
+    /// The actor's bare burnpack record (no header); for tests and tools.
+    pub fn learner_actor_bytes(&self) -> Vec<u8> {
+        self.learner.actor_record_bytes()
+    }
+
+    /// Everything needed to continue the run bit-for-bit: networks, targets,
+    /// optimizer moments, both buffers with priorities, random state, counters.
+    pub fn save_state(&self) -> Vec<u8> {
+        let meta = Meta {
+            version: 1,
+            config: self.cfg.clone(),
+            episodes_done: self.episodes_done,
+            total_steps: self.total_steps,
+            updates_done: self.learner.updates_done,
+            rng: self.rng.clone(),
+        };
+        let meta = serde_json::to_vec(&meta).expect("serialisable meta");
+        let mut bw = Writer::default();
+        self.buffer.write(&mut bw);
+        let b = bw.into_bytes();
+        let mut vw = Writer::default();
+        match &self.mandatory {
+            None => vw.u8(0),
+            Some(bv) => {
+                vw.u8(1);
+                bv.write(&mut vw);
+            }
+        }
+        let bv = vw.into_bytes();
+        let nets = self.learner.sections().expect("in-memory optimizer records");
+        let mut sections: Vec<(&str, &[u8])> = vec![("meta", &meta), ("buffer", &b), ("mandatory", &bv)];
+        sections.extend(nets.iter().map(|(n, d)| (*n, d.as_slice())));
+        write_container(STATE_MAGIC, &sections)
+    }
+
+    /// Continues a run saved by [`save_state`](Self::save_state). `cfg` must equal
+    /// the saved config except for `episodes`, which may grow.
+    pub fn resume(cfg: TrainConfig, advisor: Box<dyn Advisor + Send>, bytes: &[u8]) -> Result<Trainer, LearnError> {
+        cfg.validate()?;
+        let c = Container::parse(bytes, STATE_MAGIC, "Landing Lab trainer state")?;
+        let meta: Meta = serde_json::from_slice(c.get("meta")?).map_err(|e| LearnError::State(format!("meta: {e}")))?;
+        let saved = TrainConfig { episodes: cfg.episodes, ..meta.config.clone() };
+        if saved != cfg {
+            return Err(LearnError::State("the state was saved with a different training config".into()));
+        }
+        let buffer = ReplayBuffer::read(&mut Reader::new(c.get("buffer")?))?;
+        let mut r = Reader::new(c.get("mandatory")?);
+        let mandatory = match r.u8()? {
+            0 => None,
+            _ => Some(ReplayBuffer::read(&mut r)?),
+        };
+        let get = |name: &str| c.get(name).map(<[u8]>::to_vec);
+        let learner = Learner::restore(&cfg, &get, meta.updates_done)?;
+        let env = LandingEnv::new(cfg.sim_config())?;
+        let scale = ActionScale::from_limits(&env.config().action_limits);
+        Ok(Trainer {
+            cfg,
+            env,
+            learner,
+            buffer,
+            mandatory,
+            rng: meta.rng,
+            advisor,
+            scale,
+            smoother: ActionSmoother::default(),
+            episodes_done: meta.episodes_done,
+            total_steps: meta.total_steps,
+        })
+    }
+}

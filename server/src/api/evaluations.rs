@@ -1,0 +1,93 @@
+//! Evaluations of a run's policy checkpoints with the VI-C test protocol.
+
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::response::IntoResponse;
+use axum::Json;
+use landing_db::{CheckpointKind, EvaluationRow};
+use landing_learn::TrainConfig;
+use landing_sim::evaluate::{EvalSettings, TestConditions};
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::error::{invalid, ApiError, ApiResult, ErrorBody};
+use super::extract::{ApiJson, ApiPath};
+use super::runs::find_run;
+use crate::app::AppState;
+use crate::jobs::EvaluationJob;
+
+/// What to evaluate and how.
+#[derive(Debug, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct StartEvaluation {
+    /// Constant UGV test speeds in m/s (default 0, 0.2, 0.5, 1.0).
+    pub speeds_mps: Option<Vec<f32>>,
+    /// Episodes per speed, 1 to 1000 (default 100).
+    pub trials: Option<u32>,
+    /// Base seed of the test episodes (default 0).
+    pub seed: Option<u64>,
+    /// A policy checkpoint of this run (default: the latest).
+    pub checkpoint_id: Option<i64>,
+}
+
+#[utoipa::path(post, path = "/api/runs/{id}/evaluations", params(("id" = i64, Path)), request_body = StartEvaluation, tag = "evaluations",
+    responses((status = 202, body = EvaluationRow), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn start_evaluation(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(req): ApiJson<StartEvaluation>,
+) -> ApiResult<impl IntoResponse> {
+    let run = find_run(&s, id).await?;
+    let speeds = req.speeds_mps.clone().unwrap_or_else(|| vec![0.0, 0.2, 0.5, 1.0]);
+    if speeds.is_empty() || speeds.len() > 20 {
+        return Err(invalid("speeds_mps", "give 1 to 20 speeds"));
+    }
+    for (i, v) in speeds.iter().enumerate() {
+        if !v.is_finite() || !(0.0..=5.0).contains(v) {
+            return Err(invalid(format!("speeds_mps[{i}]"), format!("must be within [0, 5] m/s, got {v}")));
+        }
+    }
+    let trials = req.trials.unwrap_or(100);
+    if !(1..=1000).contains(&trials) {
+        return Err(invalid("trials", format!("must be within [1, 1000], got {trials}")));
+    }
+    let (meta, bytes) = match req.checkpoint_id {
+        Some(cid) => match s.db.get_checkpoint(cid).await? {
+            Some((m, b)) if m.run_id == id && m.kind == "policy" => (m, b),
+            _ => return Err(invalid("checkpoint_id", format!("run {id} has no policy checkpoint {cid}"))),
+        },
+        None => s
+            .db
+            .latest_checkpoint(id, CheckpointKind::Policy)
+            .await?
+            .ok_or_else(|| ApiError::Conflict(format!("run {id} has no policy checkpoint yet")))?,
+    };
+    let cfg: TrainConfig = serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
+    let settings_json = serde_json::json!({
+        "speeds_mps": speeds, "trials": trials, "seed": req.seed.unwrap_or(0), "checkpoint_id": meta.id,
+        "checkpoint_episode": meta.episode_idx,
+    });
+    let eval_id = s.db.insert_evaluation(Some(id), Some(meta.id), &settings_json.to_string()).await?;
+    s.jobs.submit_evaluation(EvaluationJob {
+        evaluation_id: eval_id,
+        base: cfg.sim_config(),
+        checkpoint: bytes,
+        settings: EvalSettings { conditions: TestConditions::Speeds(speeds), trials, seed: req.seed.unwrap_or(0) },
+        label: format!("{} (run {id}, episode {})", run.algo, meta.episode_idx),
+    });
+    let row = s.db.get_evaluation(eval_id).await?.ok_or_else(|| ApiError::NotFound(format!("evaluation {eval_id}")))?;
+    Ok((StatusCode::ACCEPTED, Json(row)))
+}
+
+#[utoipa::path(get, path = "/api/evaluations/{id}", params(("id" = i64, Path)), tag = "evaluations",
+    responses((status = 200, body = EvaluationRow), (status = 404, body = ErrorBody)))]
+pub async fn get_evaluation(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<EvaluationRow>> {
+    s.db.get_evaluation(id).await?.map(Json).ok_or_else(|| ApiError::NotFound(format!("evaluation {id}")))
+}
+
+#[utoipa::path(get, path = "/api/runs/{id}/evaluations", params(("id" = i64, Path)), tag = "evaluations",
+    responses((status = 200, body = Vec<EvaluationRow>), (status = 404, body = ErrorBody)))]
+pub async fn list_run_evaluations(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<Vec<EvaluationRow>>> {
+    find_run(&s, id).await?;
+    Ok(Json(s.db.list_evaluations(id).await?))
+}

@@ -1,0 +1,212 @@
+//! Runs: create, list, get, episodes, checkpoints, cancel, delete, live events.
+
+use std::convert::Infallible;
+
+use axum::extract::State;
+use axum::http::{header, StatusCode};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use axum::response::IntoResponse;
+use axum::Json;
+use landing_db::{CheckpointKind, CheckpointMeta, EpisodeRow, NewRun, RunFilter, RunRow, RunStatus};
+use landing_learn::TrainConfig;
+use serde::{Deserialize, Serialize};
+use tokio_stream::wrappers::BroadcastStream;
+use tokio_stream::{Stream, StreamExt};
+use utoipa::{IntoParams, ToSchema};
+
+use super::error::{invalid, ApiError, ApiResult, ErrorBody};
+use super::extract::{ApiJson, ApiPath, ApiQuery};
+use crate::app::AppState;
+
+const MAX_TAGS: usize = 20;
+const MAX_TAG_LEN: usize = 64;
+const MAX_NAME_LEN: usize = 200;
+
+/// A new training run.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CreateRun {
+    /// Display name; defaults to "<algo> scenario <s> seed <n>".
+    pub name: Option<String>,
+    #[serde(default)]
+    pub tags: Vec<String>,
+    /// Whether advised episodes from web users may be fed to this run.
+    #[serde(default)]
+    pub accepts_web_advice: bool,
+    /// The training configuration (landing-learn's TrainConfig): `algo` (td3,
+    /// td3-acoach, mctd3, lcs), `scenario` (a, b), `episodes`, `seed`, and optional
+    /// `observation`, `sim`, `td3`, `mctd3`, `acoach` sections. Missing fields take their defaults.
+    #[schema(value_type = Object)]
+    #[serde(default)]
+    pub config: serde_json::Value,
+}
+
+/// Parses and validates a run request into what is stored.
+pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
+    let config_value = if req.config.is_null() { serde_json::json!({}) } else { req.config };
+    let cfg: TrainConfig = serde_path_to_error::deserialize(config_value).map_err(|e| {
+        let path = e.path().to_string();
+        invalid(if path == "." { "config".into() } else { format!("config.{path}") }, e.into_inner().to_string())
+    })?;
+    cfg.validate().map_err(|e| invalid(format!("config.{}", e.field), e.message))?;
+    if let Some(name) = &req.name {
+        if name.trim().is_empty() || name.len() > MAX_NAME_LEN {
+            return Err(invalid("name", format!("must be 1 to {MAX_NAME_LEN} characters")));
+        }
+    }
+    if req.tags.len() > MAX_TAGS {
+        return Err(invalid("tags", format!("at most {MAX_TAGS} tags")));
+    }
+    for (i, t) in req.tags.iter().enumerate() {
+        if t.is_empty() || t.len() > MAX_TAG_LEN || t.chars().any(|c| c.is_control()) {
+            return Err(invalid(format!("tags[{i}]"), format!("must be 1 to {MAX_TAG_LEN} printable characters")));
+        }
+    }
+    let algo = cfg.algo.as_str().to_string();
+    let scenario = serde_json::to_value(cfg.scenario).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
+    let run = NewRun {
+        name: req.name.unwrap_or_else(|| format!("{algo} scenario {scenario} seed {}", cfg.seed)),
+        algo,
+        scenario,
+        seed: cfg.seed,
+        config_json: serde_json::to_string(&cfg).map_err(|e| ApiError::Internal(e.into()))?,
+        episodes_total: cfg.episodes as u32,
+        accepts_web_advice: req.accepts_web_advice,
+        tags: req.tags,
+    };
+    Ok((run, cfg))
+}
+
+#[utoipa::path(post, path = "/api/runs", request_body = CreateRun, tag = "runs",
+    responses((status = 201, body = RunRow), (status = 400, body = ErrorBody), (status = 422, body = ErrorBody), (status = 401, body = ErrorBody)))]
+pub async fn create_run(State(s): State<AppState>, ApiJson(req): ApiJson<CreateRun>) -> ApiResult<impl IntoResponse> {
+    let (new_run, cfg) = validate_create(req)?;
+    let run = s.db.insert_run(&new_run).await?;
+    s.jobs.submit_training(run.id, cfg, None);
+    Ok((StatusCode::CREATED, Json(run)))
+}
+
+#[derive(Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct ListRunsQuery {
+    /// queued, running, completed, failed, cancelled or interrupted.
+    pub status: Option<String>,
+    pub algo: Option<String>,
+    pub scenario: Option<String>,
+    pub tag: Option<String>,
+    /// Page size, 1 to 500 (default 50).
+    pub limit: Option<u32>,
+    pub offset: Option<u32>,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct RunPage {
+    pub runs: Vec<RunRow>,
+    pub total: u64,
+    pub limit: u32,
+    pub offset: u32,
+}
+
+fn page_limit(limit: Option<u32>, default: u32, max: u32) -> ApiResult<u32> {
+    match limit {
+        None => Ok(default),
+        Some(l) if (1..=max).contains(&l) => Ok(l),
+        Some(l) => Err(ApiError::BadRequest(format!("limit must be within [1, {max}], got {l}"))),
+    }
+}
+
+#[utoipa::path(get, path = "/api/runs", params(ListRunsQuery), tag = "runs",
+    responses((status = 200, body = RunPage), (status = 400, body = ErrorBody)))]
+pub async fn list_runs(State(s): State<AppState>, ApiQuery(q): ApiQuery<ListRunsQuery>) -> ApiResult<Json<RunPage>> {
+    let status = match q.status.as_deref() {
+        None => None,
+        Some(text) => Some(RunStatus::parse(text).ok_or_else(|| ApiError::BadRequest(format!("status: unknown status `{text}`")))?),
+    };
+    let limit = page_limit(q.limit, 50, 500)?;
+    let offset = q.offset.unwrap_or(0);
+    let filter = RunFilter { status, algo: q.algo, scenario: q.scenario, tag: q.tag, limit, offset };
+    let (runs, total) = s.db.list_runs(&filter).await?;
+    Ok(Json(RunPage { runs, total, limit, offset }))
+}
+
+pub async fn find_run(s: &AppState, id: i64) -> ApiResult<RunRow> {
+    s.db.get_run(id).await?.ok_or_else(|| ApiError::NotFound(format!("run {id}")))
+}
+
+#[utoipa::path(get, path = "/api/runs/{id}", params(("id" = i64, Path)), tag = "runs",
+    responses((status = 200, body = RunRow), (status = 404, body = ErrorBody)))]
+pub async fn get_run(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<RunRow>> {
+    Ok(Json(find_run(&s, id).await?))
+}
+
+#[derive(Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct EpisodesQuery {
+    /// First episode index (default 0).
+    pub offset: Option<u32>,
+    /// Page size, 1 to 5000 (default 1000).
+    pub limit: Option<u32>,
+}
+
+#[utoipa::path(get, path = "/api/runs/{id}/episodes", params(("id" = i64, Path), EpisodesQuery), tag = "runs",
+    responses((status = 200, body = Vec<EpisodeRow>), (status = 404, body = ErrorBody)))]
+pub async fn list_episodes(State(s): State<AppState>, ApiPath(id): ApiPath<i64>, ApiQuery(q): ApiQuery<EpisodesQuery>) -> ApiResult<Json<Vec<EpisodeRow>>> {
+    find_run(&s, id).await?;
+    let limit = page_limit(q.limit, 1000, 5000)?;
+    Ok(Json(s.db.list_episodes(id, q.offset.unwrap_or(0), limit).await?))
+}
+
+#[utoipa::path(get, path = "/api/runs/{id}/checkpoints", params(("id" = i64, Path)), tag = "runs",
+    responses((status = 200, body = Vec<CheckpointMeta>), (status = 404, body = ErrorBody)))]
+pub async fn list_checkpoints(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<Vec<CheckpointMeta>>> {
+    find_run(&s, id).await?;
+    Ok(Json(s.db.list_checkpoints(id, Some(CheckpointKind::Policy)).await?))
+}
+
+/// The policy checkpoint's bytes (what the browser's live view loads).
+#[utoipa::path(get, path = "/api/checkpoints/{id}", params(("id" = i64, Path)), tag = "runs",
+    responses((status = 200, content_type = "application/octet-stream", body = Vec<u8>), (status = 404, body = ErrorBody)))]
+pub async fn get_checkpoint(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<impl IntoResponse> {
+    match s.db.get_checkpoint(id).await? {
+        Some((meta, bytes)) if meta.kind == "policy" => Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes)),
+        _ => Err(ApiError::NotFound(format!("policy checkpoint {id}"))),
+    }
+}
+
+#[utoipa::path(post, path = "/api/runs/{id}/cancel", params(("id" = i64, Path)), tag = "runs",
+    responses((status = 202, body = RunRow), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+pub async fn cancel_run(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<impl IntoResponse> {
+    let run = find_run(&s, id).await?;
+    if run.status.is_final() {
+        return Err(ApiError::Conflict(format!("run {id} is already {}", run.status.as_str())));
+    }
+    if !s.jobs.cancel(id) {
+        // Stored as queued/running but no job holds it (cannot normally happen): settle it.
+        s.db.set_run_status(id, RunStatus::Cancelled, None).await?;
+    }
+    Ok((StatusCode::ACCEPTED, Json(find_run(&s, id).await?)))
+}
+
+#[utoipa::path(delete, path = "/api/runs/{id}", params(("id" = i64, Path)), tag = "runs",
+    responses((status = 204), (status = 404, body = ErrorBody)))]
+pub async fn delete_run(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<StatusCode> {
+    find_run(&s, id).await?;
+    s.jobs.cancel(id);
+    s.db.delete_run(id).await?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// Server-sent events: `snapshot` (the run now), then `episode`, `checkpoint` and `status` as they happen.
+#[utoipa::path(get, path = "/api/runs/{id}/events", params(("id" = i64, Path)), tag = "runs",
+    responses((status = 200, content_type = "text/event-stream", body = String), (status = 404, body = ErrorBody)))]
+pub async fn run_events(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Sse<impl Stream<Item = Result<Event, Infallible>>>> {
+    let rx = s.jobs.subscribe(id); // before the snapshot, so nothing falls between
+    let run = find_run(&s, id).await?;
+    let snapshot = Event::default().event("snapshot").json_data(&run).map_err(|e| ApiError::Internal(e.into()))?;
+    let live = BroadcastStream::new(rx).filter_map(|item| {
+        let ev = item.ok()?;
+        Event::default().event(ev.name()).json_data(&ev).ok()
+    });
+    let stream = tokio_stream::once(snapshot).chain(live).map(Ok);
+    Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
+}

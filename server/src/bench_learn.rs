@@ -1,0 +1,65 @@
+//! `landing-lab bench learn`: TD3 update throughput on one thread and the wall
+//! time of a full training run. Printed, never asserted.
+
+use std::time::Instant;
+
+use landing_learn::{default_advisor, Algo, NoAdvisor, ObservationMode, Scenario, TrainConfig, Trainer};
+
+/// Updates per second of full TD3 updates (batch sampling and construction
+/// included) at `batch`, after filling B with random-policy episodes.
+fn updates_per_s(batch: usize, updates: u32) -> anyhow::Result<f64> {
+    let mut cfg = TrainConfig {
+        algo: Algo::Td3,
+        scenario: Scenario::B,
+        episodes: 1000,
+        seed: 1,
+        observation: ObservationMode::Paper, // exactly Table I's networks
+        ..TrainConfig::default()
+    };
+    cfg.td3.batch_size = batch;
+    cfg.td3.updates_per_episode = 0;
+    cfg.td3.updates_per_step = 0.0;
+    cfg.td3.random_episodes = 1000;
+    let mut t = Trainer::new(cfg, Box::new(NoAdvisor))?;
+    while t.buffer_len() < 2000 {
+        t.run_episode();
+    }
+    for _ in 0..20 {
+        t.one_update(); // warm-up
+    }
+    let start = Instant::now();
+    for _ in 0..updates {
+        t.one_update();
+    }
+    Ok(updates as f64 / start.elapsed().as_secs_f64())
+}
+
+pub fn run(updates: u32, episodes: usize) -> anyhow::Result<()> {
+    if cfg!(debug_assertions) {
+        eprintln!("warning: debug build; run `cargo run --release -p landing-lab -- bench learn` for real figures");
+    }
+    println!("landing-lab bench learn: TD3 updates (critics 9-200-150-1 x2, actor 6-150-75-3 every 2nd update, Adam, soft targets), one thread, burn flex");
+    let reference = [(16, 1790.0), (32, 1340.0), (256, 460.0)];
+    for (batch, jax) in reference {
+        let r = updates_per_s(batch, updates)?;
+        println!("  batch {batch:>3}: {r:>7.0} updates/s  (JAX fused2 reference {jax:.0}; aim {:.0}; ratio {:.2})", 1.5 * jax, r / jax);
+    }
+    if episodes > 0 {
+        let cfg = TrainConfig { algo: Algo::Lcs, scenario: Scenario::B, episodes, seed: 0, ..TrainConfig::default() };
+        let mut t = Trainer::new(cfg.clone(), default_advisor(&cfg))?;
+        let start = Instant::now();
+        let mut steps = 0u64;
+        let mut successes = 0;
+        while !t.is_finished() {
+            let m = t.run_episode();
+            steps += m.steps as u64;
+            successes += m.success as u32;
+        }
+        let s = start.elapsed().as_secs_f64();
+        println!(
+            "  full run: lcs, scenario B, {episodes} episodes, seed 0: {s:.1} s wall ({steps} env steps, {} updates, {successes} training successes)",
+            t.updates_done()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,145 @@
+//! The job runner: training runs and evaluations as background jobs with
+//! bounded concurrency, cancellation, progress published to listeners, and
+//! recovery after a restart.
+//!
+//! States: queued -> running -> completed | failed | cancelled (| interrupted
+//! when a restart cannot resume). An episode is *acknowledged* once its row is
+//! committed; only then is it published. Trainer states are checkpointed every
+//! `checkpoint_every` episodes; a restart resumes from the last one and
+//! recomputes the episodes after it, which training's determinism makes
+//! identical to the stored ones.
+
+mod evaluate;
+mod train;
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use landing_db::{Db, RunStatus};
+use serde::Serialize;
+use tokio::sync::{broadcast, Semaphore};
+
+pub use evaluate::EvaluationJob;
+
+/// Something that happened to a run, as sent to live listeners.
+#[derive(Clone, Debug, Serialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum RunEvent {
+    Episode { metrics: serde_json::Value },
+    Status { status: RunStatus, error: Option<String> },
+    Checkpoint { checkpoint_id: i64, episode_idx: u32 },
+}
+
+impl RunEvent {
+    pub fn name(&self) -> &'static str {
+        match self {
+            RunEvent::Episode { .. } => "episode",
+            RunEvent::Status { .. } => "status",
+            RunEvent::Checkpoint { .. } => "checkpoint",
+        }
+    }
+}
+
+#[derive(Clone)]
+pub struct Jobs(Arc<Inner>);
+
+struct Inner {
+    db: Db,
+    permits: Arc<Semaphore>,
+    /// Cancel flags of queued and running training jobs.
+    active: Mutex<HashMap<i64, Arc<AtomicBool>>>,
+    channels: Mutex<HashMap<i64, broadcast::Sender<RunEvent>>>,
+    checkpoint_every: u32,
+}
+
+impl Jobs {
+    pub fn new(db: Db, max_concurrent: usize, checkpoint_every: u32) -> Self {
+        Jobs(Arc::new(Inner {
+            db,
+            permits: Arc::new(Semaphore::new(max_concurrent.max(1))),
+            active: Mutex::new(HashMap::new()),
+            channels: Mutex::new(HashMap::new()),
+            checkpoint_every: checkpoint_every.max(1),
+        }))
+    }
+
+    fn db(&self) -> &Db {
+        &self.0.db
+    }
+
+    /// Live events of a run from now on.
+    pub fn subscribe(&self, run_id: i64) -> broadcast::Receiver<RunEvent> {
+        let mut channels = self.0.channels.lock().unwrap_or_else(|p| p.into_inner());
+        channels.entry(run_id).or_insert_with(|| broadcast::channel(1024).0).subscribe()
+    }
+
+    fn publish(&self, run_id: i64, event: RunEvent) {
+        let channels = self.0.channels.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(tx) = channels.get(&run_id) {
+            let _ = tx.send(event); // no listener is fine
+        }
+    }
+
+    /// Asks a queued or running job to stop; true if there was one.
+    pub fn cancel(&self, run_id: i64) -> bool {
+        let active = self.0.active.lock().unwrap_or_else(|p| p.into_inner());
+        match active.get(&run_id) {
+            Some(flag) => {
+                flag.store(true, Ordering::SeqCst);
+                true
+            }
+            None => false,
+        }
+    }
+
+    fn register(&self, run_id: i64) -> Arc<AtomicBool> {
+        let flag = Arc::new(AtomicBool::new(false));
+        self.0.active.lock().unwrap_or_else(|p| p.into_inner()).insert(run_id, flag.clone());
+        flag
+    }
+
+    fn unregister(&self, run_id: i64) {
+        self.0.active.lock().unwrap_or_else(|p| p.into_inner()).remove(&run_id);
+    }
+
+    async fn set_status(&self, run_id: i64, status: RunStatus, error: Option<String>) {
+        if let Err(e) = self.db().set_run_status(run_id, status, error.as_deref()).await {
+            tracing::error!("run {run_id}: cannot store status {}: {e}", status.as_str());
+        }
+        self.publish(run_id, RunEvent::Status { status, error });
+    }
+
+    /// At start-up: resume runs that were running, start queued ones, and mark
+    /// unfinished evaluations interrupted.
+    pub async fn recover(&self) -> anyhow::Result<()> {
+        let n = self.db().interrupt_unfinished_evaluations().await?;
+        if n > 0 {
+            tracing::warn!("{n} evaluation(s) were interrupted by the last stop");
+        }
+        for status in [RunStatus::Running, RunStatus::Queued] {
+            for run in self.db().runs_with_status(status).await? {
+                let cfg = match serde_json::from_value::<landing_learn::TrainConfig>(run.config.clone()) {
+                    Ok(cfg) => cfg,
+                    Err(e) => {
+                        self.set_status(run.id, RunStatus::Interrupted, Some(format!("stored config cannot be read: {e}"))).await;
+                        continue;
+                    }
+                };
+                let resume = if status == RunStatus::Running {
+                    self.db().latest_checkpoint(run.id, landing_db::CheckpointKind::TrainerState).await?.map(|(_, bytes)| bytes)
+                } else {
+                    None
+                };
+                tracing::info!(
+                    "run {}: {} after restart ({} episodes stored)",
+                    run.id,
+                    if resume.is_some() { "resuming from its last checkpoint" } else { "starting" },
+                    run.episodes_done
+                );
+                self.submit_training(run.id, cfg, resume);
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,109 @@
+//! Training jobs: the learning library's loop on a blocking thread, each
+//! episode committed before it is published.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use anyhow::Context;
+use landing_db::{CheckpointKind, RunStatus};
+use landing_learn::{TrainConfig, Trainer};
+
+use super::{Jobs, RunEvent};
+
+enum Ended {
+    Completed,
+    Cancelled,
+    /// The run was deleted while training.
+    Deleted,
+    /// A stored trainer state could not be resumed.
+    Unresumable(String),
+}
+
+impl Jobs {
+    /// Queues a training run; `resume` is a trainer state to continue from.
+    pub fn submit_training(&self, run_id: i64, cfg: TrainConfig, resume: Option<Vec<u8>>) {
+        let cancel = self.register(run_id);
+        let jobs = self.clone();
+        tokio::spawn(async move {
+            let _permit = match jobs.0.permits.clone().acquire_owned().await {
+                Ok(p) => p,
+                Err(_) => return, // runner shut down
+            };
+            let result = if cancel.load(Ordering::SeqCst) {
+                Ok(Ok(Ended::Cancelled))
+            } else {
+                let handle = tokio::runtime::Handle::current();
+                let j = jobs.clone();
+                let flag = cancel.clone();
+                tokio::task::spawn_blocking(move || j.train_blocking(&handle, run_id, cfg, resume, &flag)).await
+            };
+            match result {
+                Ok(Ok(Ended::Completed)) => jobs.set_status(run_id, RunStatus::Completed, None).await,
+                Ok(Ok(Ended::Cancelled)) => jobs.set_status(run_id, RunStatus::Cancelled, None).await,
+                Ok(Ok(Ended::Deleted)) => {}
+                Ok(Ok(Ended::Unresumable(why))) => jobs.set_status(run_id, RunStatus::Interrupted, Some(why)).await,
+                Ok(Err(e)) => {
+                    tracing::error!("run {run_id} failed: {e:#}");
+                    jobs.set_status(run_id, RunStatus::Failed, Some(format!("{e:#}"))).await
+                }
+                Err(join) => {
+                    tracing::error!("run {run_id}: training thread panicked: {join}");
+                    jobs.set_status(run_id, RunStatus::Failed, Some("training stopped unexpectedly (see the server log)".into())).await
+                }
+            }
+            jobs.unregister(run_id);
+        });
+    }
+
+    fn train_blocking(
+        &self,
+        rt: &tokio::runtime::Handle,
+        run_id: i64,
+        cfg: TrainConfig,
+        resume: Option<Vec<u8>>,
+        cancel: &Arc<AtomicBool>,
+    ) -> anyhow::Result<Ended> {
+        let db = self.db();
+        let advisor = landing_learn::default_advisor(&cfg);
+        let mut trainer = match resume {
+            Some(bytes) => match Trainer::resume(cfg, advisor, &bytes) {
+                Ok(t) => t,
+                Err(e) => return Ok(Ended::Unresumable(format!("cannot resume from the last checkpoint: {e}"))),
+            },
+            None => Trainer::new(cfg, advisor).context("cannot start training")?,
+        };
+        if rt.block_on(db.get_run(run_id))?.is_none() {
+            return Ok(Ended::Deleted);
+        }
+        rt.block_on(db.set_run_status(run_id, RunStatus::Running, None))?;
+        self.publish(run_id, RunEvent::Status { status: RunStatus::Running, error: None });
+        let every = self.0.checkpoint_every as usize;
+        while !trainer.is_finished() {
+            if cancel.load(Ordering::SeqCst) {
+                return Ok(Ended::Cancelled);
+            }
+            let m = trainer.run_episode();
+            // Stored as the CLI writes metrics.jsonl (f32 in shortest form).
+            let text = serde_json::to_string(&m)?;
+            let metrics: serde_json::Value = serde_json::from_str(&text)?;
+            let stored = rt.block_on(db.insert_episode(run_id, m.episode_idx as u32, m.episode_return as f64, m.success, &text));
+            if let Err(e) = stored {
+                if rt.block_on(db.get_run(run_id))?.is_none() {
+                    return Ok(Ended::Deleted);
+                }
+                return Err(e.into());
+            }
+            self.publish(run_id, RunEvent::Episode { metrics });
+            let done = trainer.episodes_done();
+            if done % every == 0 || trainer.is_finished() {
+                let episode_idx = done as u32;
+                let policy = trainer.policy_checkpoint();
+                let state = trainer.save_state();
+                let checkpoint_id = rt.block_on(db.insert_checkpoint(run_id, episode_idx, CheckpointKind::Policy, &policy))?;
+                rt.block_on(db.insert_checkpoint(run_id, episode_idx, CheckpointKind::TrainerState, &state))?;
+                self.publish(run_id, RunEvent::Checkpoint { checkpoint_id, episode_idx });
+            }
+        }
+        Ok(Ended::Completed)
+    }
+}

@@ -1,0 +1,110 @@
+//! `landing-lab train`: one training run on the simulator, written to a directory
+//! (config.json, metrics.jsonl, policy.llp; state.bin on request).
+
+use std::io::Write;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use landing_learn::{default_advisor, Algo, ObservationMode, Scenario, TrainConfig, Trainer};
+
+use crate::cli::{AlgoArg, ObservationArg, ScenarioArg, TrainArgs};
+
+/// File names inside `--out`.
+pub const CONFIG_FILE: &str = "config.json";
+pub const METRICS_FILE: &str = "metrics.jsonl";
+pub const POLICY_FILE: &str = "policy.llp";
+pub const STATE_FILE: &str = "state.bin";
+
+/// Turns the parsed arguments into a validated config (parsing never trains).
+pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
+    let mut cfg = match &args.config {
+        None => TrainConfig::default(),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+            serde_json::from_str(&text).with_context(|| format!("training config {}", p.display()))?
+        }
+    };
+    cfg.algo = match args.algo {
+        AlgoArg::Td3 => Algo::Td3,
+        AlgoArg::Td3Acoach => Algo::Td3Acoach,
+        AlgoArg::Mctd3 => Algo::Mctd3,
+        AlgoArg::Lcs => Algo::Lcs,
+    };
+    cfg.scenario = match args.scenario {
+        ScenarioArg::A => Scenario::A,
+        ScenarioArg::B => Scenario::B,
+    };
+    cfg.episodes = args.episodes;
+    cfg.seed = args.seed;
+    if let Some(o) = args.observation {
+        cfg.observation = match o {
+            ObservationArg::Paper => ObservationMode::Paper,
+            ObservationArg::PreviousAction => ObservationMode::PreviousAction,
+        };
+    }
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+fn progress(done: usize, total: usize, success_window: f64, started: &Instant) {
+    let width = 30;
+    let filled = done * width / total.max(1);
+    let bar: String = "#".repeat(filled) + &"-".repeat(width - filled);
+    eprint!(
+        "\r[{bar}] {done}/{total} episodes | success (last 20) {:>5.1}% | {:.0} s",
+        100.0 * success_window,
+        started.elapsed().as_secs_f64()
+    );
+    let _ = std::io::stderr().flush();
+}
+
+pub fn run(args: TrainArgs) -> anyhow::Result<()> {
+    let cfg = build_config(&args)?;
+    if args.out.exists() && !args.out.is_dir() {
+        bail!("--out {} exists and is not a directory", args.out.display());
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    std::fs::write(args.out.join(CONFIG_FILE), serde_json::to_string_pretty(&cfg)?)?;
+    let metrics_path = args.out.join(METRICS_FILE);
+    let mut metrics = std::io::BufWriter::new(std::fs::File::create(&metrics_path).with_context(|| format!("cannot create {}", metrics_path.display()))?);
+    let mut trainer = Trainer::new(cfg.clone(), default_advisor(&cfg))?;
+    let started = Instant::now();
+    let mut recent = std::collections::VecDeque::new();
+    let mut first_80: Option<usize> = None;
+    while !trainer.is_finished() {
+        let m = trainer.run_episode();
+        serde_json::to_writer(&mut metrics, &m)?;
+        metrics.write_all(b"\n")?;
+        recent.push_back(m.success);
+        if recent.len() > 20 {
+            recent.pop_front();
+        }
+        let rate = recent.iter().filter(|s| **s).count() as f64 / recent.len() as f64;
+        if first_80.is_none() && recent.len() == 20 && rate >= 0.8 {
+            first_80 = Some(m.episode_idx + 1);
+        }
+        if !args.quiet {
+            progress(trainer.episodes_done(), cfg.episodes, rate, &started);
+        }
+    }
+    if !args.quiet {
+        eprintln!();
+    }
+    metrics.flush()?;
+    std::fs::write(args.out.join(POLICY_FILE), trainer.policy_checkpoint())?;
+    if args.save_state {
+        std::fs::write(args.out.join(STATE_FILE), trainer.save_state())?;
+    }
+    println!(
+        "trained {} on scenario {:?}, seed {}: {} episodes, {} updates in {:.1} s; 80% success over 20 episodes first reached at episode {}",
+        cfg.algo.as_str(),
+        cfg.scenario,
+        cfg.seed,
+        cfg.episodes,
+        trainer.updates_done(),
+        started.elapsed().as_secs_f64(),
+        first_80.map_or("never".to_string(), |e| e.to_string())
+    );
+    println!("wrote {}", args.out.display());
+    Ok(())
+}

@@ -1,0 +1,191 @@
+//! The REST API of a real `landing-lab serve` process, over loopback, against
+//! a real SQLite file: create, watch (SSE), cancel, evaluate, compare, delete,
+//! bad input, auth, and the OpenAPI document.
+
+mod common;
+
+use std::time::Duration;
+
+use common::{read_sse, request, temp_dir, Server};
+use serde_json::json;
+
+const LONG: Duration = Duration::from_secs(120);
+
+fn small_run(algo: &str, seed: u64, episodes: u32) -> String {
+    json!({"name": format!("{algo}-{seed}"), "tags": ["test", algo], "config": {"algo": algo, "scenario": "b", "episodes": episodes, "seed": seed}})
+        .to_string()
+}
+
+#[test]
+fn create_watch_evaluate_compare_delete() {
+    let dir = temp_dir("api-flow");
+    let server = Server::start(&dir.join("runs.db"), &["--checkpoint-every", "2"]);
+
+    let r = server.post("/api/runs", &small_run("td3", 1, 4));
+    assert_eq!(r.status, 201, "{}", r.body);
+    let run = r.json();
+    let id = run["id"].as_i64().unwrap();
+    assert_eq!(run["algo"], "td3");
+
+    // Watch it live until it completes.
+    let events = read_sse(server.port, &format!("/api/runs/{id}/events"), LONG, |name, v| {
+        name == "status" && v["status"] == "completed"
+    });
+    assert_eq!(events[0].0, "snapshot");
+    let episodes: Vec<_> = events.iter().filter(|(n, _)| n == "episode").collect();
+    assert!(!episodes.is_empty(), "episode events arrive: {events:?}");
+    assert!(events.iter().any(|(n, _)| n == "checkpoint"));
+
+    let run = server.json(&format!("/api/runs/{id}"));
+    assert_eq!(run["status"], "completed");
+    assert_eq!(run["episodes_done"], 4);
+    let eps = server.json(&format!("/api/runs/{id}/episodes"));
+    assert_eq!(eps.as_array().unwrap().len(), 4);
+    let page = server.json(&format!("/api/runs/{id}/episodes?offset=2&limit=1"));
+    assert_eq!(page[0]["episode_idx"], 2);
+    let cks = server.json(&format!("/api/runs/{id}/checkpoints"));
+    let last_ck = cks.as_array().unwrap().last().unwrap()["id"].as_i64().unwrap();
+    let bytes = server.get(&format!("/api/checkpoints/{last_ck}"));
+    assert_eq!(bytes.status, 200);
+    assert!(bytes.headers.contains("application/octet-stream"));
+
+    // Evaluate the latest checkpoint.
+    let r = server.post(&format!("/api/runs/{id}/evaluations"), r#"{"speeds_mps": [0.0, 0.5], "trials": 2, "seed": 3}"#);
+    assert_eq!(r.status, 202, "{}", r.body);
+    let eval_id = r.json()["id"].as_i64().unwrap();
+    let ev = server.wait_for(&format!("/api/evaluations/{eval_id}"), LONG, |v| v["status"] == "completed" || v["status"] == "failed");
+    assert_eq!(ev["status"], "completed", "{ev}");
+    assert_eq!(ev["report"]["speeds"].as_array().unwrap().len(), 2);
+    assert!(ev["report"]["mean_success_rate"].is_number());
+    assert_eq!(server.json(&format!("/api/runs/{id}/evaluations")).as_array().unwrap().len(), 1);
+
+    // A second seed, then compare the group and the runs one by one.
+    let id2 = server.post("/api/runs", &small_run("td3", 2, 4)).json()["id"].as_i64().unwrap();
+    server.wait_for(&format!("/api/runs/{id2}"), LONG, |v| v["status"] == "completed");
+    let cmp = server.json(&format!("/api/compare?groups={id},{id2};{id}"));
+    let groups = cmp["groups"].as_array().unwrap();
+    assert_eq!(groups.len(), 2);
+    assert_eq!(groups[0]["episodes"][0]["n"], 2);
+    assert!(groups[0]["episodes"][0]["return_ci95"].is_number());
+    assert!(groups[1]["episodes"][0]["return_ci95"].is_null());
+
+    // Filters and paging.
+    let list = server.json("/api/runs?algo=td3&status=completed&tag=test&limit=1");
+    assert_eq!(list["total"], 2);
+    assert_eq!(list["runs"].as_array().unwrap().len(), 1);
+    assert_eq!(server.json("/api/runs?algo=lcs")["total"], 0);
+
+    // Delete.
+    assert_eq!(server.request("DELETE", &format!("/api/runs/{id2}"), None).status, 204);
+    assert_eq!(server.get(&format!("/api/runs/{id2}")).status, 404);
+}
+
+#[test]
+fn cancel_a_running_run() {
+    let dir = temp_dir("api-cancel");
+    let server = Server::start(&dir.join("runs.db"), &[]);
+    let id = server.post("/api/runs", &small_run("lcs", 5, 400)).json()["id"].as_i64().unwrap();
+    server.wait_for(&format!("/api/runs/{id}"), LONG, |v| v["episodes_done"].as_u64().unwrap_or(0) >= 1);
+    let r = server.post(&format!("/api/runs/{id}/cancel"), "");
+    assert_eq!(r.status, 202, "{}", r.body);
+    let run = server.wait_for(&format!("/api/runs/{id}"), LONG, |v| v["status"] == "cancelled");
+    assert!(run["episodes_done"].as_u64().unwrap() < 400);
+    let r = server.post(&format!("/api/runs/{id}/cancel"), "");
+    assert_eq!(r.status, 409, "cancelling twice is a conflict: {}", r.body);
+}
+
+#[test]
+fn bad_input_gets_4xx_with_a_message() {
+    let dir = temp_dir("api-bad");
+    let server = Server::start(&dir.join("runs.db"), &[]);
+    let cases: Vec<(&str, &str, &str, u16, &str)> = vec![
+        ("POST", "/api/runs", r#"{"config": {"algo": "sarsa"}}"#, 422, "config.algo"),
+        ("POST", "/api/runs", r#"{"config": {"episodes": -5}}"#, 422, "config.episodes"),
+        ("POST", "/api/runs", r#"{"config": {"episodes": 0}}"#, 422, "episodes"),
+        ("POST", "/api/runs", r#"{"config": {"td3": {"tau": 7.0}}}"#, 422, "config.td3"),
+        ("POST", "/api/runs", r#"{"config": {}, "colour": "red"}"#, 422, "colour"),
+        ("POST", "/api/runs", r#"{"config": "#, 400, "invalid JSON"),
+        ("POST", "/api/runs", r#"{"tags": ["", "x"], "config": {}}"#, 422, "tags[0]"),
+        ("GET", "/api/runs?status=sleeping", "", 400, "status"),
+        ("GET", "/api/runs?limit=0", "", 400, "limit"),
+        ("GET", "/api/runs/abc", "", 400, "path"),
+        ("GET", "/api/runs/999", "", 404, "run 999"),
+        ("POST", "/api/runs/999/cancel", "", 404, "run 999"),
+        ("GET", "/api/compare?groups=1,x", "", 400, "groups"),
+        ("GET", "/api/compare?groups=424242", "", 404, "run 424242"),
+        ("POST", "/api/runs/999/evaluations", "{}", 404, "run 999"),
+        ("GET", "/api/no/such/thing", "", 404, "not found"),
+    ];
+    for (method, path, body, want, needle) in cases {
+        let r = server.request(method, path, (!body.is_empty() || method == "POST").then_some(body));
+        assert_eq!(r.status, want, "{method} {path} {body}: {}", r.body);
+        let v = r.json();
+        assert!(v["error"].as_str().unwrap().contains(needle) || v["field"].as_str().unwrap_or("").contains(needle), "{method} {path}: {v}");
+    }
+    // Not JSON at all, and too large.
+    let r = request(server.port, "POST", "/api/runs", Some("algo=td3"), &[("Content-Type", "text/plain")]);
+    assert_eq!(r.status, 400);
+    let big = format!(r#"{{"name": "{}", "config": {{}}}}"#, "x".repeat(2 << 20));
+    let r = server.post("/api/runs", &big);
+    assert!(r.status == 413 || r.status == 400, "{}", r.status);
+    // An evaluation needs a checkpoint.
+    let id = server.post("/api/runs", &small_run("td3", 9, 400)).json()["id"].as_i64().unwrap();
+    server.post(&format!("/api/runs/{id}/cancel"), "");
+    let r = server.post(&format!("/api/runs/{id}/evaluations"), r#"{"trials": 5000}"#);
+    assert_eq!(r.status, 422, "{}", r.body);
+}
+
+#[test]
+fn token_guards_mutating_endpoints() {
+    let dir = temp_dir("api-token");
+    let server = Server::start(&dir.join("runs.db"), &["--token", "s3cret-token"]);
+    assert_eq!(server.get("/api/runs").status, 200, "reads stay open");
+    let r = server.post("/api/runs", &small_run("td3", 1, 2));
+    assert_eq!(r.status, 401);
+    assert!(r.json()["error"].as_str().unwrap().contains("token"));
+    let r = request(server.port, "POST", "/api/runs", Some(&small_run("td3", 1, 2)), &[("Authorization", "Bearer wrong-token")]);
+    assert_eq!(r.status, 401);
+    let r = request(server.port, "POST", "/api/runs", Some(&small_run("td3", 1, 2)), &[("Authorization", "Bearer s3cret-token")]);
+    assert_eq!(r.status, 201, "{}", r.body);
+}
+
+#[test]
+fn openapi_document_covers_the_routes() {
+    let dir = temp_dir("api-openapi");
+    let server = Server::start(&dir.join("runs.db"), &[]);
+    let doc = server.json("/api/openapi.json");
+    assert!(doc["openapi"].as_str().unwrap().starts_with('3'));
+    let paths = doc["paths"].as_object().unwrap();
+    let expected = [
+        ("/api/runs", "post"),
+        ("/api/runs", "get"),
+        ("/api/runs/{id}", "get"),
+        ("/api/runs/{id}", "delete"),
+        ("/api/runs/{id}/episodes", "get"),
+        ("/api/runs/{id}/checkpoints", "get"),
+        ("/api/checkpoints/{id}", "get"),
+        ("/api/runs/{id}/cancel", "post"),
+        ("/api/runs/{id}/events", "get"),
+        ("/api/runs/{id}/evaluations", "post"),
+        ("/api/runs/{id}/evaluations", "get"),
+        ("/api/evaluations/{id}", "get"),
+        ("/api/compare", "get"),
+        ("/api/health", "get"),
+    ];
+    for (path, method) in expected {
+        assert!(paths.get(path).and_then(|p| p.get(method)).is_some(), "{method} {path} missing from the document");
+    }
+    // Every documented operation answers something other than the API's 404 for unknown endpoints.
+    for (path, ops) in paths {
+        for method in ops.as_object().unwrap().keys() {
+            let concrete = path.replace("{id}", "1");
+            let body = (method == "post").then_some("{}");
+            let r = server.request(&method.to_uppercase(), &format!("{concrete}{}", if path == "/api/compare" { "?groups=1" } else { "" }), body);
+            if concrete.ends_with("/events") {
+                continue;
+            }
+            assert!(!r.body.contains("API endpoint not found"), "{method} {path} is documented but not routed");
+        }
+    }
+    assert!(doc["components"]["schemas"]["CreateRun"].is_object());
+}

@@ -1,0 +1,99 @@
+//! Crash safety: `kill -9` the server mid-training several times at random
+//! points, restart it on the same database each time; afterwards the file is
+//! sound, every episode acknowledged before a kill is still there unchanged, the
+//! run finishes, and its metrics equal an uninterrupted CLI run of the same
+//! config and seed (resume is exact, and the API and the CLI share the library).
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use common::{bin, read_sse, temp_dir, Server};
+use rand::{Rng, SeedableRng};
+
+const EPISODES: u64 = 30;
+
+#[test]
+fn kill_nine_mid_training_loses_nothing() {
+    let dir = temp_dir("crash");
+    let db = dir.join("runs.db");
+    let config = serde_json::json!({"algo": "td3", "scenario": "b", "episodes": EPISODES, "seed": 21});
+    let seed: u64 = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
+    eprintln!("kill schedule seed {seed}");
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+
+    let server = Server::start(&db, &["--checkpoint-every", "4"]);
+    let r = server.post("/api/runs", &serde_json::json!({"config": config}).to_string());
+    assert_eq!(r.status, 201, "{}", r.body);
+    let id = r.json()["id"].as_i64().unwrap();
+
+    // Episodes acknowledged to a client (seen on the live stream) before each kill.
+    let mut acknowledged: BTreeMap<u64, serde_json::Value> = BTreeMap::new();
+    let mut server = Some(server);
+    for kill in 0..3 {
+        let s = server.take().unwrap();
+        let wait_for = rng.random_range(2..=7);
+        let seen = std::cell::Cell::new(0);
+        let events = read_sse(s.port, &format!("/api/runs/{id}/events"), Duration::from_secs(120), |name, v| {
+            if name == "episode" {
+                seen.set(seen.get() + 1);
+            }
+            seen.get() >= wait_for || (name == "status" && v["status"] == "completed")
+        });
+        for (name, v) in &events {
+            if name == "episode" {
+                let m = v["metrics"].clone();
+                acknowledged.insert(m["episode_idx"].as_u64().unwrap(), m);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(rng.random_range(0..400)));
+        eprintln!("kill {kill}: after {} acknowledged episodes", acknowledged.len());
+        s.kill9();
+        server = Some(Server::start(&db, &["--checkpoint-every", "4"]));
+    }
+    let s = server.take().unwrap();
+    let start = Instant::now();
+    let run = loop {
+        let run = s.json(&format!("/api/runs/{id}"));
+        if run["status"] != "running" && run["status"] != "queued" {
+            break run;
+        }
+        assert!(start.elapsed() < Duration::from_secs(300), "run never finished: {run}");
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    assert_eq!(run["status"], "completed", "{run}");
+    assert_eq!(run["episodes_done"], EPISODES);
+    let stored = s.json(&format!("/api/runs/{id}/episodes"));
+    let stored: BTreeMap<u64, serde_json::Value> =
+        stored.as_array().unwrap().iter().map(|e| (e["episode_idx"].as_u64().unwrap(), e["metrics"].clone())).collect();
+    assert_eq!(stored.len() as u64, EPISODES);
+    for (idx, m) in &acknowledged {
+        assert_eq!(stored.get(idx), Some(m), "acknowledged episode {idx} changed or vanished");
+    }
+    drop(s);
+
+    // The file is sound.
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let check = rt.block_on(async {
+        let db = landing_db::Db::open(&db).await.unwrap();
+        db.integrity_check().await.unwrap()
+    });
+    assert_eq!(check, "ok");
+
+    // Same config and seed through the CLI: the same metrics, episode by episode.
+    let out = dir.join("cli-run");
+    let status = bin()
+        .args(["train", "--algo", "td3", "--scenario", "b", "--episodes", &EPISODES.to_string(), "--seed", "21", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let lines = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap();
+    for (i, line) in lines.lines().enumerate() {
+        let cli: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert_eq!(stored.get(&(i as u64)), Some(&cli), "episode {i}: API run and CLI run differ");
+    }
+}
