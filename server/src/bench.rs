@@ -13,6 +13,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     match args.what {
         BenchWhat::Sim { steps } => bench_sim(steps.max(1000)),
         BenchWhat::Learn { updates, episodes } => crate::bench_learn::run(updates.max(10), episodes),
+        BenchWhat::Api { rate, seconds, web_dir } => crate::bench_api::run(rate, seconds, &web_dir),
     }
 }
 

@@ -102,6 +102,16 @@ pub struct BenchArgs {
 
 #[derive(Subcommand, Debug)]
 pub enum BenchWhat {
+    /// Read-endpoint latency at a fixed request rate while two training jobs run.
+    Api {
+        /// Requests per second (open loop: sent on schedule, not after the previous answer).
+        #[arg(long, default_value_t = 200)]
+        rate: u32,
+        #[arg(long, default_value_t = 10)]
+        seconds: u32,
+        #[arg(long, default_value = "web")]
+        web_dir: PathBuf,
+    },
     /// Simulator throughput on one core.
     Sim {
         /// Control steps per measurement.

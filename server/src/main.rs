@@ -5,6 +5,7 @@
 mod api;
 mod app;
 mod bench;
+mod bench_api;
 mod bench_learn;
 mod cli;
 mod evaluate_cmd;

@@ -108,3 +108,61 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     println!("wrote {}", args.out.display());
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use crate::cli::{Cli, Command};
+
+    fn parse(args: &[&str]) -> Command {
+        Cli::try_parse_from(std::iter::once("landing-lab").chain(args.iter().copied())).expect("valid arguments").command
+    }
+
+    #[test]
+    fn train_writes_its_files_and_evaluate_loads_the_policy_but_rejects_a_corrupt_one() {
+        let dir = std::env::temp_dir().join(format!("landing-lab-train-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let cfg = dir.join("tiny.json");
+        std::fs::write(
+            &cfg,
+            r#"{"sim":{"time_limit_s":2.0},"td3":{"actor_hidden":[16,8],"critic_hidden":[16,8],"batch_size":8,"min_buffer":16,"updates_per_episode":4,"updates_per_step":0.0}}"#,
+        )
+        .unwrap();
+        let out = dir.join("run");
+        let (cfg_s, out_s) = (cfg.to_str().unwrap(), out.to_str().unwrap());
+        let Command::Train(a) = parse(&["train", "--algo", "lcs", "--episodes", "3", "--seed", "4", "--config", cfg_s, "--out", out_s, "--quiet"]) else {
+            panic!("not a train command")
+        };
+        super::run(a).unwrap();
+        let metrics = std::fs::read_to_string(out.join(super::METRICS_FILE)).unwrap();
+        assert_eq!(metrics.lines().count(), 3);
+        let written: landing_learn::TrainConfig = serde_json::from_str(&std::fs::read_to_string(out.join(super::CONFIG_FILE)).unwrap()).unwrap();
+        assert_eq!((written.seed, written.episodes, written.td3.actor_hidden), (4, 3, [16, 8]));
+
+        let policy = out.join(super::POLICY_FILE);
+        let Command::Evaluate(e) = parse(&["evaluate", "--policy", policy.to_str().unwrap(), "--trials", "1", "--speeds", "0.5"]) else {
+            panic!("not an evaluate command")
+        };
+        crate::evaluate_cmd::run(e).unwrap();
+
+        let corrupt = dir.join("corrupt.llp");
+        let mut bytes = std::fs::read(&policy).unwrap();
+        bytes.truncate(bytes.len() / 2);
+        std::fs::write(&corrupt, bytes).unwrap();
+        let Command::Evaluate(e) = parse(&["evaluate", "--policy", corrupt.to_str().unwrap(), "--trials", "1"]) else {
+            panic!("not an evaluate command")
+        };
+        let err = format!("{:#}", crate::evaluate_cmd::run(e).unwrap_err());
+        assert!(err.contains("invalid") && err.contains("checkpoint"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn bad_training_config_names_the_field() {
+        let Command::Train(a) = parse(&["train", "--episodes", "0", "--out", "/nonexistent/never-created"]) else { panic!() };
+        let err = format!("{:#}", super::run(a).unwrap_err());
+        assert!(err.contains("`episodes`"), "{err}");
+    }
+}
