@@ -23,6 +23,7 @@ pub mod golden;
 pub mod hash;
 pub mod perception;
 pub mod quadrotor;
+pub mod replay;
 pub mod reward;
 pub mod rng;
 pub mod trajectory;

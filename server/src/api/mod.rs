@@ -7,6 +7,7 @@ pub mod error;
 pub mod evaluations;
 pub mod extract;
 pub mod meta;
+pub mod recordings;
 pub mod runs;
 
 use utoipa::OpenApi;
@@ -18,7 +19,7 @@ use crate::app::AppState;
 #[derive(OpenApi)]
 #[openapi(
     info(title = "Landing Lab API", description = "Launch, watch, compare and keep UAV landing training runs."),
-    tags((name = "runs"), (name = "evaluations"), (name = "meta")),
+    tags((name = "runs"), (name = "evaluations"), (name = "recordings"), (name = "meta")),
     components(schemas(error::ErrorBody))
 )]
 struct ApiDoc;
@@ -36,6 +37,9 @@ pub fn router() -> (axum::Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(evaluations::start_evaluation, evaluations::list_run_evaluations))
         .routes(routes!(evaluations::get_evaluation))
         .routes(routes!(compare::compare))
+        .routes(routes!(recordings::create_recording))
+        .routes(routes!(recordings::get_recording))
+        .routes(routes!(recordings::submit_advice, recordings::advice_counts))
         .routes(routes!(meta::health))
         .routes(routes!(meta::default_config))
         .split_for_parts()

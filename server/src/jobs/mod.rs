@@ -50,6 +50,8 @@ struct Inner {
     /// Cancel flags of queued and running training jobs.
     active: Mutex<HashMap<i64, Arc<AtomicBool>>>,
     channels: Mutex<HashMap<i64, broadcast::Sender<RunEvent>>>,
+    /// Advised transitions from web users, fed to the run before its next episode.
+    advice: Mutex<HashMap<i64, Vec<landing_learn::Transition>>>,
     checkpoint_every: u32,
 }
 
@@ -60,6 +62,7 @@ impl Jobs {
             permits: Arc::new(Semaphore::new(max_concurrent.max(1))),
             active: Mutex::new(HashMap::new()),
             channels: Mutex::new(HashMap::new()),
+            advice: Mutex::new(HashMap::new()),
             checkpoint_every: checkpoint_every.max(1),
         }))
     }
@@ -91,6 +94,16 @@ impl Jobs {
             }
             None => false,
         }
+    }
+
+    /// Queues advised transitions for a run's next episode.
+    pub fn push_advice(&self, run_id: i64, transitions: Vec<landing_learn::Transition>) {
+        let mut advice = self.0.advice.lock().unwrap_or_else(|p| p.into_inner());
+        advice.entry(run_id).or_default().extend(transitions);
+    }
+
+    fn take_advice(&self, run_id: i64) -> Vec<landing_learn::Transition> {
+        self.0.advice.lock().unwrap_or_else(|p| p.into_inner()).remove(&run_id).unwrap_or_default()
     }
 
     fn register(&self, run_id: i64) -> Arc<AtomicBool> {

@@ -82,6 +82,11 @@ impl Jobs {
             if cancel.load(Ordering::SeqCst) {
                 return Ok(Ended::Cancelled);
             }
+            let advice = self.take_advice(run_id);
+            if !advice.is_empty() {
+                let coached = trainer.ingest_advised_transitions(&advice);
+                tracing::info!("run {run_id}: ingested {} advised transitions ({coached} coached)", advice.len());
+            }
             let m = trainer.run_episode();
             // Stored as the CLI writes metrics.jsonl (f32 in shortest form).
             let text = serde_json::to_string(&m)?;

@@ -1,0 +1,241 @@
+//! Recorded episodes (replay links) and advised episodes from web users.
+//! The server never trusts a state or reward sent by a browser: it replays the
+//! action log with the native simulator, rejects the episode if the replay does
+//! not reproduce the reported final-state hash, and derives everything else.
+
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::response::IntoResponse;
+use axum::Json;
+use landing_db::{NewRecording, RecordingRow};
+use landing_learn::nets::ActionScale;
+use landing_learn::{PolicyController, TrainConfig, Transition};
+use landing_sim::env::Action;
+use landing_sim::replay::{replay_verified, Replay};
+use landing_sim::SimConfig;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::error::{invalid, ApiError, ApiResult, ErrorBody};
+use super::extract::{ApiJson, ApiPath};
+use super::runs::find_run;
+use crate::app::AppState;
+
+/// Longest accepted action log (a 30 s episode at 20 Hz is 600 steps).
+const MAX_ACTIONS: usize = 20_000;
+
+/// An episode as recorded by a client: enough to re-simulate it exactly.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct NewRecordingRequest {
+    /// `live` (flown in the browser) or `evaluation`.
+    pub kind: String,
+    /// The simulator config (landing-sim's SimConfig); missing fields take their defaults.
+    #[schema(value_type = Object)]
+    pub config: SimConfig,
+    pub seed: u64,
+    /// (vx, vy, vz) per control step in m/s, as given to the simulator.
+    pub actions: Vec<[f32; 3]>,
+    /// The hex state hash the client saw after the last step.
+    pub final_state_hash: String,
+    pub run_id: Option<i64>,
+    pub policy_checkpoint_id: Option<i64>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct RecordingCreated {
+    pub id: String,
+    pub url: String,
+    pub outcome: Option<String>,
+    pub steps: usize,
+}
+
+fn check_log(actions: &[[f32; 3]], hash: &str) -> ApiResult<()> {
+    if actions.is_empty() || actions.len() > MAX_ACTIONS {
+        return Err(invalid("actions", format!("give 1 to {MAX_ACTIONS} actions")));
+    }
+    if let Some(i) = actions.iter().position(|a| a.iter().any(|x| !x.is_finite())) {
+        return Err(invalid(format!("actions[{i}]"), "must be finite numbers"));
+    }
+    if hash.len() != 16 || !hash.chars().all(|c| c.is_ascii_hexdigit()) {
+        return Err(invalid("final_state_hash", "must be 16 hex digits"));
+    }
+    Ok(())
+}
+
+/// Replays on a blocking thread (a long episode is ~10 ms of CPU).
+async fn replay_checked(config: SimConfig, seed: u64, actions: Vec<[f32; 3]>, hash: String) -> ApiResult<Replay> {
+    tokio::task::spawn_blocking(move || replay_verified(&config, seed, &actions, &hash))
+        .await
+        .map_err(|e| ApiError::Internal(e.into()))?
+        .map_err(|e| invalid("final_state_hash", format!("the episode does not replay: {e}")))
+}
+
+fn new_id() -> String {
+    let mut b = [0u8; 12];
+    rand::rng().fill(&mut b); // ThreadRng: ChaCha seeded from the OS, unguessable ids
+    b.iter().map(|x| format!("{x:02x}")).collect()
+}
+
+#[utoipa::path(post, path = "/api/recordings", request_body = NewRecordingRequest, tag = "recordings",
+    responses((status = 201, body = RecordingCreated), (status = 422, body = ErrorBody)))]
+pub async fn create_recording(State(s): State<AppState>, ApiJson(req): ApiJson<NewRecordingRequest>) -> ApiResult<impl IntoResponse> {
+    if !matches!(req.kind.as_str(), "live" | "evaluation") {
+        return Err(invalid("kind", "must be `live` or `evaluation`"));
+    }
+    check_log(&req.actions, &req.final_state_hash)?;
+    if let Some(run_id) = req.run_id {
+        find_run(&s, run_id).await?;
+    }
+    let config_json = serde_json::to_string(&req.config).map_err(|e| ApiError::Internal(e.into()))?;
+    let actions_json = serde_json::to_string(&req.actions).map_err(|e| ApiError::Internal(e.into()))?;
+    let r = replay_checked(req.config, req.seed, req.actions, req.final_state_hash.clone()).await?;
+    let id = new_id();
+    let outcome = r.outcome.map(|o| o.as_str().to_string());
+    s.db.insert_recording(&NewRecording {
+        id: id.clone(),
+        run_id: req.run_id,
+        kind: req.kind,
+        seed: req.seed,
+        sim_config_json: config_json,
+        policy_checkpoint_id: req.policy_checkpoint_id,
+        actions_json,
+        final_state_hash: req.final_state_hash,
+        outcome: outcome.clone(),
+    })
+    .await?;
+    Ok((StatusCode::CREATED, Json(RecordingCreated { url: format!("/replay/{id}"), id, outcome, steps: r.steps.len() })))
+}
+
+#[utoipa::path(get, path = "/api/recordings/{id}", params(("id" = String, Path)), tag = "recordings",
+    responses((status = 200, body = RecordingRow), (status = 404, body = ErrorBody)))]
+pub async fn get_recording(State(s): State<AppState>, ApiPath(id): ApiPath<String>) -> ApiResult<Json<RecordingRow>> {
+    if id.len() > 64 {
+        return Err(ApiError::NotFound("recording".into()));
+    }
+    s.db.get_recording(&id).await?.map(Json).ok_or_else(|| ApiError::NotFound(format!("recording {id}")))
+}
+
+/// An episode flown in the browser with a run's policy while a user gave advice.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct AdvisedEpisode {
+    pub seed: u64,
+    /// The simulator config the browser flew (default: the run's).
+    #[schema(value_type = Option<Object>)]
+    pub config: Option<SimConfig>,
+    /// The policy checkpoint the browser flew.
+    pub policy_checkpoint_id: i64,
+    /// Executed (vx, vy, vz) per step in m/s: the policy's action, or the smoothed advice where `advised`.
+    pub actions: Vec<[f32; 3]>,
+    /// Per step: whether advice replaced the policy's action.
+    pub advised: Vec<bool>,
+    pub final_state_hash: String,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct AdviceAccepted {
+    pub recording_id: String,
+    pub advised_steps: u32,
+    pub transitions: usize,
+    /// Advised episodes this run has received so far.
+    pub accepted_episodes: u64,
+}
+
+/// Builds the transitions of a verified replay; the policy's own actions are
+/// recomputed natively from the checkpoint, for eq. 14's |A_e|.
+fn transitions(r: &Replay, advised: &[bool], policy: &mut PolicyController, scale: &ActionScale) -> Vec<Transition> {
+    let mut out = Vec::with_capacity(r.steps.len());
+    let mut obs = r.initial_observation;
+    let mut prev = [0.0f32; 3];
+    for (i, step) in r.steps.iter().enumerate() {
+        let c = step.info.commanded_velocity_mps;
+        let action = scale.to_normalised(&Action::new(c[0], c[1], c[2]));
+        let policy_action = policy.normalised_action(&obs, &prev);
+        out.push(Transition {
+            obs: obs.values,
+            prev_action: prev,
+            action,
+            reward: step.reward,
+            next_obs: step.observation.values,
+            done: step.terminated || step.truncated,
+            advised: advised[i],
+            policy_action,
+        });
+        prev = action;
+        obs = step.observation;
+    }
+    out
+}
+
+#[utoipa::path(post, path = "/api/runs/{id}/advice", params(("id" = i64, Path)), request_body = AdvisedEpisode, tag = "recordings",
+    responses((status = 202, body = AdviceAccepted), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i64>, ApiJson(req): ApiJson<AdvisedEpisode>) -> ApiResult<impl IntoResponse> {
+    let run = find_run(&s, run_id).await?;
+    if !run.accepts_web_advice {
+        return Err(ApiError::Conflict(format!("run {run_id} does not accept web advice")));
+    }
+    if run.status.is_final() {
+        return Err(ApiError::Conflict(format!("run {run_id} is {}; advice can only go to a queued or running run", run.status.as_str())));
+    }
+    check_log(&req.actions, &req.final_state_hash)?;
+    if req.advised.len() != req.actions.len() {
+        return Err(invalid("advised", "needs one flag per action"));
+    }
+    let cfg: TrainConfig = serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
+    let sim = req.config.clone().unwrap_or_else(|| cfg.sim_config());
+    let checkpoint = match s.db.get_checkpoint(req.policy_checkpoint_id).await? {
+        Some((m, bytes)) if m.run_id == run_id && m.kind == "policy" => bytes,
+        _ => return Err(invalid("policy_checkpoint_id", format!("run {run_id} has no policy checkpoint {}", req.policy_checkpoint_id))),
+    };
+    let replayed = match replay_checked(sim.clone(), req.seed, req.actions.clone(), req.final_state_hash.clone()).await {
+        Ok(r) => r,
+        Err(e) => {
+            s.db.insert_advice(run_id, None, 0, false, Some(&e.to_string())).await?;
+            return Err(e);
+        }
+    };
+    let advised = req.advised.clone();
+    let scale = ActionScale::from_limits(&sim.action_limits);
+    let ts = tokio::task::spawn_blocking(move || -> Result<Vec<Transition>, landing_learn::LearnError> {
+        let mut policy = PolicyController::from_checkpoint(&checkpoint)?;
+        Ok(transitions(&replayed, &advised, &mut policy, &scale))
+    })
+    .await
+    .map_err(|e| ApiError::Internal(e.into()))?
+    .map_err(|e| ApiError::Internal(e.into()))?;
+    let advised_steps = req.advised.iter().filter(|a| **a).count() as u32;
+    let recording_id = new_id();
+    s.db.insert_recording(&NewRecording {
+        id: recording_id.clone(),
+        run_id: Some(run_id),
+        kind: "advised".into(),
+        seed: req.seed,
+        sim_config_json: serde_json::to_string(&sim).map_err(|e| ApiError::Internal(e.into()))?,
+        policy_checkpoint_id: Some(req.policy_checkpoint_id),
+        actions_json: serde_json::to_string(&req.actions).map_err(|e| ApiError::Internal(e.into()))?,
+        final_state_hash: req.final_state_hash,
+        outcome: ts.last().map(|_| "advised".to_string()),
+    })
+    .await?;
+    s.db.insert_advice(run_id, Some(&recording_id), advised_steps, true, None).await?;
+    let n = ts.len();
+    s.jobs.push_advice(run_id, ts);
+    let (accepted_episodes, _) = s.db.advice_counts(run_id).await?;
+    Ok((StatusCode::ACCEPTED, Json(AdviceAccepted { recording_id, advised_steps, transitions: n, accepted_episodes })))
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct AdviceCounts {
+    pub accepted_episodes: u64,
+    pub rejected_episodes: u64,
+}
+
+#[utoipa::path(get, path = "/api/runs/{id}/advice", params(("id" = i64, Path)), tag = "recordings",
+    responses((status = 200, body = AdviceCounts), (status = 404, body = ErrorBody)))]
+pub async fn advice_counts(State(s): State<AppState>, ApiPath(run_id): ApiPath<i64>) -> ApiResult<Json<AdviceCounts>> {
+    find_run(&s, run_id).await?;
+    let (accepted_episodes, rejected_episodes) = s.db.advice_counts(run_id).await?;
+    Ok(Json(AdviceCounts { accepted_episodes, rejected_episodes }))
+}
