@@ -106,7 +106,10 @@ fn serve_answers_on_loopback() {
     assert!(line.contains("127.0.0.1"), "binds loopback by default: {line}");
     let (status, body) = http_get(port, "/");
     assert_eq!(status, 200);
-    assert!(body.contains("<canvas"), "index.html served");
+    assert!(body.contains("Landing Lab"), "the dashboard is served at /");
+    let (status, body) = http_get(port, "/live.html");
+    assert_eq!(status, 200);
+    assert!(body.contains("<canvas"), "the live view is served");
     let (status, body) = http_get(port, "/api/health");
     assert_eq!(status, 200);
     assert!(body.contains("\"ok\""));

@@ -1,5 +1,5 @@
-// End-to-end test of the live view: starts the real server binary, opens the page in
-// headless Chromium (software WebGL2), and checks that the scene draws, the baseline
+// End-to-end test of the live view (web/live.html): starts the real server binary
+// (fresh database), opens the page in headless Chromium (software WebGL2), and checks that the scene draws, the baseline
 // lands or fails an episode with an outcome, and the keyboard pilot's keys reach the
 // simulator. Prints the frame rate and the in-browser step rate; screenshots go to
 // tests/browser/screenshots/ (1366x768) for a person to look at.
@@ -9,17 +9,9 @@
 
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { spawn } from 'node:child_process';
-import { existsSync, mkdirSync } from 'node:fs';
-import { createInterface } from 'node:readline';
-import { fileURLToPath } from 'node:url';
-import { chromium } from 'playwright-core';
+import { existsSync, rmSync } from 'node:fs';
+import { launchBrowser, root, screenshotDir, startServer, VIEWPORT } from './helpers.mjs';
 
-const root = fileURLToPath(new URL('../../', import.meta.url));
-const screenshotDir = `${root}tests/browser/screenshots`;
-const serverBin = process.env.LANDING_LAB_BIN ?? `${root}target/debug/landing-lab`;
-const chromiumPath = process.env.CHROMIUM_PATH ?? '/usr/bin/chromium';
-const VIEWPORT = { width: 1366, height: 768 };
 const SPEED = 4;
 const OUTCOMES = ['landed', 'off_center', 'lost', 'hit_edge', 'missed', 'timeout'];
 
@@ -28,34 +20,6 @@ let browser;
 let page;
 let baseUrl;
 const pageErrors = [];
-
-/** Starts `landing-lab serve --port 0` and resolves with the URL it prints. */
-function startServer() {
-  assert.ok(existsSync(serverBin), `${serverBin} is missing: cargo build -p landing-lab (or set LANDING_LAB_BIN)`);
-  const child = spawn(serverBin, ['serve', '--port', '0', '--web-dir', 'web'], {
-    cwd: root,
-    stdio: ['ignore', 'pipe', 'pipe'],
-  });
-  let stderr = '';
-  child.stderr.on('data', (chunk) => {
-    stderr += chunk;
-  });
-  const url = new Promise((resolve, reject) => {
-    const timer = setTimeout(() => reject(new Error(`no "listening on" line within 30 s; stderr:\n${stderr}`)), 30_000);
-    createInterface({ input: child.stdout }).on('line', (line) => {
-      const match = line.match(/listening on (http:\/\/127\.0\.0\.1:\d+)/);
-      if (match) {
-        clearTimeout(timer);
-        resolve(match[1]);
-      }
-    });
-    child.on('exit', (code, signal) => {
-      clearTimeout(timer);
-      reject(new Error(`server exited early (code ${code}, signal ${signal}); stderr:\n${stderr}`));
-    });
-  });
-  return { child, url };
-}
 
 async function shot(name) {
   const path = `${screenshotDir}/${name}.png`;
@@ -98,24 +62,10 @@ async function canvasColourStats() {
 const hud = () => page.evaluate(() => window.landingLab.hud());
 
 before(async () => {
-  mkdirSync(screenshotDir, { recursive: true });
   assert.ok(existsSync(`${root}web/pkg/sim_wasm_bg.wasm`), 'web/pkg is missing: run scripts/build-wasm.sh first');
   server = startServer();
   baseUrl = await server.url;
-  browser = await chromium.launch({
-    executablePath: chromiumPath,
-    headless: true,
-    args: [
-      '--headless',
-      '--no-sandbox',
-      '--disable-gpu',
-      '--disable-background-networking',
-      '--disable-component-update',
-      '--disable-sync',
-      '--no-first-run',
-      '--disable-quic',
-    ],
-  });
+  browser = await launchBrowser();
   const context = await browser.newContext({ viewport: VIEWPORT });
   page = await context.newPage();
   page.on('pageerror', (error) => pageErrors.push(String(error)));
@@ -127,6 +77,7 @@ before(async () => {
 after(async () => {
   await browser?.close();
   server?.child.kill('SIGTERM');
+  if (server) rmSync(server.dbDir, { recursive: true, force: true });
 });
 
 test('the server serves the wasm with its MIME type', async () => {
@@ -137,7 +88,7 @@ test('the server serves the wasm with its MIME type', async () => {
 });
 
 test('the page loads and draws a varied scene', async () => {
-  await page.goto(`${baseUrl}/?scenario=a&seed=7`);
+  await page.goto(`${baseUrl}/live.html?scenario=a&seed=7`);
   await page.waitForFunction(() => window.landingLab?.ready && window.landingLab.frames > 3, null, { timeout: 30_000 });
   await shot('01-start');
   assert.deepEqual(pageErrors, []);
@@ -175,7 +126,7 @@ test('frame rate over 3 s', async () => {
 
 test('the baseline pilot ends an episode with an outcome', async () => {
   // A fresh load, so this test sees the episode from its start.
-  await page.goto(`${baseUrl}/?speed=${SPEED}&scenario=a&seed=7`);
+  await page.goto(`${baseUrl}/live.html?speed=${SPEED}&scenario=a&seed=7`);
   await page.waitForFunction(() => window.landingLab?.ready, null, { timeout: 30_000 });
   const start = await hud();
   assert.equal(start.pilot, 'baseline');

@@ -1,0 +1,242 @@
+// End-to-end test of the dashboard pages against the real server (fresh database):
+// the runs page and its launch form (a server validation message lands next to its
+// field; a short TD3 run launched through the form streams its curve over SSE and
+// completes), cancel and delete, an evaluation with 2 trials rendered as the paper's
+// tables and figures with its CSV export, and the compare page with two seed groups.
+// Screenshots (1366x768) go to tests/browser/screenshots/dashboard-*.png.
+//
+// Needs: the server binary (cargo build -p landing-lab, or LANDING_LAB_BIN) and
+// web/vendor/ (scripts/setup.sh copies uPlot there from node_modules).
+
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { existsSync, readFileSync, rmSync } from 'node:fs';
+import { apiCall, launchBrowser, root, screenshotDir, startServer, VIEWPORT } from './helpers.mjs';
+
+const RUN_EPISODES = 12;
+let server;
+let browser;
+let page;
+let baseUrl;
+let launchedRunId;
+const pageErrors = [];
+
+async function shot(name, fullPage = false) {
+  await page.screenshot({ path: `${screenshotDir}/dashboard-${name}.png`, fullPage });
+}
+
+async function waitRunFinal(id, timeoutMs = 180_000) {
+  const t0 = Date.now();
+  for (;;) {
+    const { body } = await apiCall(baseUrl, 'GET', `/api/runs/${id}`);
+    if (['completed', 'failed', 'cancelled', 'interrupted'].includes(body.status)) return body;
+    assert.ok(Date.now() - t0 < timeoutMs, `run ${id} still ${body.status} after ${timeoutMs} ms`);
+    await new Promise((r) => setTimeout(r, 500));
+  }
+}
+
+before(async () => {
+  assert.ok(existsSync(`${root}web/vendor/uPlot.esm.js`), 'web/vendor/uPlot.esm.js is missing: run scripts/setup.sh (npm ci + copy)');
+  server = startServer();
+  baseUrl = await server.url;
+  browser = await launchBrowser();
+  const context = await browser.newContext({ viewport: VIEWPORT, acceptDownloads: true });
+  page = await context.newPage();
+  // Generous: CI machines have 2 cores, often shared with training jobs.
+  page.setDefaultTimeout(60_000);
+  page.on('pageerror', (error) => pageErrors.push(String(error)));
+  page.on('console', (msg) => {
+    // A 4xx answer to a deliberately bad form value is logged by Chromium as a failed resource.
+    if (msg.type() === 'error' && !/status of (4\d\d)/.test(msg.text())) pageErrors.push(`console: ${msg.text()}`);
+  });
+});
+
+after(async () => {
+  await browser?.close();
+  server?.child.kill('SIGTERM');
+  if (server) rmSync(server.dbDir, { recursive: true, force: true });
+});
+
+test('the runs page loads with the launch form pre-filled from the defaults', async () => {
+  await page.goto(`${baseUrl}/`);
+  await page.waitForSelector('#runs-table');
+  await page.waitForFunction(() => document.querySelector('#f-advanced')?.value.includes('"td3"'));
+  const advanced = JSON.parse(await page.inputValue('#f-advanced'));
+  assert.deepEqual(Object.keys(advanced).sort(), ['acoach', 'mctd3', 'sim', 'td3']);
+  assert.equal(advanced.td3.batch_size, 32);
+  assert.equal(await page.inputValue('#f-episodes'), '400');
+  assert.match(await page.locator('#runs-table').textContent(), /No runs yet/);
+  await shot('01-runs-empty');
+  assert.deepEqual(pageErrors, []);
+});
+
+test("a bad value shows the server's message next to its field", async () => {
+  await page.fill('#f-episodes', '0');
+  await page.click('#launch-form button[type=submit]');
+  const slot = page.locator('[data-error-for="episodes"]');
+  await slot.waitFor({ state: 'visible' });
+  assert.match(await slot.textContent(), /config\.episodes: must be within \[1, 1000000\], got 0/);
+  await shot('02-launch-error');
+
+  // A bad value inside the advanced JSON is shown next to the JSON editor.
+  await page.fill('#f-episodes', '5');
+  const advanced = JSON.parse(await page.inputValue('#f-advanced'));
+  advanced.td3.gamma = 'high';
+  await page.click('.advanced summary');
+  await page.fill('#f-advanced', JSON.stringify(advanced, null, 2));
+  await page.click('#launch-form button[type=submit]');
+  const advSlot = page.locator('[data-error-for="advanced"]');
+  await advSlot.waitFor({ state: 'visible' });
+  assert.match(await advSlot.textContent(), /config\.td3\.gamma/);
+  assert.equal(await page.locator('[data-error-for="episodes"]').textContent(), '');
+  // Nothing was created.
+  assert.equal((await apiCall(baseUrl, 'GET', '/api/runs')).body.total, 0);
+  await page.click('.advanced-buttons button:first-child'); // reset to defaults
+  assert.deepEqual(pageErrors, []);
+});
+
+test('a short run launched through the form streams its curve and completes', async () => {
+  await page.selectOption('#f-algo', 'td3');
+  await page.selectOption('#f-scenario', 'a');
+  await page.fill('#f-episodes', String(RUN_EPISODES));
+  await page.fill('#f-seed', '1');
+  await page.fill('#f-name', 'browser td3');
+  await page.fill('#f-tags', 'e2e, td3');
+  // The scenario's simulator config goes into the advanced JSON's `sim` and is sent along.
+  await page.click('.advanced-buttons button:nth-child(2)');
+  assert.equal(JSON.parse(await page.inputValue('#f-advanced')).sim.control_hz, 20);
+  await page.click('#launch-form button[type=submit]');
+  await page.waitForFunction(() => /^#\/runs\/\d+$/.test(window.location.hash));
+  launchedRunId = Number((await page.evaluate(() => window.location.hash)).split('/').pop());
+  await page.waitForFunction((id) => window.dashboard?.runId === id, launchedRunId);
+  await page.waitForFunction(() => window.dashboard.episodes.size >= 2, null, { timeout: 120_000 });
+  await shot('03-run-training');
+  await page.locator('.run-header .status.status-completed').waitFor({ timeout: 180_000 });
+  await page.waitForFunction((n) => window.dashboard.episodes.size === n, RUN_EPISODES);
+  const { updates, sseEpisodes } = await page.evaluate(() => window.dashboard.state);
+  const points = await page.evaluate(() => window.dashboard.charts.returnChart.plot.data[0].length);
+  console.log(`curve updates (points per redraw): ${updates.join(' ')}; episodes over SSE: ${sseEpisodes}`);
+  assert.equal(points, RUN_EPISODES);
+  assert.ok(sseEpisodes >= 1, 'no episode arrived over SSE');
+  assert.ok(new Set(updates).size >= 2, `the curve never grew: ${updates}`);
+  for (let i = 1; i < updates.length; i += 1) assert.ok(updates[i] >= updates[i - 1], `points went down: ${updates}`);
+  assert.match(await page.locator('#run-progress').textContent(), new RegExp(`${RUN_EPISODES}/${RUN_EPISODES}`));
+  const run = (await apiCall(baseUrl, 'GET', `/api/runs/${launchedRunId}`)).body;
+  assert.equal(run.name, 'browser td3');
+  assert.deepEqual(run.tags, ['e2e', 'td3']);
+  assert.equal(run.config.algo, 'td3');
+  assert.equal(run.config.td3.gamma, 0.99);
+  assert.equal(run.config.sim.control_hz, 20);
+  await page.fill('#smoothing', '5');
+  await shot('04-run-completed');
+
+  // The runs page lists it completed with its progress and success rate.
+  await page.goto(`${baseUrl}/`);
+  const row = page.locator(`#runs-table tr[data-run-id="${launchedRunId}"]`);
+  await row.waitFor();
+  assert.match(await row.textContent(), new RegExp(`completed.*td3.*${RUN_EPISODES}/${RUN_EPISODES}.*%`));
+  // Filters: an unknown tag hides it, its tag shows it.
+  await page.fill('.filters input[name=tag]', 'no-such-tag');
+  await page.locator('#runs-table td.empty').waitFor();
+  await page.fill('.filters input[name=tag]', 'e2e');
+  await row.waitFor();
+  await page.selectOption('.filters select[name=status]', 'running');
+  await row.waitFor({ state: 'detached' });
+  await page.selectOption('.filters select[name=status]', '');
+  await page.fill('.filters input[name=tag]', '');
+  await row.waitFor();
+  assert.deepEqual(pageErrors, []);
+});
+
+test('cancel and delete from the runs table', async () => {
+  const created = await apiCall(baseUrl, 'POST', '/api/runs', { name: 'long run', config: { algo: 'td3', episodes: 100000 } });
+  assert.equal(created.status, 201);
+  const id = created.body.id;
+  const row = page.locator(`#runs-table tr[data-run-id="${id}"]`);
+  await row.waitFor();
+  await row.locator('[data-action=cancel]').click();
+  await page.locator(`#runs-table tr[data-run-id="${id}"][data-status="cancelled"]`).waitFor({ timeout: 60_000 });
+  await shot('05-runs');
+  page.once('dialog', (d) => d.accept());
+  await page.locator(`#runs-table tr[data-run-id="${id}"] [data-action=delete]`).click();
+  await page.locator(`#runs-table tr[data-run-id="${id}"]`).waitFor({ state: 'detached' });
+  assert.equal((await apiCall(baseUrl, 'GET', `/api/runs/${id}`)).status, 404);
+  assert.deepEqual(pageErrors, []);
+});
+
+test('an evaluation with 2 trials renders the paper tables and figures', async () => {
+  // run.html?id=ID is the same page.
+  await page.goto(`${baseUrl}/run.html?id=${launchedRunId}`);
+  await page.waitForFunction((id) => window.location.hash === `#/runs/${id}`, launchedRunId);
+  await page.waitForSelector('#eval-form');
+  // A bad speed: the server's message goes next to the speeds field.
+  await page.fill('#f-speeds', '0, 9');
+  await page.click('#eval-form button[type=submit]');
+  const slot = page.locator('#eval-form [data-error-for="speeds"]');
+  await slot.waitFor({ state: 'visible' });
+  assert.match(await slot.textContent(), /speeds_mps\[1\]: must be within \[0, 5\]/);
+
+  await page.fill('#f-speeds', '0, 0.5, 1.0');
+  await page.fill('#f-trials', '2');
+  await page.fill('#f-seed', '3');
+  await page.click('#eval-form button[type=submit]');
+  await page.locator('#table-iii tbody tr').nth(2).waitFor({ timeout: 180_000 });
+  for (const id of ['#table-iii', '#table-iv', '#table-v']) assert.equal(await page.locator(`${id} tbody tr`).count(), 3, id);
+  const t3 = await page.locator('#table-iii').textContent();
+  assert.match(t3, /0\.5 m\/s/);
+  assert.match(t3, /%/);
+  assert.equal(await page.locator('.lp-row .figure').count(), 3);
+  assert.equal(await page.locator('.report canvas').count(), 5);
+  const evals = (await apiCall(baseUrl, 'GET', `/api/runs/${launchedRunId}/evaluations`)).body;
+  assert.equal(evals[0].report.trials_per_condition, 2);
+
+  const [download] = await Promise.all([page.waitForEvent('download'), page.click('#export-csv')]);
+  const csv = readFileSync(await download.path(), 'utf8').trim().split('\n');
+  assert.equal(csv.length, 4);
+  assert.match(csv[0], /^speed_mps,condition,trials,successes,success_rate,mean_time_s/);
+  const [png] = await Promise.all([page.waitForEvent('download'), page.locator('.lp-row .png').first().click()]);
+  assert.equal(readFileSync(await png.path()).subarray(1, 4).toString(), 'PNG');
+  await page.locator('#report').scrollIntoViewIfNeeded();
+  await shot('06-evaluation');
+  await shot('06-evaluation-full', true);
+  assert.deepEqual(pageErrors, []);
+});
+
+test('the compare page renders two seed groups with bands and a final-success table', async () => {
+  const ids = [];
+  for (const algo of ['td3', 'mctd3']) {
+    for (const seed of [2, 3]) {
+      const r = await apiCall(baseUrl, 'POST', '/api/runs', { tags: ['cmp'], config: { algo, scenario: 'a', episodes: 5, seed } });
+      assert.equal(r.status, 201);
+      ids.push(r.body.id);
+    }
+  }
+  for (const id of ids) await waitRunFinal(id);
+  const groups = `${ids[0]},${ids[1]};${ids[2]},${ids[3]}`;
+  await page.goto(`${baseUrl}/#/compare?groups=${groups}`);
+  await page.locator('#compare-table tbody tr').nth(1).waitFor();
+  assert.equal(await page.locator('#compare-table tbody tr').count(), 2);
+  const table = await page.locator('#compare-table').textContent();
+  assert.match(table, /td3 \(2 runs\)/);
+  assert.match(table, /mctd3 \(2 runs\)/);
+  const info = await page.evaluate(() => ({
+    groups: window.dashboard.comparison.groups.length,
+    series: window.dashboard.charts.retChart.plot.series.length,
+    points: window.dashboard.charts.sucChart.plot.data[0].length,
+  }));
+  assert.deepEqual(info, { groups: 2, series: 7, points: 5 });
+  await shot('07-compare');
+  await shot('07-compare-full', true);
+
+  // Groups can be named.
+  await page.goto(`${baseUrl}/#/compare?groups=TD3 seeds=${ids[0]},${ids[1]};MCTD3 seeds=${ids[2]},${ids[3]}`);
+  await page.waitForFunction(() => document.querySelector('#compare-table')?.textContent.includes('MCTD3 seeds (2 runs)'));
+  assert.match(await page.locator('#compare-table').textContent(), /TD3 seeds \(2 runs\)/);
+
+  // Building groups from the picker gives the same comparison.
+  await page.goto(`${baseUrl}/#/compare`);
+  for (const id of ids) await page.check(`input[data-run-id="${id}"]`);
+  await page.click('text=Group checked by algorithm');
+  assert.equal(await page.inputValue('#groups-input'), groups);
+  assert.deepEqual(pageErrors, []);
+});

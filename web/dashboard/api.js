@@ -1,0 +1,79 @@
+// The dashboard's one door to the server's JSON API (/api). Errors come back as
+// `ApiError { status, message, field }` so forms can put the message next to the field.
+
+const TOKEN_KEY = 'landingLab.token';
+
+export class ApiError extends Error {
+  constructor(status, message, field) {
+    super(message);
+    this.status = status;
+    this.field = field ?? null;
+  }
+}
+
+export function token() {
+  return localStorage.getItem(TOKEN_KEY) ?? '';
+}
+
+export function setToken(value) {
+  if (value) localStorage.setItem(TOKEN_KEY, value);
+  else localStorage.removeItem(TOKEN_KEY);
+}
+
+async function request(method, path, body) {
+  const headers = {};
+  if (body !== undefined) headers['Content-Type'] = 'application/json';
+  if (token()) headers.Authorization = `Bearer ${token()}`;
+  const response = await fetch(path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
+  if (response.status === 204) return null;
+  const text = await response.text();
+  let data = null;
+  try {
+    data = text ? JSON.parse(text) : null;
+  } catch {
+    data = null;
+  }
+  if (!response.ok) {
+    const message = data?.error ?? `${method} ${path}: HTTP ${response.status}`;
+    throw new ApiError(response.status, message, data?.field);
+  }
+  return data;
+}
+
+export const api = {
+  listRuns: (filter = {}) => {
+    const q = new URLSearchParams({ limit: '500' });
+    for (const [k, v] of Object.entries(filter)) if (v) q.set(k, v);
+    return request('GET', `/api/runs?${q}`);
+  },
+  getRun: (id) => request('GET', `/api/runs/${id}`),
+  createRun: (body) => request('POST', '/api/runs', body),
+  cancelRun: (id) => request('POST', `/api/runs/${id}/cancel`),
+  deleteRun: (id) => request('DELETE', `/api/runs/${id}`),
+  episodes: (id, offset = 0, limit = 5000) => request('GET', `/api/runs/${id}/episodes?offset=${offset}&limit=${limit}`),
+  /** Every episode of a run, paging through the API's 5000-row limit. */
+  allEpisodes: async (id) => {
+    const out = [];
+    for (;;) {
+      const page = await api.episodes(id, out.length, 5000);
+      out.push(...page);
+      if (page.length < 5000) return out;
+    }
+  },
+  checkpoints: (id) => request('GET', `/api/runs/${id}/checkpoints`),
+  evaluations: (id) => request('GET', `/api/runs/${id}/evaluations`),
+  getEvaluation: (id) => request('GET', `/api/evaluations/${id}`),
+  startEvaluation: (id, body) => request('POST', `/api/runs/${id}/evaluations`, body),
+  compare: (groups) => request('GET', `/api/compare?groups=${encodeURIComponent(groups)}`),
+  defaultConfig: () => request('GET', '/api/sim/default-config'),
+  health: () => request('GET', '/api/health'),
+};
+
+/** Live events of a run (SSE): handlers for `snapshot`, `episode`, `checkpoint`, `status`. */
+export function runEvents(id, handlers) {
+  const source = new EventSource(`/api/runs/${id}/events`);
+  for (const [name, fn] of Object.entries(handlers)) {
+    source.addEventListener(name, (event) => fn(JSON.parse(event.data)));
+  }
+  return source;
+}

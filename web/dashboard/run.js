@@ -1,0 +1,325 @@
+// One run: its header (status, progress, config), learning curves updating live
+// over SSE, and evaluations with the paper's tables and figures.
+
+import { api, runEvents } from './api.js';
+import { lineChart, PALETTE, withAlpha } from './charts.js';
+import { renderReport } from './report.js';
+import { clearErrors, field, showError } from './forms.js';
+import { download as downloadBlob, formatTime, h, movingAverage, pct, statusBadge } from './util.js';
+
+const EVAL_POLL_MS = 1000;
+const FINAL = ['completed', 'failed', 'cancelled', 'interrupted'];
+
+export async function mount(root, { id }) {
+  let stopped = false;
+  let evalTimer = null;
+  let run = await api.getRun(id);
+  const episodes = new Map(); // episode_idx -> {episode_return, success, metrics}
+  const state = { window: 20, updates: [], sseEpisodes: 0 };
+
+  // ---- header
+  const header = h('section', { class: 'card run-header' });
+  function renderHeader() {
+    const frac = run.episodes_total ? run.episodes_done / run.episodes_total : 0;
+    const buttons = h('div', { class: 'header-actions' });
+    if (!FINAL.includes(run.status)) {
+      buttons.append(h('button', { type: 'button', id: 'cancel-run', onclick: () => api.cancelRun(id).catch((e) => alert(e.message)) }, 'Cancel'));
+    }
+    buttons.append(
+      h('button', {
+        type: 'button',
+        class: 'danger',
+        id: 'delete-run',
+        onclick: async () => {
+          if (!window.confirm(`Delete run ${id} (${run.name})?`)) return;
+          try {
+            await api.deleteRun(id);
+            window.location.hash = '#/';
+          } catch (e) {
+            alert(e.message);
+          }
+        },
+      }, 'Delete'),
+      h('a', { class: 'button', href: './live.html' }, 'Live view'),
+    );
+    const ckpt = latestCheckpoint ? `latest policy checkpoint: episode ${latestCheckpoint.episode_idx} (#${latestCheckpoint.id})` : 'no policy checkpoint yet';
+    header.replaceChildren(
+      ...[
+      h('div', { class: 'run-title' }, h('a', { href: '#/', class: 'muted' }, '← runs'), h('h2', {}, `Run ${run.id}: ${run.name}`), statusBadge(run.status), buttons),
+      h(
+        'div',
+        { class: 'run-meta' },
+        h('span', {}, h('b', {}, 'algo '), run.algo),
+        h('span', {}, h('b', {}, 'scenario '), run.scenario.toUpperCase()),
+        h('span', {}, h('b', {}, 'seed '), run.seed),
+        h('span', {}, h('b', {}, 'observation '), run.config?.observation ?? '—'),
+        h('span', { id: 'run-progress' }, h('b', {}, 'episodes '), `${run.episodes_done}/${run.episodes_total}`),
+        h('span', { class: 'progress inline' }, h('div', { class: `progress-bar status-${run.status}`, style: `width: ${(100 * frac).toFixed(1)}%` })),
+        h('span', {}, h('b', {}, 'web advice '), run.accepts_web_advice ? 'yes' : 'no'),
+        run.tags.length ? h('span', {}, run.tags.map((t) => h('span', { class: 'tag' }, t))) : null,
+        h('span', { class: 'muted' }, `created ${formatTime(run.created_at)}`),
+        run.finished_at ? h('span', { class: 'muted' }, `finished ${formatTime(run.finished_at)}`) : null,
+        h('span', { class: 'muted' }, ckpt),
+      ),
+      run.error ? h('p', { class: 'error' }, run.error) : null,
+      h('details', {}, h('summary', {}, 'Training configuration (JSON)'), h('pre', { class: 'code' }, JSON.stringify(run.config, null, 2))),
+      ].filter(Boolean),
+    );
+  }
+
+  // ---- curves
+  const slider = h('input', { type: 'range', min: 1, max: 100, value: state.window, id: 'smoothing' });
+  const sliderLabel = h('span', { class: 'slider-value' }, `${state.window} episodes`);
+  const summary = h('span', { class: 'muted curve-summary' });
+  const exportCurves = h('button', { type: 'button', class: 'small secondary' }, 'Episodes CSV');
+  const curvesCard = h(
+    'section',
+    { class: 'card curves' },
+    h('div', { class: 'card-title' }, h('h3', {}, 'Learning curves'), h('label', { class: 'slider' }, 'moving average ', slider, sliderLabel), summary, exportCurves),
+  );
+  const chartsRow = h('div', { class: 'charts-row' });
+  curvesCard.append(chartsRow);
+  const returnCol = h('div', { class: 'chart-col' });
+  const successCol = h('div', { class: 'chart-col' });
+  chartsRow.append(returnCol, successCol);
+
+  const evalCard = h('section', { class: 'card evaluations' });
+  root.append(header, curvesCard, evalCard);
+
+  let latestCheckpoint = null;
+  renderHeader();
+
+  const returnChart = lineChart(returnCol, {
+    title: 'Episode return',
+    xLabel: 'episode',
+    yLabel: 'return',
+    series: [
+      { label: 'return', stroke: withAlpha(PALETTE[0], 0.35), width: 1, points: true },
+      { label: 'moving average', stroke: PALETTE[0], width: 2 },
+    ],
+  });
+  const successChart = lineChart(successCol, {
+    title: 'Success rate',
+    xLabel: 'episode',
+    yLabel: 'success rate',
+    yRange: [0, 1.02],
+    series: [
+      { label: 'landed (0/1)', stroke: withAlpha(PALETTE[2], 0.35), width: 0, points: true },
+      { label: 'moving average', stroke: PALETTE[2], width: 2 },
+    ],
+  });
+  for (const b of [returnChart, successChart]) {
+    const png = h('button', { type: 'button', class: 'small secondary png' }, 'PNG');
+    png.addEventListener('click', async () => downloadBlob(`run-${id}-${b.title.toLowerCase().replaceAll(' ', '-')}.png`, await b.png()));
+    b.frame.querySelector('figcaption').append(png);
+  }
+
+  function redraw() {
+    const rows = [...episodes.values()].sort((a, b) => a.episode_idx - b.episode_idx);
+    const xs = rows.map((r) => r.episode_idx + 1);
+    const returns = rows.map((r) => r.episode_return);
+    const successes = rows.map((r) => (r.success ? 1 : 0));
+    returnChart.setData([xs, returns, movingAverage(returns, state.window)]);
+    successChart.setData([xs, successes, movingAverage(successes, state.window)]);
+    const last = rows.slice(-20);
+    const rate = last.length ? last.filter((r) => r.success).length / last.length : null;
+    const outcomes = {};
+    for (const r of last) {
+      const o = r.metrics?.outcome ?? (r.success ? 'landed' : 'failed');
+      outcomes[o] = (outcomes[o] ?? 0) + 1;
+    }
+    const outcomeText = Object.entries(outcomes).map(([k, v]) => `${k.replaceAll('_', ' ')} ${v}`).join(', ');
+    summary.textContent = rows.length ? `${rows.length} episodes · last ${last.length}: success ${pct(rate)} (${outcomeText})` : 'no episodes yet';
+    state.updates.push(rows.length);
+  }
+  let redrawQueued = false;
+  const queueRedraw = () => {
+    if (redrawQueued) return;
+    redrawQueued = true;
+    requestAnimationFrame(() => {
+      redrawQueued = false;
+      if (!stopped) redraw();
+    });
+  };
+  slider.addEventListener('input', () => {
+    state.window = Number(slider.value);
+    sliderLabel.textContent = `${state.window} episode${state.window === 1 ? '' : 's'}`;
+    redraw();
+  });
+  exportCurves.addEventListener('click', () => {
+    const rows = [...episodes.values()].sort((a, b) => a.episode_idx - b.episode_idx);
+    const keys = ['episode_idx', 'episode_return', 'success', 'outcome', 'time_s', 'steps', 'landing_distance_m', 'advised_steps', 'updates', 'mean_critic_loss'];
+    const lines = [keys.join(',')];
+    for (const r of rows) lines.push(keys.map((k) => (k in r ? r[k] : r.metrics?.[k]) ?? '').join(','));
+    downloadBlob(`run-${id}-episodes.csv`, new Blob([lines.join('\n') + '\n'], { type: 'text/csv' }));
+  });
+
+  // Stored episodes are fetched once the stream's `snapshot` has arrived: the server
+  // subscribes before it sends the snapshot, so no episode falls between the two.
+  // Every (re)connection sends a snapshot, which also fills any gap after a reconnect.
+  // Both sources are merged by episode index.
+  async function syncEpisodes() {
+    try {
+      for (const row of await api.allEpisodes(id)) if (!episodes.has(row.episode_idx)) episodes.set(row.episode_idx, row);
+    } catch {
+      return;
+    }
+    if (!stopped) queueRedraw();
+  }
+  let snapshots = 0;
+  const source = runEvents(id, {
+    snapshot: (r) => {
+      run = r;
+      snapshots += 1;
+      renderHeader();
+      syncEpisodes();
+    },
+    episode: (ev) => {
+      const m = ev.metrics;
+      state.sseEpisodes += 1;
+      episodes.set(m.episode_idx, { episode_idx: m.episode_idx, episode_return: m.episode_return, success: m.success, metrics: m });
+      run.episodes_done = Math.max(run.episodes_done, m.episode_idx + 1);
+      renderHeader();
+      queueRedraw();
+    },
+    checkpoint: (ev) => {
+      latestCheckpoint = { id: ev.checkpoint_id, episode_idx: ev.episode_idx };
+      renderHeader();
+      refreshCheckpoints();
+    },
+    status: async (ev) => {
+      run.status = ev.status;
+      run.error = ev.error;
+      renderHeader();
+      if (FINAL.includes(ev.status)) {
+        run = await api.getRun(id);
+        renderHeader();
+        syncEpisodes();
+      }
+    },
+  });
+  window.dashboard = { page: 'run', runId: id, state, episodes, charts: { returnChart, successChart } };
+
+  redraw();
+  // A browser without working SSE still gets the stored curve.
+  setTimeout(() => {
+    if (!snapshots && !stopped) syncEpisodes();
+  }, 3000);
+
+  // ---- evaluations
+  const speeds = h('input', { type: 'text', value: '0, 0.2, 0.5, 1.0' });
+  const trials = h('input', { type: 'number', value: 100, step: 1 });
+  const evalSeed = h('input', { type: 'number', value: 0, step: 1 });
+  const checkpointSel = h('select', {}, h('option', { value: '' }, 'latest'));
+  const startButton = h('button', { type: 'submit', class: 'primary' }, 'Start evaluation');
+  const evalForm = h(
+    'form',
+    { class: 'eval-form', id: 'eval-form', novalidate: true },
+    field('speeds', 'Test speeds (m/s)', speeds),
+    field('trials', 'Trials per speed', trials),
+    field('seed', 'Seed', evalSeed),
+    field('checkpoint', 'Checkpoint', checkpointSel),
+    h('div', { class: 'form-actions' }, startButton),
+    h('div', { class: 'field-error form-error', dataset: { errorFor: '_form' }, role: 'alert' }),
+  );
+  const evalList = h('div', { class: 'eval-list' });
+  const reportHolder = h('div', { class: 'report', id: 'report' });
+  evalCard.append(h('h3', {}, 'Evaluations (VI-C test protocol)'), h('div', { class: 'eval-top' }, evalForm, evalList), reportHolder);
+  let shownEval = null;
+
+  async function refreshCheckpoints() {
+    try {
+      const list = await api.checkpoints(id);
+      if (list.length) latestCheckpoint = list[list.length - 1];
+      const current = checkpointSel.value;
+      checkpointSel.replaceChildren(h('option', { value: '' }, 'latest'), ...list.map((c) => h('option', { value: c.id }, `episode ${c.episode_idx} (#${c.id})`)));
+      checkpointSel.value = current;
+      renderHeader();
+    } catch {
+      /* the run may have been deleted */
+    }
+  }
+  await refreshCheckpoints();
+
+  evalForm.addEventListener('submit', async (event) => {
+    event.preventDefault();
+    clearErrors(evalForm);
+    const speedList = speeds.value.split(/[\s,;]+/).filter(Boolean).map(Number);
+    const body = { speeds_mps: speedList };
+    if (trials.value.trim() !== '') body.trials = Number(trials.value);
+    if (evalSeed.value.trim() !== '') body.seed = Number(evalSeed.value);
+    if (checkpointSel.value) body.checkpoint_id = Number(checkpointSel.value);
+    startButton.disabled = true;
+    try {
+      const row = await api.startEvaluation(id, body);
+      shownEval = row.id;
+      await refreshEvaluations();
+    } catch (e) {
+      const resolve = (f) => (f.startsWith('speeds_mps') ? 'speeds' : f === 'trials' ? 'trials' : f === 'seed' ? 'seed' : f === 'checkpoint_id' ? 'checkpoint' : '_form');
+      showError(evalForm, e.field, e.message, resolve);
+    } finally {
+      startButton.disabled = false;
+    }
+  });
+
+  let shownKey = null;
+  async function refreshEvaluations() {
+    if (stopped) return;
+    clearTimeout(evalTimer);
+    let list = [];
+    try {
+      list = await api.evaluations(id);
+    } catch {
+      return;
+    }
+    if (stopped) return;
+    list.sort((a, b) => b.id - a.id);
+    if (shownEval === null && list.length) shownEval = (list.find((e) => e.status === 'completed') ?? list[0]).id;
+    evalList.replaceChildren(
+      list.length
+        ? h(
+            'table',
+            { class: 'eval-table' },
+            h('thead', {}, h('tr', {}, ...['#', 'status', 'checkpoint', 'speeds (m/s)', 'trials', 'seed', 'mean success', 'created'].map((t) => h('th', {}, t)))),
+            h(
+              'tbody',
+              {},
+              list.map((e) =>
+                h(
+                  'tr',
+                  { class: e.id === shownEval ? 'selected' : '', dataset: { evalId: e.id, status: e.status }, onclick: () => { shownEval = e.id; refreshEvaluations(); } },
+                  h('td', { class: 'num' }, e.id),
+                  h('td', {}, statusBadge(e.status)),
+                  h('td', {}, e.settings?.checkpoint_episode !== undefined ? `ep. ${e.settings.checkpoint_episode}` : '—'),
+                  h('td', {}, (e.settings?.speeds_mps ?? []).map((v) => Number(v.toPrecision(6))).join(', ')),
+                  h('td', { class: 'num' }, e.settings?.trials ?? '—'),
+                  h('td', { class: 'num' }, e.settings?.seed ?? '—'),
+                  h('td', { class: 'num' }, e.report ? pct(e.report.mean_success_rate, 1) : '—'),
+                  h('td', { class: 'muted small-text' }, formatTime(e.created_at)),
+                ),
+              ),
+            ),
+          )
+        : h('p', { class: 'muted' }, 'No evaluation yet. Each evaluation runs the latest (or the chosen) policy checkpoint at constant UGV speeds.'),
+    );
+    const shown = list.find((e) => e.id === shownEval);
+    const key = shown ? `${shown.id}:${shown.status}` : null;
+    if (key !== shownKey) {
+      shownKey = key;
+      reportHolder.replaceChildren();
+      if (shown?.report) renderReport(reportHolder, shown, `run-${id}-eval-${shown.id}`, run);
+      else if (shown?.error) reportHolder.append(h('p', { class: 'error' }, `Evaluation ${shown.id} failed: ${shown.error}`));
+      else if (shown) reportHolder.append(h('p', { class: 'muted' }, `Evaluation ${shown.id} is ${shown.status}…`));
+    }
+    if (list.some((e) => !FINAL.includes(e.status))) evalTimer = setTimeout(refreshEvaluations, EVAL_POLL_MS);
+  }
+  await refreshEvaluations();
+
+  return () => {
+    stopped = true;
+    source.close();
+    clearTimeout(evalTimer);
+    returnChart.destroy();
+    successChart.destroy();
+  };
+}
