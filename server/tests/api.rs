@@ -83,8 +83,13 @@ fn create_watch_evaluate_compare_delete() {
 #[test]
 fn cancel_a_running_run() {
     let dir = temp_dir("api-cancel");
-    let server = Server::start(&dir.join("runs.db"), &[]);
+    let server = Server::start(&dir.join("runs.db"), &["--max-jobs", "1"]);
     let id = server.post("/api/runs", &small_run("lcs", 5, 400)).json()["id"].as_i64().unwrap();
+    // With one job slot, a second run waits in the queue; cancelling it is immediate.
+    let queued = server.post("/api/runs", &small_run("td3", 6, 400)).json();
+    assert_eq!(queued["status"], "queued");
+    let r = server.post(&format!("/api/runs/{}/cancel", queued["id"]), "");
+    assert_eq!(r.json()["status"], "cancelled", "{}", r.body);
     server.wait_for(&format!("/api/runs/{id}"), LONG, |v| v["episodes_done"].as_u64().unwrap_or(0) >= 1);
     let r = server.post(&format!("/api/runs/{id}/cancel"), "");
     assert_eq!(r.status, 202, "{}", r.body);

@@ -180,8 +180,10 @@ pub async fn cancel_run(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) ->
     if run.status.is_final() {
         return Err(ApiError::Conflict(format!("run {id} is already {}", run.status.as_str())));
     }
-    if !s.jobs.cancel(id) {
-        // Stored as queued/running but no job holds it (cannot normally happen): settle it.
+    let had_job = s.jobs.cancel(id);
+    // A queued run is cancelled at once (its job only wakes when a slot frees);
+    // a stored queued/running run with no job (cannot normally happen) is settled too.
+    if run.status == RunStatus::Queued || !had_job {
         s.db.set_run_status(id, RunStatus::Cancelled, None).await?;
     }
     Ok((StatusCode::ACCEPTED, Json(find_run(&s, id).await?)))
