@@ -159,6 +159,7 @@ impl Learner {
     }
 
     /// One TD3 update (eq. 3-6); the actor and the targets move every `policy_delay` updates.
+    #[allow(clippy::manual_is_multiple_of)] // rust-version 1.86 predates u64::is_multiple_of
     pub fn update(&mut self, b: &Batch) -> UpdateStats {
         let n = b.n;
         let d = self.in_dim();

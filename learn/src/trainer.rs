@@ -171,8 +171,9 @@ impl Trainer {
             let eta = (obs.values[2] / take_off_height_m).clamp(ac.eta_min as f32, 1.0);
             let xi = ac.smoother_mu as f32 + self.normal(ac.smoother_sigma);
             let smoothed = self.smoother.step(advice.map(|a| self.scale.to_normalised(&a)), eta, xi);
-            let action = smoothed.unwrap_or(policy);
-            let r = self.env.step(self.scale.to_action(action)).expect("finite action on a running episode");
+            // A diverged network (NaN weights) must not take the worker thread down.
+            let action = smoothed.unwrap_or(policy).map(|x| if x.is_finite() { x } else { 0.0 });
+            let r = self.env.step(self.scale.to_action(action)).expect("the episode is running and the action is finite");
             let done = r.terminated || r.truncated;
             let t = Transition {
                 obs: obs.values,
