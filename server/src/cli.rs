@@ -153,14 +153,18 @@ pub enum ObservationArg {
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
-    #[arg(long, value_enum, default_value = "lcs")]
-    pub algo: AlgoArg,
-    #[arg(long, value_enum, default_value = "b")]
-    pub scenario: ScenarioArg,
-    #[arg(long, default_value_t = 400)]
-    pub episodes: usize,
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Algorithm (default: the config file's, else lcs).
+    #[arg(long, value_enum)]
+    pub algo: Option<AlgoArg>,
+    /// Training scenario (default: the config file's, else b).
+    #[arg(long, value_enum)]
+    pub scenario: Option<ScenarioArg>,
+    /// Episodes (default: the config file's, else 400).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Seed (default: the config file's, else 0).
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Output directory: config.json, metrics.jsonl, policy.llp (and state.bin with --save-state).
     #[arg(long)]
     pub out: PathBuf,

@@ -24,18 +24,26 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
             serde_json::from_str(&text).with_context(|| format!("training config {}", p.display()))?
         }
     };
-    cfg.algo = match args.algo {
-        AlgoArg::Td3 => Algo::Td3,
-        AlgoArg::Td3Acoach => Algo::Td3Acoach,
-        AlgoArg::Mctd3 => Algo::Mctd3,
-        AlgoArg::Lcs => Algo::Lcs,
-    };
-    cfg.scenario = match args.scenario {
-        ScenarioArg::A => Scenario::A,
-        ScenarioArg::B => Scenario::B,
-    };
-    cfg.episodes = args.episodes;
-    cfg.seed = args.seed;
+    if let Some(algo) = args.algo {
+        cfg.algo = match algo {
+            AlgoArg::Td3 => Algo::Td3,
+            AlgoArg::Td3Acoach => Algo::Td3Acoach,
+            AlgoArg::Mctd3 => Algo::Mctd3,
+            AlgoArg::Lcs => Algo::Lcs,
+        };
+    }
+    if let Some(scenario) = args.scenario {
+        cfg.scenario = match scenario {
+            ScenarioArg::A => Scenario::A,
+            ScenarioArg::B => Scenario::B,
+        };
+    }
+    if let Some(episodes) = args.episodes {
+        cfg.episodes = episodes;
+    }
+    if let Some(seed) = args.seed {
+        cfg.seed = seed;
+    }
     if let Some(o) = args.observation {
         cfg.observation = match o {
             ObservationArg::Paper => ObservationMode::Paper,

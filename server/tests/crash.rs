@@ -82,9 +82,13 @@ fn kill_nine_mid_training_loses_nothing() {
     assert_eq!(check, "ok");
 
     // Same config and seed through the CLI: the same metrics, episode by episode.
+    let cfg_path = dir.join("config.json");
+    std::fs::write(&cfg_path, config.to_string()).unwrap();
     let out = dir.join("cli-run");
     let status = bin()
-        .args(["train", "--algo", "td3", "--scenario", "b", "--episodes", &EPISODES.to_string(), "--seed", "21", "--out"])
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg_path)
+        .arg("--out")
         .arg(&out)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
