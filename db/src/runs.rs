@@ -72,6 +72,8 @@ pub struct RunRow {
     pub accepts_web_advice: bool,
     pub error: Option<String>,
     pub tags: Vec<String>,
+    /// Success rate over the last 20 stored episodes (null before the first).
+    pub recent_success_rate: Option<f64>,
     pub created_at: String,
     pub started_at: Option<String>,
     pub finished_at: Option<String>,
@@ -103,7 +105,8 @@ macro_rules! run_columns {
     () => {
         "id, name, algo, scenario, seed, config_json, status, episodes_total, episodes_done, \
      accepts_web_advice, error, created_at, started_at, finished_at, updated_at, \
-     (SELECT group_concat(tag, char(31)) FROM run_tags t WHERE t.run_id = runs.id) AS tags"
+     (SELECT group_concat(tag, char(31)) FROM run_tags t WHERE t.run_id = runs.id) AS tags, \
+     (SELECT avg(success) FROM episodes e WHERE e.run_id = runs.id AND e.episode_idx >= runs.episodes_done - 20) AS recent_success_rate"
     };
 }
 macro_rules! run_filter {
@@ -132,6 +135,7 @@ fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
         accepts_web_advice: row.try_get::<i64, _>("accepts_web_advice")? != 0,
         error: row.try_get("error")?,
         tags,
+        recent_success_rate: row.try_get("recent_success_rate")?,
         created_at: row.try_get("created_at")?,
         started_at: row.try_get("started_at")?,
         finished_at: row.try_get("finished_at")?,

@@ -57,6 +57,8 @@ async fn runs_episodes_checkpoints_round_trip() {
     db.insert_episode(a.id, 1, 1.5, false, r#"{"episode": 1}"#).await.unwrap();
     let run = db.get_run(a.id).await.unwrap().unwrap();
     assert_eq!(run.episodes_done, 3);
+    assert!((run.recent_success_rate.unwrap() - 1.0 / 3.0).abs() < 1e-9, "{:?}", run.recent_success_rate);
+    assert_eq!(db.get_run(b.id).await.unwrap().unwrap().recent_success_rate, None);
     assert!(run.started_at.is_some());
     let eps = db.list_episodes(a.id, 1, 10).await.unwrap();
     assert_eq!(eps.len(), 2);

@@ -39,6 +39,7 @@ fn create_watch_evaluate_compare_delete() {
     let run = server.json(&format!("/api/runs/{id}"));
     assert_eq!(run["status"], "completed");
     assert_eq!(run["episodes_done"], 4);
+    assert!(run["recent_success_rate"].is_number(), "{run}");
     let eps = server.json(&format!("/api/runs/{id}/episodes"));
     assert_eq!(eps.as_array().unwrap().len(), 4);
     let page = server.json(&format!("/api/runs/{id}/episodes?offset=2&limit=1"));

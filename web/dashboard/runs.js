@@ -35,6 +35,8 @@ const successCache = new Map();
 
 async function latestSuccess(run) {
   if (run.episodes_done === 0) return null;
+  // Servers that compute it send it with the run; older ones need the episodes.
+  if (run.recent_success_rate !== undefined) return run.recent_success_rate;
   const cached = successCache.get(run.id);
   if (cached && cached.done === run.episodes_done) return cached.rate;
   const offset = Math.max(0, run.episodes_done - SUCCESS_WINDOW);
