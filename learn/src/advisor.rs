@@ -6,7 +6,8 @@
 use std::collections::VecDeque;
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 
-use landing_sim::baseline::PdConfig;
+use landing_sim::baseline::{PdConfig, PdLander};
+use landing_sim::evaluate::Controller as _;
 use landing_sim::rng::derive_seed;
 use landing_sim::{Action, Observation};
 use rand::{Rng, SeedableRng};
@@ -56,26 +57,22 @@ const EXPERT_SEED_SALT: u64 = 0xe4_9e27;
 /// (seed, episode) at every episode, so a resumed run advises identically.
 pub struct ScriptedAdvisor {
     cfg: AcoachConfig,
-    pd: PdConfig,
+    pd: PdLander,
     seed: u64,
     episode_idx: usize,
     rng: ChaCha8Rng,
     seen: VecDeque<(Observation, Action)>,
-    ugv_velocity_estimate_mps: [f32; 2],
-    started: bool,
 }
 
 impl ScriptedAdvisor {
     pub fn new(cfg: &AcoachConfig, seed: u64, control_dt_s: f32) -> Self {
         Self {
             cfg: cfg.clone(),
-            pd: PdConfig { dt_s: control_dt_s, ..PdConfig::default() },
+            pd: PdLander::new(PdConfig { dt_s: control_dt_s, ..PdConfig::default() }),
             seed,
             episode_idx: 0,
             rng: ChaCha8Rng::seed_from_u64(seed),
             seen: VecDeque::new(),
-            ugv_velocity_estimate_mps: [0.0; 2],
-            started: false,
         }
     }
 
@@ -88,31 +85,7 @@ impl ScriptedAdvisor {
     /// The PD law on a (delayed) observation, with a UGV-velocity estimate built
     /// from the commands actually executed.
     fn expert_command(&mut self, obs: &Observation, executed_before: &Action) -> Action {
-        let c = &self.pd;
-        let [dx, dy, dz, dvx, dvy, _] = obs.values;
-        let raw = [executed_before.vx_mps - dvx, executed_before.vy_mps - dvy];
-        if self.started {
-            let k = c.dt_s / (c.ff_tau_s + c.dt_s);
-            for (e, r) in self.ugv_velocity_estimate_mps.iter_mut().zip(raw) {
-                *e += (r - *e) * k;
-            }
-        } else {
-            self.started = true;
-        }
-        let ff = self.ugv_velocity_estimate_mps;
-        let vx = ff[0] - c.kp_per_s * dx - c.kd * dvx;
-        let vy = ff[1] - c.kp_per_s * dy - c.kd * dvy;
-        let d = (dx * dx + dy * dy).sqrt();
-        let dv = (dvx * dvx + dvy * dvy).sqrt();
-        let gate = c.gate_base_m + c.gate_per_m * dz.max(0.0);
-        let vz = if d <= gate && dv <= c.max_relative_speed_mps {
-            -(c.descent_per_m * dz).clamp(c.min_descent_mps, c.max_descent_mps)
-        } else if dz < 0.8 && d > gate * 1.5 {
-            0.3
-        } else {
-            0.0
-        };
-        Action::new(vx, vy, vz)
+        self.pd.act_knowing_uav_velocity(obs, [executed_before.vx_mps, executed_before.vy_mps])
     }
 }
 
@@ -121,8 +94,7 @@ impl Advisor for ScriptedAdvisor {
         self.episode_idx = episode_idx;
         self.rng = ChaCha8Rng::seed_from_u64(derive_seed(self.seed, EXPERT_SEED_SALT, episode_idx as u64));
         self.seen.clear();
-        self.ugv_velocity_estimate_mps = [0.0; 2];
-        self.started = false;
+        self.pd.reset();
     }
 
     fn advise(&mut self, req: &AdviceRequest) -> Option<Action> {

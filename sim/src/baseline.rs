@@ -73,11 +73,19 @@ impl Controller for PdLander {
     }
 
     fn act(&mut self, obs: &Observation) -> Action {
+        // The UAV's velocity is approximated by its last command (the velocity loop tracks it).
+        self.act_knowing_uav_velocity(obs, self.last_command_mps)
+    }
+}
+
+impl PdLander {
+    /// The PD law when the UAV's horizontal velocity is known some other way,
+    /// e.g. an advisor that sees which command was actually executed.
+    pub fn act_knowing_uav_velocity(&mut self, obs: &Observation, uav_velocity_mps: [f32; 2]) -> Action {
         let c = &self.cfg;
         let [dx, dy, dz, dvx, dvy, _] = obs.values;
-        // UGV velocity = UAV velocity - relative velocity; the UAV's velocity is
-        // approximated by its last command (the velocity loop tracks it).
-        let raw = [self.last_command_mps[0] - dvx, self.last_command_mps[1] - dvy];
+        // UGV velocity = UAV velocity - relative velocity.
+        let raw = [uav_velocity_mps[0] - dvx, uav_velocity_mps[1] - dvy];
         if self.started {
             let k = c.dt_s / (c.ff_tau_s + c.dt_s);
             for (est, raw) in self.ugv_velocity_estimate_mps.iter_mut().zip(raw) {
