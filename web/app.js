@@ -2,6 +2,8 @@
 // loop, the controls and the HUD. All simulation and drawing happen in wasm
 // (sim-wasm's LiveView); this file only moves input in and numbers out.
 
+import { RunLink, shareRecording } from './live-run.js';
+
 // Imported in main(), so a missing build shows a message instead of a blank page.
 let wasm = null;
 
@@ -42,6 +44,15 @@ const elements = {
   outcome: document.getElementById('outcome'),
   episodes: document.getElementById('episodes'),
   statusLine: document.getElementById('status-line'),
+  runForm: document.getElementById('run-form'),
+  runId: document.getElementById('run-id'),
+  runInfo: document.getElementById('run-info'),
+  advice: document.getElementById('advice'),
+  adviceBadge: document.getElementById('advice-badge'),
+  adviceCount: document.getElementById('advice-count'),
+  adviceUpload: document.getElementById('advice-upload'),
+  share: document.getElementById('share-replay'),
+  shareLink: document.getElementById('share-link'),
 };
 
 const state = {
@@ -60,7 +71,15 @@ const state = {
   frames: 0,
   lastFrameMs: null,
   keys: new Set(),
+  // Keys held through the on-screen advice buttons.
+  buttonKeys: new Set(),
   error: null,
+  run: null, // RunLink once the page has the view
+  // The `POST /api/recordings` body of the last finished episode (for sharing).
+  lastRecordingJson: null,
+  lastShareUrl: null,
+  // The linked run's SimConfig JSON (the `run` scenario).
+  runSimJson: null,
 };
 
 function clamp(x, lo, hi) {
@@ -79,7 +98,7 @@ function currentSeed() {
 }
 
 function keyboardCommand() {
-  const k = state.keys;
+  const k = new Set([...state.keys, ...state.buttonKeys]);
   const axis = (plus, minus) => (plus.some((c) => k.has(c)) ? 1 : 0) - (minus.some((c) => k.has(c)) ? 1 : 0);
   // World frame ENU; the UGV starts heading +x, which the chase camera looks along.
   return {
@@ -89,9 +108,27 @@ function keyboardCommand() {
   };
 }
 
+function scenarioConfigJson(name) {
+  return name === 'run' && state.runSimJson ? state.runSimJson : wasm.scenario_config_json(name);
+}
+
 function applyScenario() {
-  state.view.set_config(wasm.scenario_config_json(elements.scenario.value));
+  state.view.set_config(scenarioConfigJson(elements.scenario.value));
   resetEpisode(currentSeed());
+}
+
+/** Offers (and selects) the linked run's own training config as the scenario. */
+function useRunScenario(run) {
+  state.runSimJson = run.config.sim ? JSON.stringify(run.config.sim) : wasm.scenario_config_json(run.config.scenario);
+  let option = [...elements.scenario.options].find((o) => o.value === 'run');
+  if (!option) {
+    option = document.createElement('option');
+    option.value = 'run';
+    elements.scenario.prepend(option);
+  }
+  option.textContent = `Run ${run.id}: its training config`;
+  elements.scenario.value = 'run';
+  applyScenario();
 }
 
 function resetEpisode(seed) {
@@ -112,6 +149,15 @@ function setPaused(paused) {
 
 function onEpisodeEnd(hud, nowMs) {
   state.endHandled = true;
+  try {
+    state.lastRecordingJson = state.view.recording_json();
+    elements.share.disabled = false;
+    elements.shareLink.textContent = '';
+  } catch (error) {
+    state.lastRecordingJson = null;
+  }
+  // Sent before the auto-reset: the log is read synchronously here.
+  if (hud.pilot === 'policy' && hud.advised_steps > 0 && state.run.acceptsAdvice) state.run.sendAdvisedEpisode();
   state.lastEpisode = hud;
   state.episodesFinished += 1;
   state.lastOutcome = hud.outcome ?? 'ended';
@@ -155,6 +201,57 @@ function updateHud(hud) {
   elements.episodes.textContent =
     `episode ${state.episodeIdx} · ${state.successes}/${state.episodesFinished} landed`;
   elements.statusLine.textContent = `seed ${hud.seed} · ${hud.pilot} pilot · ×${speed} speed`;
+  if (hud.pilot === 'policy') {
+    const advising = hud.advice_active && !hud.done;
+    elements.adviceBadge.textContent = advising ? 'advice active' : `${hud.advised_steps} advised steps`;
+    elements.adviceBadge.className = `badge ${advising ? 'advising' : 'idle'}`;
+  }
+}
+
+function updateRunPanel() {
+  const link = state.run;
+  const policyOption = [...elements.pilot.options].find((o) => o.value === 'policy');
+  policyOption.disabled = !(link && link.policy);
+  if (!link || !link.run) {
+    elements.advice.hidden = true;
+    return;
+  }
+  const r = link.run;
+  const p = link.policy;
+  const parts = [`run ${r.id}: ${r.algo}, scenario ${r.scenario}, ${r.status}, ${r.episodes_done}/${r.episodes_total} episodes`];
+  parts.push(p ? `policy: checkpoint #${p.checkpoint_id} (after ${p.episode_idx} episodes)` : 'no policy checkpoint yet');
+  if (link.message) parts.push(link.message);
+  parts.push(link.acceptsAdvice ? 'this run accepts web advice' : 'this run does not take web advice (advice is flown, not sent)');
+  elements.runInfo.textContent = parts.join(' · ');
+  elements.advice.hidden = !p;
+  elements.adviceCount.textContent = `advised episodes received: ${link.accepted ?? '—'}`;
+  const u = link.lastUpload;
+  elements.adviceUpload.className = `run-info ${u ? (u.ok ? 'ok' : 'bad') : ''}`;
+  elements.adviceUpload.replaceChildren();
+  if (u) {
+    elements.adviceUpload.append(u.text);
+    if (u.recordingId) {
+      const a = document.createElement('a');
+      a.href = `/replay/${u.recordingId}`;
+      a.textContent = ' replay';
+      elements.adviceUpload.append(' ·', a);
+    }
+  }
+}
+
+async function linkRun(id) {
+  elements.runInfo.textContent = `loading run ${id}…`;
+  try {
+    await state.run.connect(id);
+    if (!params.get('scenario')) useRunScenario(state.run.run);
+    if (state.run.policy) {
+      elements.pilot.value = 'policy';
+      resetEpisode(currentSeed());
+    }
+  } catch (error) {
+    elements.runInfo.textContent = `cannot link run ${id}: ${error.message ?? error}`;
+  }
+  updateRunPanel();
 }
 
 function resizeCanvas() {
@@ -221,6 +318,45 @@ function wireControls() {
     e.target.blur();
   });
 
+  elements.runForm.addEventListener('submit', (e) => {
+    e.preventDefault();
+    const id = Math.floor(Number(elements.runId.value));
+    if (Number.isFinite(id) && id > 0) linkRun(id);
+    elements.runId.blur();
+  });
+  for (const button of elements.advice.querySelectorAll('button[data-key]')) {
+    const key = button.dataset.key;
+    const release = () => {
+      state.buttonKeys.delete(key);
+      button.classList.remove('held');
+    };
+    button.addEventListener('pointerdown', (e) => {
+      state.buttonKeys.add(key);
+      button.classList.add('held');
+      button.setPointerCapture(e.pointerId);
+    });
+    button.addEventListener('pointerup', release);
+    button.addEventListener('pointercancel', release);
+  }
+  elements.share.addEventListener('click', async () => {
+    if (!state.lastRecordingJson) return;
+    elements.share.disabled = true;
+    try {
+      const url = await shareRecording(state.lastRecordingJson, state.run.run?.id);
+      state.lastShareUrl = url;
+      elements.shareLink.className = 'run-info ok';
+      elements.shareLink.replaceChildren();
+      const a = document.createElement('a');
+      a.href = url;
+      a.textContent = url;
+      elements.shareLink.append('replay link: ', a);
+    } catch (error) {
+      elements.shareLink.className = 'run-info bad';
+      elements.shareLink.textContent = `could not share: ${error.message ?? error}`;
+      elements.share.disabled = false;
+    }
+  });
+
   const typing = (e) => e.target instanceof HTMLInputElement || e.target instanceof HTMLSelectElement;
   const driving = new Set(['ArrowUp', 'ArrowDown', 'ArrowLeft', 'ArrowRight', 'KeyW', 'KeyA', 'KeyS', 'KeyD', 'KeyR', 'KeyF']);
   window.addEventListener('keydown', (e) => {
@@ -264,7 +400,7 @@ function applyUrlParams() {
   const scenario = params.get('scenario');
   if (scenario && [...elements.scenario.options].some((o) => o.value === scenario)) elements.scenario.value = scenario;
   const pilot = params.get('pilot');
-  if (pilot && [...elements.pilot.options].some((o) => o.value === pilot)) elements.pilot.value = pilot;
+  if (pilot && [...elements.pilot.options].some((o) => o.value === pilot && !o.disabled)) elements.pilot.value = pilot;
   const seed = params.get('seed');
   if (seed !== null && Number.isFinite(Number(seed))) elements.seed.value = String(Math.max(0, Math.floor(Number(seed))));
 }
@@ -298,6 +434,13 @@ window.landingLab = {
   },
   speed,
   episodeLog: () => JSON.parse(state.view.episode_log_json()),
+  get run() {
+    const link = state.run;
+    return link && { runId: link.run?.id ?? null, policy: link.policy, accepted: link.accepted, lastUpload: link.lastUpload };
+  },
+  get lastShareUrl() {
+    return state.lastShareUrl;
+  },
   bench: (nSteps) => wasm.bench_steps_per_second(nSteps),
 };
 
@@ -314,9 +457,15 @@ async function main() {
   }
   applyUrlParams();
   state.view = new wasm.LiveView('view', wasm.scenario_config_json(elements.scenario.value));
+  state.run = new RunLink(state.view, updateRunPanel);
   resetEpisode(currentSeed());
   wireControls();
   requestAnimationFrame(frame);
+  const runId = Math.floor(Number(params.get('run')));
+  if (Number.isFinite(runId) && runId > 0) {
+    elements.runId.value = String(runId);
+    await linkRun(runId);
+  }
 }
 
 main().catch(showError);

@@ -15,6 +15,9 @@ pub struct NewRecording {
     pub actions_json: String,
     pub final_state_hash: String,
     pub outcome: Option<String>,
+    /// The training episode, or the evaluation trial (condition * trials + trial).
+    pub episode_idx: Option<u32>,
+    pub evaluation_id: Option<i64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -31,7 +34,21 @@ pub struct RecordingRow {
     pub actions: serde_json::Value,
     pub final_state_hash: String,
     pub outcome: Option<String>,
+    pub episode_idx: Option<u32>,
+    pub evaluation_id: Option<i64>,
     pub created_at: String,
+}
+
+/// A recording in a list: its link and what it was, without the action log.
+#[derive(Clone, Debug, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RecordingSummary {
+    pub id: String,
+    pub kind: String,
+    pub seed: u64,
+    pub episode_idx: Option<u32>,
+    pub outcome: Option<String>,
+    pub steps: u32,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -46,38 +63,107 @@ pub struct AdviceRow {
     pub created_at: String,
 }
 
-type RecTuple = (String, Option<i64>, String, i64, String, Option<i64>, String, String, Option<String>, String);
+type RecTuple = (String, Option<i64>, String, i64, String, Option<i64>, String, String, Option<String>, Option<i64>, Option<i64>, String);
+
+/// The insert of one recording, as a macro so that queries stay `&'static str` literals.
+macro_rules! insert_recording_sql {
+    ($conflict:literal) => {
+        concat!(
+            "INSERT INTO recordings (id, run_id, kind, seed, sim_config_json, policy_checkpoint_id, actions_json, \
+             final_state_hash, outcome, episode_idx, evaluation_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) ",
+            $conflict
+        )
+    };
+}
+
+/// Binds a [`NewRecording`] to one of the inserts above.
+macro_rules! bind_recording {
+    ($q:expr, $r:expr) => {
+        $q.bind(&$r.id)
+            .bind($r.run_id)
+            .bind(&$r.kind)
+            .bind($r.seed as i64)
+            .bind(&$r.sim_config_json)
+            .bind($r.policy_checkpoint_id)
+            .bind(&$r.actions_json)
+            .bind(&$r.final_state_hash)
+            .bind(&$r.outcome)
+            .bind($r.episode_idx.map(i64::from))
+            .bind($r.evaluation_id)
+    };
+}
+
+/// A training episode recomputed after a resume keeps its recording's id (and link).
+pub(crate) const UPSERT_TRAINING_RECORDING: &str = insert_recording_sql!(
+    "ON CONFLICT (run_id, episode_idx) WHERE kind = 'training' DO UPDATE SET seed = excluded.seed, \
+     sim_config_json = excluded.sim_config_json, actions_json = excluded.actions_json, \
+     final_state_hash = excluded.final_state_hash, outcome = excluded.outcome RETURNING id"
+);
+
+pub(crate) fn bind_new_recording<'q>(
+    q: sqlx::query::Query<'q, sqlx::Sqlite, sqlx::sqlite::SqliteArguments>,
+    r: &'q NewRecording,
+) -> sqlx::query::Query<'q, sqlx::Sqlite, sqlx::sqlite::SqliteArguments> {
+    bind_recording!(q, r)
+}
 
 impl Db {
     pub async fn insert_recording(&self, r: &NewRecording) -> DbResult<()> {
-        sqlx::query(
-            "INSERT INTO recordings (id, run_id, kind, seed, sim_config_json, policy_checkpoint_id, actions_json, final_state_hash, outcome) \
-             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-        )
-        .bind(&r.id)
-        .bind(r.run_id)
-        .bind(&r.kind)
-        .bind(r.seed as i64)
-        .bind(&r.sim_config_json)
-        .bind(r.policy_checkpoint_id)
-        .bind(&r.actions_json)
-        .bind(&r.final_state_hash)
-        .bind(&r.outcome)
-        .execute(&self.pool)
-        .await?;
+        bind_recording!(sqlx::query(insert_recording_sql!("")), r).execute(&self.pool).await?;
         Ok(())
+    }
+
+    /// Stores an evaluation's trials and then its report, in one transaction: a
+    /// completed evaluation always has all its recordings.
+    pub async fn complete_evaluation(&self, evaluation_id: i64, report_json: &str, trials: &[NewRecording]) -> DbResult<()> {
+        let mut tx = self.pool.begin().await?;
+        for r in trials {
+            bind_recording!(sqlx::query(insert_recording_sql!("")), r).execute(&mut *tx).await?;
+        }
+        sqlx::query(
+            "UPDATE evaluations SET status = 'completed', report_json = ?2, error = NULL, \
+             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
+        )
+        .bind(evaluation_id)
+        .bind(report_json)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// An evaluation's trial recordings in trial order.
+    pub async fn list_evaluation_recordings(&self, evaluation_id: i64) -> DbResult<Vec<RecordingSummary>> {
+        let rows: Vec<(String, String, i64, Option<i64>, Option<String>, i64)> = sqlx::query_as(
+            "SELECT id, kind, seed, episode_idx, outcome, json_array_length(actions_json) FROM recordings \
+             WHERE evaluation_id = ? ORDER BY episode_idx",
+        )
+        .bind(evaluation_id)
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows
+            .into_iter()
+            .map(|(id, kind, seed, episode_idx, outcome, steps)| RecordingSummary {
+                id,
+                kind,
+                seed: seed as u64,
+                episode_idx: episode_idx.map(|i| i as u32),
+                outcome,
+                steps: steps as u32,
+            })
+            .collect())
     }
 
     pub async fn get_recording(&self, id: &str) -> DbResult<Option<RecordingRow>> {
         let r: Option<RecTuple> = sqlx::query_as(
-            "SELECT id, run_id, kind, seed, sim_config_json, policy_checkpoint_id, actions_json, final_state_hash, outcome, created_at \
-             FROM recordings WHERE id = ?",
+            "SELECT id, run_id, kind, seed, sim_config_json, policy_checkpoint_id, actions_json, final_state_hash, outcome, \
+             episode_idx, evaluation_id, created_at FROM recordings WHERE id = ?",
         )
         .bind(id)
         .fetch_optional(&self.pool)
         .await?;
         let json = |s: &str, what: &str| serde_json::from_str(s).map_err(|e| DbError::Corrupt(format!("recordings.{what}: {e}")));
-        r.map(|(id, run_id, kind, seed, cfg, ck, actions, hash, outcome, created_at)| {
+        r.map(|(id, run_id, kind, seed, cfg, ck, actions, hash, outcome, episode_idx, evaluation_id, created_at)| {
             Ok(RecordingRow {
                 id,
                 run_id,
@@ -88,6 +174,8 @@ impl Db {
                 actions: json(&actions, "actions_json")?,
                 final_state_hash: hash,
                 outcome,
+                episode_idx: episode_idx.map(|i| i as u32),
+                evaluation_id,
                 created_at,
             })
         })

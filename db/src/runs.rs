@@ -3,6 +3,7 @@
 use serde::Serialize;
 use sqlx::Row;
 
+use crate::recordings::NewRecording;
 use crate::{Db, DbError, DbResult};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
@@ -98,6 +99,8 @@ pub struct EpisodeRow {
     pub success: bool,
     #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub metrics: serde_json::Value,
+    /// The episode's replay link id (`/replay/<id>`).
+    pub recording_id: Option<String>,
 }
 
 /// The run columns, as a macro so that queries stay `&'static str` literals.
@@ -225,8 +228,27 @@ impl Db {
 
     /// Stores one episode's metrics and advances the run's counter, atomically.
     /// Re-storing an episode (after a resume recomputed it) replaces it.
-    pub async fn insert_episode(&self, run_id: i64, episode_idx: u32, episode_return: f64, success: bool, metrics_json: &str) -> DbResult<()> {
+    /// Stores a training episode (and its replayable recording, when given) in
+    /// one transaction, then counts it in `runs.episodes_done`. Returns the
+    /// recording's id (an existing one when the episode was stored before).
+    pub async fn insert_episode(
+        &self,
+        run_id: i64,
+        episode_idx: u32,
+        episode_return: f64,
+        success: bool,
+        metrics_json: &str,
+        recording: Option<&NewRecording>,
+    ) -> DbResult<Option<String>> {
         let mut tx = self.pool.begin().await?;
+        let mut recording_id = None;
+        if let Some(r) = recording {
+            let (id,): (String,) = crate::recordings::bind_new_recording(sqlx::query(crate::recordings::UPSERT_TRAINING_RECORDING), r)
+                .fetch_one(&mut *tx)
+                .await
+                .map(|row: sqlx::sqlite::SqliteRow| (row.get::<String, _>(0),))?;
+            recording_id = Some(id);
+        }
         sqlx::query("INSERT OR REPLACE INTO episodes (run_id, episode_idx, episode_return, success, metrics_json) VALUES (?, ?, ?, ?, ?)")
             .bind(run_id)
             .bind(episode_idx as i64)
@@ -243,13 +265,14 @@ impl Db {
         .execute(&mut *tx)
         .await?;
         tx.commit().await?;
-        Ok(())
+        Ok(recording_id)
     }
 
     pub async fn list_episodes(&self, run_id: i64, offset: u32, limit: u32) -> DbResult<Vec<EpisodeRow>> {
-        let rows: Vec<(i64, f64, i64, String)> = sqlx::query_as(
-            "SELECT episode_idx, episode_return, success, metrics_json FROM episodes WHERE run_id = ? \
-             AND episode_idx >= ? ORDER BY episode_idx LIMIT ?",
+        let rows: Vec<(i64, f64, i64, String, Option<String>)> = sqlx::query_as(
+            "SELECT e.episode_idx, e.episode_return, e.success, e.metrics_json, r.id FROM episodes e \
+             LEFT JOIN recordings r ON r.run_id = e.run_id AND r.kind = 'training' AND r.episode_idx = e.episode_idx \
+             WHERE e.run_id = ? AND e.episode_idx >= ? ORDER BY e.episode_idx LIMIT ?",
         )
         .bind(run_id)
         .bind(offset as i64)
@@ -257,8 +280,9 @@ impl Db {
         .fetch_all(&self.pool)
         .await?;
         rows.into_iter()
-            .map(|(idx, ret, success, m)| {
+            .map(|(idx, ret, success, m, recording_id)| {
                 Ok(EpisodeRow {
+                    recording_id,
                     episode_idx: idx as u32,
                     episode_return: ret,
                     success: success != 0,

@@ -50,11 +50,31 @@ async fn runs_episodes_checkpoints_round_trip() {
     assert_eq!((page[0].id, total), (a.id, 2));
 
     db.set_run_status(a.id, RunStatus::Running, None).await.unwrap();
+    let training = |i: u32, id: &str, hash: &str| NewRecording {
+        id: id.into(),
+        run_id: Some(a.id),
+        kind: "training".into(),
+        seed: 100 + i as u64,
+        sim_config_json: "{}".into(),
+        policy_checkpoint_id: None,
+        actions_json: "[[0.1, 0.0, -0.5], [0.0, 0.0, -0.5]]".into(),
+        final_state_hash: hash.into(),
+        outcome: Some("landed".into()),
+        episode_idx: Some(i),
+        evaluation_id: None,
+    };
     for i in 0..3 {
-        db.insert_episode(a.id, i, i as f64 * 1.5, i == 2, &format!(r#"{{"episode": {i}}}"#)).await.unwrap();
+        let r = training(i, &format!("train{i}"), "0000");
+        db.insert_episode(a.id, i, i as f64 * 1.5, i == 2, &format!(r#"{{"episode": {i}}}"#), Some(&r)).await.unwrap();
     }
-    // Re-storing an episode replaces it; the counter does not move back.
-    db.insert_episode(a.id, 1, 1.5, false, r#"{"episode": 1}"#).await.unwrap();
+    // Re-storing an episode (a resumed run recomputing it) replaces it and its
+    // recording, which keeps its id; the counter does not move back.
+    let again = training(1, "other-id", "1111");
+    let kept = db.insert_episode(a.id, 1, 1.5, false, r#"{"episode": 1}"#, Some(&again)).await.unwrap();
+    assert_eq!(kept.as_deref(), Some("train1"));
+    let rec = db.get_recording("train1").await.unwrap().unwrap();
+    assert_eq!((rec.final_state_hash.as_str(), rec.episode_idx), ("1111", Some(1)));
+    assert!(db.get_recording("other-id").await.unwrap().is_none());
     let run = db.get_run(a.id).await.unwrap().unwrap();
     assert_eq!(run.episodes_done, 3);
     assert!((run.recent_success_rate.unwrap() - 1.0 / 3.0).abs() < 1e-9, "{:?}", run.recent_success_rate);
@@ -63,6 +83,7 @@ async fn runs_episodes_checkpoints_round_trip() {
     let eps = db.list_episodes(a.id, 1, 10).await.unwrap();
     assert_eq!(eps.len(), 2);
     assert_eq!(eps[1].metrics["episode"], 2);
+    assert_eq!(eps[0].recording_id.as_deref(), Some("train1"));
 
     let c1 = db.insert_checkpoint(a.id, 1, CheckpointKind::TrainerState, b"state-1").await.unwrap();
     let c2 = db.insert_checkpoint(a.id, 2, CheckpointKind::TrainerState, b"state-2").await.unwrap();
@@ -73,9 +94,14 @@ async fn runs_episodes_checkpoints_round_trip() {
     assert_eq!(db.list_checkpoints(a.id, Some(CheckpointKind::Policy)).await.unwrap().len(), 1);
 
     let e = db.insert_evaluation(Some(a.id), None, r#"{"trials": 5}"#).await.unwrap();
-    db.set_evaluation_status(e, RunStatus::Completed, Some(r#"{"mean_success_rate": 0.5}"#), None).await.unwrap();
+    let trials: Vec<NewRecording> = (0..2)
+        .map(|i| NewRecording { kind: "evaluation".into(), evaluation_id: Some(e), ..training(i, &format!("eval{i}"), "2222") })
+        .collect();
+    db.complete_evaluation(e, r#"{"mean_success_rate": 0.5}"#, &trials).await.unwrap();
     let ev = db.get_evaluation(e).await.unwrap().unwrap();
     assert_eq!(ev.report.unwrap()["mean_success_rate"], 0.5);
+    let listed = db.list_evaluation_recordings(e).await.unwrap();
+    assert_eq!(listed.iter().map(|r| (r.id.as_str(), r.steps)).collect::<Vec<_>>(), [("eval0", 2), ("eval1", 2)]);
 
     db.insert_recording(&NewRecording {
         id: "abc123".into(),
@@ -87,6 +113,8 @@ async fn runs_episodes_checkpoints_round_trip() {
         actions_json: "[[0.1, 0.0, -0.5]]".into(),
         final_state_hash: "00ff".into(),
         outcome: Some("landed".into()),
+        episode_idx: None,
+        evaluation_id: None,
     })
     .await
     .unwrap();

@@ -57,6 +57,21 @@ fn resumed_run_matches_uninterrupted_run() {
 }
 
 #[test]
+fn every_training_episode_replays_from_its_seed_and_actions() {
+    let cfg = tiny(Algo::Lcs);
+    let mut trainer = Trainer::new(cfg.clone(), default_advisor(&cfg)).unwrap();
+    for _ in 0..3 {
+        let m = trainer.run_episode();
+        assert_eq!(m.actions_mps.len() as u32, m.steps);
+        let r = landing_sim::replay::replay_verified(&cfg.sim_config(), m.seed, &m.actions_mps, &m.final_state_hash)
+            .unwrap_or_else(|e| panic!("episode {}: {e}", m.episode_idx));
+        assert_eq!(r.outcome.map(|o| o.as_str().to_string()), Some(m.outcome.clone()));
+        // Not in metrics.jsonl: the line stays one small record.
+        assert!(!serde_json::to_string(&m).unwrap().contains("actions_mps"));
+    }
+}
+
+#[test]
 fn resume_rejects_other_configs_and_corrupt_states() {
     let cfg = tiny(Algo::Mctd3);
     let mut t = Trainer::new(cfg.clone(), Box::new(NoAdvisor)).unwrap();

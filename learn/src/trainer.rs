@@ -41,6 +41,13 @@ pub struct EpisodeMetrics {
     pub updates: u32,
     pub updates_total: u64,
     pub mean_critic_loss: Option<f32>,
+    /// The executed commands (m/s, as given to the simulator) and the final state
+    /// hash: with `seed` and the run's sim config, a replayable recording of the
+    /// episode. Kept out of metrics.jsonl.
+    #[serde(skip)]
+    pub actions_mps: Vec<[f32; 3]>,
+    #[serde(skip)]
+    pub final_state_hash: String,
 }
 
 /// Serialised counters and random state.
@@ -146,6 +153,7 @@ impl Trainer {
         let take_off_height_m = self.env.config().start.height_above_lp_m;
         let mut prev = [0.0f32; 3];
         let (mut ret, mut advised_steps, mut step_idx) = (0.0f32, 0u32, 0u32);
+        let mut actions_mps = Vec::new();
         let last = loop {
             let input = self.input(&obs, &prev);
             let policy: [f32; 3] = if random {
@@ -173,7 +181,9 @@ impl Trainer {
             let smoothed = self.smoother.step(advice.map(|a| self.scale.to_normalised(&a)), eta, xi);
             // A diverged network (NaN weights) must not take the worker thread down.
             let action = smoothed.unwrap_or(policy).map(|x| if x.is_finite() { x } else { 0.0 });
-            let r = self.env.step(self.scale.to_action(action)).expect("the episode is running and the action is finite");
+            let executed = self.scale.to_action(action);
+            actions_mps.push([executed.vx_mps, executed.vy_mps, executed.vz_mps]);
+            let r = self.env.step(executed).expect("the episode is running and the action is finite");
             let done = r.terminated || r.truncated;
             let t = Transition {
                 obs: obs.values,
@@ -217,6 +227,8 @@ impl Trainer {
             updates,
             updates_total: self.learner.updates_done,
             mean_critic_loss: loss,
+            actions_mps,
+            final_state_hash: last.info.state_hash,
         }
     }
 

@@ -39,8 +39,11 @@ pub fn build(state: AppState) -> Router {
     let openapi = Arc::new(openapi);
     let static_files =
         ServeDir::new(&state.web_dir).not_found_service(ServeFile::new(state.web_dir.join("index.html")));
+    // A shared replay link: the page re-simulates the recording named in its path.
+    let replay_page = ServeFile::new(state.web_dir.join("replay.html"));
     Router::new()
         .merge(api_router)
+        .route_service("/replay/{id}", replay_page)
         .route("/api/openapi.json", get(move || async move { Json(openapi.as_ref().clone()) }))
         .route("/api/{*rest}", any(api_not_found))
         .fallback_service(static_files)

@@ -9,6 +9,7 @@ mod bench_api;
 mod bench_learn;
 mod cli;
 mod evaluate_cmd;
+mod ids;
 mod jobs;
 mod serve;
 mod train_cmd;

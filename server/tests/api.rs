@@ -60,6 +60,26 @@ fn create_watch_evaluate_compare_delete() {
     assert!(ev["report"]["mean_success_rate"].is_number());
     assert_eq!(server.json(&format!("/api/runs/{id}/evaluations")).as_array().unwrap().len(), 1);
 
+    // Every training episode and every test trial is a replay link that re-simulates exactly.
+    let trials = server.json(&format!("/api/evaluations/{eval_id}/recordings"));
+    let trial_idx: Vec<_> = trials.as_array().unwrap().iter().map(|t| t["episode_idx"].as_u64().unwrap()).collect();
+    assert_eq!(trial_idx, [0, 1, 2, 3]);
+    let links = eps.as_array().unwrap().iter().map(|e| e["recording_id"].as_str().unwrap().to_string());
+    for rid in links.chain(trials.as_array().unwrap().iter().map(|t| t["id"].as_str().unwrap().to_string())) {
+        assert_eq!(rid.len(), 24, "{rid}");
+        let rec = server.json(&format!("/api/recordings/{rid}"));
+        let cfg = landing_sim::SimConfig::from_json(&rec["sim_config"].to_string()).unwrap();
+        let actions: Vec<[f32; 3]> = serde_json::from_value(rec["actions"].clone()).unwrap();
+        let replayed = landing_sim::replay::replay_verified(&cfg, rec["seed"].as_u64().unwrap(), &actions, rec["final_state_hash"].as_str().unwrap())
+            .unwrap_or_else(|e| panic!("{} recording {rid}: {e}", rec["kind"]));
+        assert_eq!(replayed.outcome.map(|o| o.as_str().to_string()).as_deref(), rec["outcome"].as_str());
+    }
+    assert_eq!(server.get("/api/evaluations/999/recordings").status, 404);
+    // The replay page is served for any recording id; the id alone names the episode.
+    let page = server.get("/replay/0123456789abcdef01234567");
+    assert_eq!(page.status, 200);
+    assert!(page.body.contains("replay.js"), "{}", page.body);
+
     // A second seed, then compare the group and the runs one by one.
     let id2 = server.post("/api/runs", &small_run("td3", 2, 4)).json()["id"].as_i64().unwrap();
     server.wait_for(&format!("/api/runs/{id2}"), LONG, |v| v["status"] == "completed");
@@ -175,6 +195,11 @@ fn openapi_document_covers_the_routes() {
         ("/api/runs/{id}/evaluations", "post"),
         ("/api/runs/{id}/evaluations", "get"),
         ("/api/evaluations/{id}", "get"),
+        ("/api/evaluations/{id}/recordings", "get"),
+        ("/api/recordings", "post"),
+        ("/api/recordings/{id}", "get"),
+        ("/api/runs/{id}/advice", "post"),
+        ("/api/runs/{id}/advice", "get"),
         ("/api/compare", "get"),
         ("/api/health", "get"),
     ];

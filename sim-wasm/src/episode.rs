@@ -1,10 +1,14 @@
-//! One live episode: the environment, who flies it, real-time pacing, the HUD record
-//! and the log of actions. Plain Rust (no wasm-bindgen, no GL), so it is tested natively.
+//! One live episode: the environment, who flies it (the PD baseline, the keyboard, or
+//! a run's policy checkpoint with the user's ACOACH advice), real-time pacing, the HUD
+//! record and the log of actions. Plain Rust (no wasm-bindgen, no GL), so it is tested natively.
 
+use landing_learn::{AcoachConfig, ActionSmoother, PolicyController};
 use landing_sim::baseline::PdConfig;
 use landing_sim::{
     Action, BodyState, Controller, LandingEnv, Observation, Outcome, PdLander, SimConfig, StepInfo,
 };
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 /// Trail points are kept at this spacing in simulated time.
@@ -23,6 +27,10 @@ pub enum Pilot {
     Baseline,
     /// The velocity command given by the page (keyboard).
     Keyboard,
+    /// A run's policy checkpoint; the page's keys are ACOACH advice on top of it.
+    Policy,
+    /// A recorded episode played back (never flies a live episode).
+    Replay,
 }
 
 impl Pilot {
@@ -30,11 +38,29 @@ impl Pilot {
         match name {
             "baseline" => Ok(Pilot::Baseline),
             "keyboard" => Ok(Pilot::Keyboard),
+            "policy" => Ok(Pilot::Policy),
             other => Err(format!(
-                "unknown pilot `{other}`: expected `baseline` or `keyboard`"
+                "unknown pilot `{other}`: expected `baseline`, `keyboard` or `policy`"
             )),
         }
     }
+}
+
+/// A loaded policy checkpoint and the server's id for it.
+struct LoadedPolicy {
+    controller: PolicyController,
+    checkpoint_id: i64,
+}
+
+/// What the page learns about a checkpoint it loads.
+#[derive(Clone, Debug, Serialize)]
+pub struct PolicyInfo {
+    pub checkpoint_id: i64,
+    pub algo: String,
+    pub episodes: usize,
+    pub observation: String,
+    /// False when it waits for the current episode to end.
+    pub active: bool,
 }
 
 /// The panel's view of the episode, serialised for the page.
@@ -60,6 +86,39 @@ pub struct Hud {
     pub commanded_velocity_mps: [f32; 3],
     pub wind_mps: [f32; 3],
     pub time_limit_s: f32,
+    /// The policy checkpoint flying this episode (policy pilot).
+    pub policy_checkpoint_id: Option<i64>,
+    /// A newer checkpoint is loaded and takes over at the next episode.
+    pub policy_pending: bool,
+    /// Whether advice replaced the policy's action on the last step.
+    pub advice_active: bool,
+    pub advised_steps: u32,
+    /// True while every step so far was flown by the policy (an advised episode
+    /// can go to the server only then).
+    pub policy_only: bool,
+}
+
+/// An advised episode, in the shape of the server's `POST /api/runs/{id}/advice`.
+#[derive(Serialize)]
+struct AdvisedEpisodeLog<'a> {
+    seed: u64,
+    config: &'a SimConfig,
+    policy_checkpoint_id: i64,
+    actions: &'a [[f32; 3]],
+    advised: &'a [bool],
+    final_state_hash: &'a str,
+}
+
+/// A finished episode, in the shape of the server's `POST /api/recordings`.
+#[derive(Serialize)]
+struct RecordingLog<'a> {
+    kind: &'static str,
+    config: &'a SimConfig,
+    seed: u64,
+    actions: &'a [[f32; 3]],
+    final_state_hash: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    policy_checkpoint_id: Option<i64>,
 }
 
 /// What replays the episode: the config, the seed and every action in order.
@@ -71,6 +130,7 @@ struct EpisodeLog<'a> {
     /// (vx, vy, vz) in m/s, world frame, as given to `LandingEnv::step` (before clipping).
     actions: &'a [[f32; 3]],
     outcome: Option<Outcome>,
+    final_state_hash: &'a str,
 }
 
 pub struct LiveEpisode {
@@ -92,7 +152,24 @@ pub struct LiveEpisode {
     uav_trail_m: Vec<[f32; 3]>,
     ugv_trail_m: Vec<[f32; 3]>,
     last_trail_t_s: f32,
+    policy: Option<LoadedPolicy>,
+    /// A checkpoint loaded mid-episode, swapped in at the next reset.
+    pending_policy: Option<LoadedPolicy>,
+    /// ACOACH settings of the advised run (eq. 15's smoother).
+    acoach: AcoachConfig,
+    smoother: ActionSmoother,
+    /// Eq. 15's xi stream, reseeded from the episode seed.
+    xi_rng: ChaCha8Rng,
+    /// Per step: whether advice replaced the policy's action.
+    advised: Vec<bool>,
+    policy_only: bool,
+    /// The last executed command, normalised: the policy's previous-action input.
+    prev_normalised: [f32; 3],
 }
+
+/// Salt of the smoother's xi stream (the page's own; the server never needs it, since
+/// it receives the executed actions).
+const XI_SEED_SALT: u64 = 0x5e_0071;
 
 fn baseline_for(env: &LandingEnv) -> PdLander {
     // The PD's velocity estimate integrates with the env's control period.
@@ -102,7 +179,7 @@ fn baseline_for(env: &LandingEnv) -> PdLander {
     })
 }
 
-fn norm3(v: [f32; 3]) -> f32 {
+pub(crate) fn norm3(v: [f32; 3]) -> f32 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
@@ -127,6 +204,14 @@ impl LiveEpisode {
             uav_trail_m: Vec::new(),
             ugv_trail_m: Vec::new(),
             last_trail_t_s: 0.0,
+            policy: None,
+            pending_policy: None,
+            acoach: AcoachConfig::default(),
+            smoother: ActionSmoother::default(),
+            xi_rng: ChaCha8Rng::seed_from_u64(0),
+            advised: Vec::new(),
+            policy_only: true,
+            prev_normalised: [0.0; 3],
         };
         episode.reset(seed);
         Ok(episode)
@@ -145,10 +230,47 @@ impl LiveEpisode {
         Ok(())
     }
 
+    /// Loads a policy checkpoint (the bytes of `GET /api/checkpoints/{id}`). It flies
+    /// at once if the episode has not started, else from the next episode on.
+    pub fn load_policy(&mut self, bytes: &[u8], checkpoint_id: i64) -> Result<PolicyInfo, String> {
+        let controller = PolicyController::from_checkpoint(bytes).map_err(|e| e.to_string())?;
+        let h = controller.header();
+        let mut info = PolicyInfo {
+            checkpoint_id,
+            algo: h.algo.clone(),
+            episodes: h.episodes,
+            observation: format!("{:?}", h.net.observation),
+            active: false,
+        };
+        let loaded = LoadedPolicy { controller, checkpoint_id };
+        if self.actions.is_empty() {
+            self.policy = Some(loaded);
+            self.pending_policy = None;
+            info.active = true;
+        } else {
+            self.pending_policy = Some(loaded);
+        }
+        Ok(info)
+    }
+
+    /// Sets eq. 15's smoother parameters from a run's ACOACH config (JSON; missing
+    /// fields take the library's defaults).
+    pub fn set_acoach(&mut self, acoach: AcoachConfig) {
+        self.acoach = acoach;
+    }
+
     pub fn reset(&mut self, seed: u64) {
         self.seed = seed;
         self.observation = self.env.reset(seed);
         self.baseline.reset();
+        if let Some(p) = self.pending_policy.take() {
+            self.policy = Some(p);
+        }
+        self.smoother.reset();
+        self.xi_rng = ChaCha8Rng::seed_from_u64(landing_sim::rng::derive_seed(seed, XI_SEED_SALT, 0));
+        self.advised.clear();
+        self.policy_only = true;
+        self.prev_normalised = [0.0; 3];
         self.info = start_info(&self.config, &self.observation);
         self.last_reward = 0.0;
         self.return_sum = 0.0;
@@ -164,13 +286,24 @@ impl LiveEpisode {
     }
 
     /// Runs as many control steps as `dt_s` of (already speed-scaled) time holds.
-    /// Returns the number of steps taken.
+    /// `keyboard_mps` is the command (keyboard pilot) or the user's correction on top
+    /// of the policy's command (policy pilot; zero means no advice). Returns the
+    /// number of steps taken.
     pub fn advance(
         &mut self,
         dt_s: f64,
         pilot: Pilot,
         keyboard_mps: [f32; 3],
     ) -> Result<u32, String> {
+        if pilot == Pilot::Replay {
+            return Err("the replay pilot cannot fly a live episode".into());
+        }
+        if pilot == Pilot::Policy && self.policy.is_none() {
+            return Err("no policy checkpoint is loaded".into());
+        }
+        if keyboard_mps.iter().any(|v| !v.is_finite()) {
+            return Err("the keyboard command must be finite".into());
+        }
         self.last_pilot = pilot;
         if self.done || dt_s.is_nan() || dt_s <= 0.0 {
             return Ok(0);
@@ -183,17 +316,44 @@ impl LiveEpisode {
             // The baseline runs every step, even while the keyboard flies, so its
             // velocity estimate is warm when the pilot switches back.
             let baseline_action = self.baseline.act(&self.observation);
-            let action = match pilot {
-                Pilot::Baseline => baseline_action,
-                Pilot::Keyboard => Action::new(keyboard_mps[0], keyboard_mps[1], keyboard_mps[2]),
+            let (action, advised) = match pilot {
+                Pilot::Policy => self.policy_action(keyboard_mps),
+                Pilot::Keyboard => (Action::new(keyboard_mps[0], keyboard_mps[1], keyboard_mps[2]), false),
+                Pilot::Baseline | Pilot::Replay => (baseline_action, false),
             };
+            self.policy_only &= pilot == Pilot::Policy;
             self.step(action)?;
+            self.advised.push(advised);
             n_steps += 1;
         }
         if self.done {
             self.backlog_s = 0.0;
         }
         Ok(n_steps)
+    }
+
+    /// The policy's command, or ACOACH advice (policy command + the user's correction)
+    /// through eq. 15's smoother, exactly as `landing_learn::Trainer` applies advice.
+    fn policy_action(&mut self, correction_mps: [f32; 3]) -> (Action, bool) {
+        let Some(policy) = self.policy.as_mut() else {
+            return (Action::default(), false);
+        };
+        let scale = policy.controller.header().action_scale;
+        let proposed = policy.controller.normalised_action(&self.observation, &self.prev_normalised);
+        let advice = (correction_mps != [0.0; 3]).then(|| {
+            let c = scale.to_normalised(&Action::new(correction_mps[0], correction_mps[1], correction_mps[2]));
+            std::array::from_fn(|i| (proposed[i] + c[i]).clamp(-1.0, 1.0))
+        });
+        let a = &self.acoach;
+        let take_off_height_m = self.config.start.height_above_lp_m;
+        let eta = (self.observation.values[2] / take_off_height_m).clamp(a.eta_min as f32, 1.0);
+        // xi ~ N(mu, sigma^2), Box-Muller as in the trainer.
+        let (u1, u2) = (1.0 - self.xi_rng.random::<f64>(), self.xi_rng.random::<f64>());
+        let z = libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(std::f64::consts::TAU * u2);
+        let xi = (a.smoother_mu + a.smoother_sigma * z) as f32;
+        let smoothed = self.smoother.step(advice, eta, xi);
+        let normalised = smoothed.unwrap_or(proposed).map(|x| if x.is_finite() { x } else { 0.0 });
+        (scale.to_action(normalised), smoothed.is_some())
     }
 
     fn step(&mut self, action: Action) -> Result<(), String> {
@@ -206,6 +366,10 @@ impl LiveEpisode {
         self.done = result.terminated || result.truncated;
         self.outcome = result.info.outcome;
         self.info = result.info;
+        if let Some(p) = &self.policy {
+            let c = self.info.commanded_velocity_mps;
+            self.prev_normalised = p.controller.header().action_scale.to_normalised(&Action::new(c[0], c[1], c[2]));
+        }
         if self.info.t_s - self.last_trail_t_s >= TRAIL_SAMPLE_S - 1e-4 || self.done {
             self.last_trail_t_s = self.info.t_s;
             push_capped(&mut self.uav_trail_m, self.info.uav.position_m);
@@ -249,6 +413,11 @@ impl LiveEpisode {
             commanded_velocity_mps: i.commanded_velocity_mps,
             wind_mps: i.wind_mps,
             time_limit_s: self.config.time_limit_s,
+            policy_checkpoint_id: self.policy.as_ref().map(|p| p.checkpoint_id),
+            policy_pending: self.pending_policy.is_some(),
+            advice_active: self.advised.last().copied().unwrap_or(false),
+            advised_steps: self.advised.iter().filter(|a| **a).count() as u32,
+            policy_only: self.policy_only && self.policy.is_some(),
         }
     }
 
@@ -263,8 +432,45 @@ impl LiveEpisode {
             control_dt_s: self.env.control_dt_s(),
             actions: &self.actions,
             outcome: self.outcome,
+            final_state_hash: &self.info.state_hash,
         };
         serde_json::to_string(&log).expect("the episode log always serialises")
+    }
+
+    /// The finished episode as a `POST /api/recordings` body (kind `live`).
+    pub fn recording_json(&self) -> Result<String, String> {
+        if !self.done {
+            return Err("the episode has not ended yet".into());
+        }
+        let log = RecordingLog {
+            kind: "live",
+            config: &self.config,
+            seed: self.seed,
+            actions: &self.actions,
+            final_state_hash: &self.info.state_hash,
+            policy_checkpoint_id: self.policy.as_ref().filter(|_| self.policy_only).map(|p| p.checkpoint_id),
+        };
+        serde_json::to_string(&log).map_err(|e| e.to_string())
+    }
+
+    /// The finished, policy-flown episode as a `POST /api/runs/{id}/advice` body.
+    pub fn advised_episode_json(&self) -> Result<String, String> {
+        let policy = self.policy.as_ref().ok_or("no policy checkpoint is loaded")?;
+        if !self.done {
+            return Err("the episode has not ended yet".into());
+        }
+        if !self.policy_only {
+            return Err("another pilot flew part of this episode; only policy-flown episodes can be sent as advice".into());
+        }
+        let log = AdvisedEpisodeLog {
+            seed: self.seed,
+            config: &self.config,
+            policy_checkpoint_id: policy.checkpoint_id,
+            actions: &self.actions,
+            advised: &self.advised,
+            final_state_hash: &self.info.state_hash,
+        };
+        serde_json::to_string(&log).map_err(|e| e.to_string())
     }
 }
 
@@ -278,7 +484,7 @@ fn push_capped(trail: &mut Vec<[f32; 3]>, p: [f32; 3]) {
 /// The start state, rebuilt from the reset observation: `LandingEnv::reset` returns
 /// only the observation, and every trajectory starts at the origin heading +x, with
 /// the UAV level and facing the UGV's heading.
-fn start_info(config: &SimConfig, obs: &Observation) -> StepInfo {
+pub(crate) fn start_info(config: &SimConfig, obs: &Observation) -> StepInfo {
     let [dx, dy, dz, ..] = obs.values;
     let lp_top_z_m = config.ugv.lp_top_z_m();
     StepInfo {
@@ -389,6 +595,85 @@ mod tests {
                 "axis {k}: {start:?} vs {after:?}"
             );
         }
+    }
+
+    /// A small, barely trained policy checkpoint (what matters is that it loads and flies).
+    fn checkpoint() -> Vec<u8> {
+        use landing_learn::{Algo, Trainer, TrainConfig};
+        let mut cfg = TrainConfig { algo: Algo::Td3, episodes: 1, seed: 2, ..TrainConfig::default() };
+        cfg.sim = Some(SimConfig { time_limit_s: 1.0, ..SimConfig::scenario_a() });
+        cfg.td3.actor_hidden = [8, 8];
+        cfg.td3.critic_hidden = [8, 8];
+        let mut t = Trainer::new(cfg.clone(), landing_learn::default_advisor(&cfg)).unwrap();
+        t.run_episode();
+        t.policy_checkpoint()
+    }
+
+    #[test]
+    fn policy_pilot_flies_the_checkpoint_and_advice_goes_through_the_smoother() {
+        let bytes = checkpoint();
+        let mut ep = LiveEpisode::new(SimConfig { time_limit_s: 3.0, ..SimConfig::scenario_a() }, 9).unwrap();
+        assert!(ep.advance(1.0, Pilot::Policy, [0.0; 3]).is_err(), "no policy yet");
+        let info = ep.load_policy(&bytes, 42).unwrap();
+        assert!(info.active && info.algo == "td3");
+        assert!(ep.load_policy(b"garbage", 43).is_err());
+        let dt = f64::from(1.0 / ep.config().control_hz);
+        // 10 steps of the policy alone, 10 with a forward correction, then to the end.
+        ep.advance(dt * 10.0 + 1e-9, Pilot::Policy, [0.0; 3]).unwrap();
+        assert!(!ep.hud().advice_active);
+        ep.advance(dt * 10.0, Pilot::Policy, [0.5, 0.0, 0.0]).unwrap();
+        assert!(ep.hud().advice_active);
+        assert_eq!(ep.hud().advised_steps, 10);
+        // A newer checkpoint waits for the next episode.
+        assert!(!ep.load_policy(&bytes, 44).unwrap().active);
+        assert!(ep.hud().policy_pending);
+        while !ep.is_done() {
+            ep.advance(1.0, Pilot::Policy, [0.0; 3]).unwrap();
+        }
+        let hud = ep.hud();
+        assert_eq!((hud.policy_checkpoint_id, hud.policy_only), (Some(42), true));
+        let body: serde_json::Value = serde_json::from_str(&ep.advised_episode_json().unwrap()).unwrap();
+        let actions: Vec<[f32; 3]> = serde_json::from_value(body["actions"].clone()).unwrap();
+        let advised: Vec<bool> = serde_json::from_value(body["advised"].clone()).unwrap();
+        assert_eq!(actions.len(), advised.len());
+        assert_eq!(advised.iter().filter(|a| **a).count(), 10);
+        assert!(advised[10..20].iter().all(|a| *a) && !advised[9] && !advised[20]);
+        assert_eq!(body["policy_checkpoint_id"], 42);
+        // What the server does: replay natively, verify the hash, recompute the policy's
+        // actions; on steps without advice they are the executed ones.
+        let r = landing_sim::replay::replay_verified(ep.config(), 9, &actions, body["final_state_hash"].as_str().unwrap()).unwrap();
+        let mut policy = PolicyController::from_checkpoint(&bytes).unwrap();
+        let scale = policy.header().action_scale;
+        let (mut obs, mut prev) = (r.initial_observation, [0.0f32; 3]);
+        for (i, step) in r.steps.iter().enumerate() {
+            let proposed = policy.normalised_action(&obs, &prev);
+            let executed = scale.to_normalised(&Action::new(actions[i][0], actions[i][1], actions[i][2]));
+            let same = (0..3).all(|k| (proposed[k] - executed[k]).abs() < 1e-6);
+            assert_eq!(same, !advised[i], "step {i}: {proposed:?} vs {executed:?}");
+            let c = step.info.commanded_velocity_mps;
+            prev = scale.to_normalised(&Action::new(c[0], c[1], c[2]));
+            obs = step.observation;
+        }
+        // The next episode flies the pending checkpoint.
+        ep.reset(10);
+        assert_eq!(ep.hud().policy_checkpoint_id, Some(44));
+        assert!(ep.advised_episode_json().is_err(), "not finished");
+    }
+
+    #[test]
+    fn an_episode_with_another_pilot_is_not_sent_as_advice() {
+        let mut ep = LiveEpisode::new(SimConfig { time_limit_s: 2.0, ..SimConfig::scenario_a() }, 3).unwrap();
+        ep.load_policy(&checkpoint(), 1).unwrap();
+        ep.advance(0.2, Pilot::Baseline, [0.0; 3]).unwrap();
+        while !ep.is_done() {
+            ep.advance(1.0, Pilot::Policy, [0.0; 3]).unwrap();
+        }
+        assert!(!ep.hud().policy_only);
+        assert!(ep.advised_episode_json().unwrap_err().contains("another pilot"));
+        // It is still a recording (without a policy version).
+        let rec: serde_json::Value = serde_json::from_str(&ep.recording_json().unwrap()).unwrap();
+        assert_eq!(rec["kind"], "live");
+        assert!(rec.get("policy_checkpoint_id").is_none());
     }
 
     #[test]

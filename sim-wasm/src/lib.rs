@@ -6,6 +6,7 @@
 #[cfg(target_arch = "wasm32")]
 mod canvas;
 mod episode;
+mod playback;
 #[cfg(target_arch = "wasm32")]
 mod live_view;
 #[cfg(target_arch = "wasm32")]
@@ -14,9 +15,10 @@ mod scene;
 use landing_sim::SimConfig;
 use wasm_bindgen::prelude::*;
 
-pub use episode::{Hud, LiveEpisode, Pilot};
+pub use episode::{Hud, LiveEpisode, Pilot, PolicyInfo};
+pub use playback::Playback;
 #[cfg(target_arch = "wasm32")]
-pub use live_view::LiveView;
+pub use live_view::{LiveView, ReplayView};
 
 /// The golden episode's trajectory hash (hex); equal to the native build's by design.
 #[wasm_bindgen]

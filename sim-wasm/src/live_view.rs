@@ -5,13 +5,14 @@ use landing_sim::SimConfig;
 use wasm_bindgen::prelude::*;
 
 use crate::episode::{LiveEpisode, Pilot};
+use crate::playback::Playback;
 use crate::{canvas, scene};
 
 fn parse_config(json: &str) -> Result<SimConfig, JsError> {
     SimConfig::from_json(json).map_err(|e| JsError::new(&e.to_string()))
 }
 
-fn scene_geometry(config: &SimConfig) -> scene::SceneGeometry {
+pub(crate) fn scene_geometry(config: &SimConfig) -> scene::SceneGeometry {
     let u = &config.ugv;
     let c = &config.camera;
     scene::SceneGeometry {
@@ -118,5 +119,103 @@ impl LiveView {
     /// JSON with the config, seed and every action so far, enough to replay the episode.
     pub fn episode_log_json(&self) -> String {
         self.episode.episode_log_json()
+    }
+
+    /// Loads a policy checkpoint's bytes (from `GET /api/checkpoints/{id}`); returns
+    /// JSON with its algorithm, episodes and whether it flies now or from the next episode.
+    pub fn load_policy(&mut self, bytes: &[u8], checkpoint_id: f64) -> Result<String, JsError> {
+        if !(checkpoint_id.is_finite() && checkpoint_id >= 0.0 && checkpoint_id.fract() == 0.0) {
+            return Err(JsError::new("checkpoint_id must be a whole number"));
+        }
+        let info = self.episode.load_policy(bytes, checkpoint_id as i64).map_err(|e| JsError::new(&e))?;
+        serde_json::to_string(&info).map_err(|e| JsError::new(&e.to_string()))
+    }
+
+    /// The advised run's ACOACH config (JSON, the `acoach` part of its TrainConfig).
+    pub fn set_acoach_json(&mut self, json: &str) -> Result<(), JsError> {
+        let acoach = serde_json::from_str(json).map_err(|e| JsError::new(&format!("acoach config: {e}")))?;
+        self.episode.set_acoach(acoach);
+        Ok(())
+    }
+
+    /// The finished episode as a `POST /api/recordings` body.
+    pub fn recording_json(&self) -> Result<String, JsError> {
+        self.episode.recording_json().map_err(|e| JsError::new(&e))
+    }
+
+    /// The finished policy-flown episode as a `POST /api/runs/{id}/advice` body.
+    pub fn advised_episode_json(&self) -> Result<String, JsError> {
+        self.episode.advised_episode_json().map_err(|e| JsError::new(&e))
+    }
+}
+
+/// A recorded episode re-simulated and played back into a canvas (`/replay/<id>`).
+#[wasm_bindgen]
+pub struct ReplayView {
+    canvas: canvas::CanvasContext,
+    scene: scene::Scene,
+    orbit: scene::ChaseOrbit,
+    playback: Playback,
+}
+
+#[wasm_bindgen]
+impl ReplayView {
+    /// `recording_json` is the body of `GET /api/recordings/{id}`.
+    #[wasm_bindgen(constructor)]
+    pub fn new(canvas_id: &str, recording_json: &str) -> Result<ReplayView, JsError> {
+        let playback = Playback::from_json(recording_json).map_err(|e| JsError::new(&e))?;
+        let canvas = canvas::CanvasContext::from_canvas_id(canvas_id)?;
+        let scene = scene::Scene::new(&canvas.context, scene_geometry(playback.config()));
+        Ok(ReplayView { canvas, scene, orbit: scene::ChaseOrbit::default(), playback })
+    }
+
+    /// Whether the re-simulation reproduced the recorded final-state hash.
+    pub fn verified(&self) -> bool {
+        self.playback.verified()
+    }
+    pub fn replayed_hash(&self) -> String {
+        self.playback.replayed_hash().to_string()
+    }
+    pub fn recorded_hash(&self) -> String {
+        self.playback.recorded_hash().to_string()
+    }
+    pub fn duration_s(&self) -> f32 {
+        self.playback.duration_s()
+    }
+    pub fn steps(&self) -> u32 {
+        self.playback.steps() as u32
+    }
+    /// Shows the state at `t_s` of simulated time.
+    pub fn seek(&mut self, t_s: f32) {
+        self.playback.seek(t_s);
+    }
+    pub fn current_t_s(&self) -> f32 {
+        self.playback.current_t_s()
+    }
+
+    pub fn render(&mut self) {
+        let info = self.playback.info();
+        let (uav_trail_m, ugv_trail_m) = self.playback.trails_m(2);
+        let frame = scene::SceneFrame {
+            uav_position_m: info.uav.position_m,
+            uav_rotation_xyzw: info.uav.rotation_xyzw,
+            ugv_position_m: info.ugv.position_m,
+            ugv_yaw_rad: info.ugv.yaw_rad,
+            uav_trail_m: &uav_trail_m,
+            ugv_trail_m: &ugv_trail_m,
+        };
+        let (width_px, height_px) = self.canvas.size_px();
+        self.scene.render(&frame, &self.orbit, width_px, height_px);
+    }
+
+    pub fn orbit(&mut self, dx_px: f32, dy_px: f32) {
+        self.orbit.drag(dx_px, dy_px);
+    }
+    pub fn zoom(&mut self, factor: f32) {
+        self.orbit.zoom_by(factor);
+    }
+    /// JSON of the HUD at the current frame.
+    pub fn hud_json(&self) -> String {
+        serde_json::to_string(&self.playback.hud()).expect("the HUD record always serialises")
     }
 }

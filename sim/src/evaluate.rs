@@ -45,6 +45,10 @@ pub struct EpisodeSummary {
     pub final_state_hash: String,
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub trajectory: Vec<TrajectoryPoint>,
+    /// Every action given to `step` (m/s, world frame): with the seed and the config,
+    /// enough to replay the episode (see [`crate::replay`]). Not part of reports.
+    #[serde(skip)]
+    pub actions_mps: Vec<[f32; 3]>,
 }
 
 /// Runs one episode to its end. `record` keeps the trajectory.
@@ -53,6 +57,7 @@ pub fn run_episode(env: &mut LandingEnv, controller: &mut dyn Controller, seed: 
     let mut obs = env.reset(seed);
     let mut ret = 0.0;
     let mut trajectory = Vec::new();
+    let mut actions_mps = Vec::new();
     loop {
         let action = controller.act(&obs);
         let r = match env.step(action) {
@@ -71,9 +76,11 @@ pub fn run_episode(env: &mut LandingEnv, controller: &mut dyn Controller, seed: 
                     safe: false,
                     final_state_hash: env.state_hash(),
                     trajectory,
+                    actions_mps,
                 }
             }
         };
+        actions_mps.push([action.vx_mps, action.vy_mps, action.vz_mps]);
         ret += r.reward;
         if record {
             let i = &r.info;
@@ -104,6 +111,7 @@ pub fn run_episode(env: &mut LandingEnv, controller: &mut dyn Controller, seed: 
                 safe,
                 final_state_hash: r.info.state_hash,
                 trajectory,
+                actions_mps,
             };
         }
     }
@@ -201,6 +209,28 @@ const TABLE_V_EPISODES: usize = 10;
 
 /// Runs the test protocol with `controller` on variations of `base`.
 pub fn evaluate(base: &SimConfig, controller: &mut dyn Controller, name: &str, s: &EvalSettings) -> Result<EvalReport, ConfigError> {
+    evaluate_with(base, controller, name, s, &mut |_| {})
+}
+
+/// One finished test episode, as [`evaluate_with`] hands it out: enough to store
+/// it as a replayable recording.
+pub struct TrialRecord<'a> {
+    /// Index of the test condition (speed) and of the trial within it.
+    pub condition_idx: usize,
+    pub trial: u32,
+    /// The exact config the episode ran with.
+    pub config: &'a SimConfig,
+    pub episode: &'a EpisodeSummary,
+}
+
+/// [`evaluate`], calling `on_trial` after every episode (to record or to show progress).
+pub fn evaluate_with(
+    base: &SimConfig,
+    controller: &mut dyn Controller,
+    name: &str,
+    s: &EvalSettings,
+    on_trial: &mut dyn FnMut(TrialRecord<'_>),
+) -> Result<EvalReport, ConfigError> {
     let conditions: Vec<(Option<f32>, TrajectorySpec)> = match &s.conditions {
         TestConditions::Speeds(v) => v.iter().map(|&x| (Some(x), TrajectorySpec::Straight { speed_mps: x })).collect(),
         TestConditions::Trajectory(t) => vec![(None, t.clone())],
@@ -213,7 +243,9 @@ pub fn evaluate(base: &SimConfig, controller: &mut dyn Controller, name: &str, s
         let mut recorded = 0;
         for trial in 0..s.trials {
             let seed = derive_seed(s.seed, EVAL_SEED_SALT, (ci as u64) << 32 | trial as u64);
-            let ep = run_episode(&mut env, controller, seed, recorded < TABLE_V_EPISODES);
+            let mut ep = run_episode(&mut env, controller, seed, recorded < TABLE_V_EPISODES);
+            on_trial(TrialRecord { condition_idx: ci, trial, config: env.config(), episode: &ep });
+            ep.actions_mps = Vec::new();
             if ep.success {
                 recorded += 1;
             }

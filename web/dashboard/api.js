@@ -20,11 +20,14 @@ export function setToken(value) {
   else localStorage.removeItem(TOKEN_KEY);
 }
 
+// `body` is an object to serialise, or a string that already is JSON (the wasm
+// simulator's logs, sent byte for byte so no float is re-printed on the way).
 async function request(method, path, body) {
   const headers = {};
   if (body !== undefined) headers['Content-Type'] = 'application/json';
   if (token()) headers.Authorization = `Bearer ${token()}`;
-  const response = await fetch(path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
+  const payload = body === undefined ? undefined : typeof body === 'string' ? body : JSON.stringify(body);
+  const response = await fetch(path, { method, headers, body: payload });
   if (response.status === 204) return null;
   const text = await response.text();
   let data = null;
@@ -61,6 +64,17 @@ export const api = {
     }
   },
   checkpoints: (id) => request('GET', `/api/runs/${id}/checkpoints`),
+  /** A checkpoint's bytes (burn record + header), for the wasm policy. */
+  checkpointBytes: async (id) => {
+    const response = await fetch(`/api/checkpoints/${id}`);
+    if (!response.ok) throw new ApiError(response.status, `checkpoint ${id}: HTTP ${response.status}`);
+    return new Uint8Array(await response.arrayBuffer());
+  },
+  adviceCounts: (id) => request('GET', `/api/runs/${id}/advice`),
+  submitAdvice: (id, json) => request('POST', `/api/runs/${id}/advice`, json),
+  createRecording: (json) => request('POST', '/api/recordings', json),
+  getRecording: (id) => request('GET', `/api/recordings/${encodeURIComponent(id)}`),
+  evaluationRecordings: (id) => request('GET', `/api/evaluations/${id}/recordings`),
   evaluations: (id) => request('GET', `/api/runs/${id}/evaluations`),
   getEvaluation: (id) => request('GET', `/api/evaluations/${id}`),
   startEvaluation: (id, body) => request('POST', `/api/runs/${id}/evaluations`, body),

@@ -10,6 +10,37 @@ import { download as downloadBlob, formatTime, h, movingAverage, pct, statusBadg
 const EVAL_POLL_MS = 1000;
 const FINAL = ['completed', 'failed', 'cancelled', 'interrupted'];
 
+/** Every trial of an evaluation as a coloured square linking to its replay, one row per speed. */
+async function renderTrialStrips(holder, evaluation) {
+  let trials;
+  try {
+    trials = await api.evaluationRecordings(evaluation.id);
+  } catch {
+    return;
+  }
+  if (!trials.length) return;
+  const perCondition = evaluation.report.trials_per_condition;
+  const rows = evaluation.report.speeds.map((speed, ci) => {
+    const cells = trials
+      .filter((t) => Math.floor(t.episode_idx / perCondition) === ci)
+      .map((t) =>
+        h('a', {
+          href: `/replay/${t.id}`,
+          class: `trial ${t.outcome === 'landed' ? 'ok' : 'bad'}`,
+          title: `trial ${t.episode_idx % perCondition}: ${(t.outcome ?? '?').replaceAll('_', ' ')}, ${t.steps} steps (seed ${t.seed})`,
+        }),
+      );
+    const label = speed.speed_mps !== null ? `${speed.speed_mps} m/s` : speed.condition;
+    return h('div', { class: 'trial-row' }, h('span', { class: 'trial-label' }, label), h('div', { class: 'trial-cells' }, cells));
+  });
+  holder.append(
+    h('section', { class: 'trial-strips', id: 'trial-strips' },
+      h('h4', {}, 'Every test episode (click to replay)'),
+      h('p', { class: 'muted small-text' }, 'green: landed; red: any other outcome. Each square opens the episode re-simulated from its seed and action log.'),
+      ...rows),
+  );
+}
+
 export async function mount(root, { id }) {
   let stopped = false;
   let evalTimer = null;
@@ -40,7 +71,7 @@ export async function mount(root, { id }) {
           }
         },
       }, 'Delete'),
-      h('a', { class: 'button', href: './live.html' }, 'Live view'),
+      h('a', { class: 'button', id: 'live-link', href: `./live.html?run=${id}&pilot=policy`, title: 'Fly the latest policy checkpoint in the browser and coach it' }, 'Fly & coach live'),
     );
     const ckpt = latestCheckpoint ? `latest policy checkpoint: episode ${latestCheckpoint.episode_idx} (#${latestCheckpoint.id})` : 'no policy checkpoint yet';
     header.replaceChildren(
@@ -83,8 +114,35 @@ export async function mount(root, { id }) {
   const successCol = h('div', { class: 'chart-col' });
   chartsRow.append(returnCol, successCol);
 
+  // ---- recent episodes, each a replay link
+  const recentBody = h('tbody');
+  const recentCard = h(
+    'section',
+    { class: 'card recent-episodes' },
+    h('div', { class: 'card-title' }, h('h3', {}, 'Latest episodes'), h('span', { class: 'muted' }, 'every training episode replays exactly from its seed and actions')),
+    h('table', { class: 'episode-table' },
+      h('thead', {}, h('tr', {}, ...['episode', 'outcome', 'return', 'time (s)', 'landing (cm)', 'advised steps', ''].map((t) => h('th', {}, t)))),
+      recentBody),
+  );
+  function renderRecent(rows) {
+    recentBody.replaceChildren(
+      ...rows.slice(-12).reverse().map((r) => {
+        const m = r.metrics ?? {};
+        const d = m.landing_distance_m;
+        return h('tr', { dataset: { episode: r.episode_idx } },
+          h('td', { class: 'num' }, r.episode_idx),
+          h('td', {}, h('span', { class: `outcome ${r.success ? 'ok' : 'bad'}` }, (m.outcome ?? (r.success ? 'landed' : 'failed')).replaceAll('_', ' '))),
+          h('td', { class: 'num' }, Number(r.episode_return).toFixed(1)),
+          h('td', { class: 'num' }, m.time_s !== undefined ? Number(m.time_s).toFixed(2) : '—'),
+          h('td', { class: 'num' }, d !== null && d !== undefined ? (100 * d).toFixed(1) : '—'),
+          h('td', { class: 'num' }, m.advised_steps ?? 0),
+          h('td', {}, r.recording_id ? h('a', { href: `/replay/${r.recording_id}`, class: 'replay-link' }, 'replay') : '—'));
+      }),
+    );
+  }
+
   const evalCard = h('section', { class: 'card evaluations' });
-  root.append(header, curvesCard, evalCard);
+  root.append(header, curvesCard, recentCard, evalCard);
 
   let latestCheckpoint = null;
   renderHeader();
@@ -130,6 +188,7 @@ export async function mount(root, { id }) {
     }
     const outcomeText = Object.entries(outcomes).map(([k, v]) => `${k.replaceAll('_', ' ')} ${v}`).join(', ');
     summary.textContent = rows.length ? `${rows.length} episodes · last ${last.length}: success ${pct(rate)} (${outcomeText})` : 'no episodes yet';
+    renderRecent(rows);
     state.updates.push(rows.length);
   }
   let redrawQueued = false;
@@ -177,7 +236,7 @@ export async function mount(root, { id }) {
     episode: (ev) => {
       const m = ev.metrics;
       state.sseEpisodes += 1;
-      episodes.set(m.episode_idx, { episode_idx: m.episode_idx, episode_return: m.episode_return, success: m.success, metrics: m });
+      episodes.set(m.episode_idx, { episode_idx: m.episode_idx, episode_return: m.episode_return, success: m.success, metrics: m, recording_id: ev.recording_id ?? null });
       run.episodes_done = Math.max(run.episodes_done, m.episode_idx + 1);
       renderHeader();
       queueRedraw();
@@ -307,7 +366,10 @@ export async function mount(root, { id }) {
     if (key !== shownKey) {
       shownKey = key;
       reportHolder.replaceChildren();
-      if (shown?.report) renderReport(reportHolder, shown, `run-${id}-eval-${shown.id}`, run);
+      if (shown?.report) {
+        renderReport(reportHolder, shown, `run-${id}-eval-${shown.id}`, run);
+        renderTrialStrips(reportHolder, shown);
+      }
       else if (shown?.error) reportHolder.append(h('p', { class: 'error' }, `Evaluation ${shown.id} failed: ${shown.error}`));
       else if (shown) reportHolder.append(h('p', { class: 'muted' }, `Evaluation ${shown.id} is ${shown.status}…`));
     }

@@ -4,7 +4,7 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::IntoResponse;
 use axum::Json;
-use landing_db::{CheckpointKind, EvaluationRow};
+use landing_db::{CheckpointKind, EvaluationRow, RecordingSummary};
 use landing_learn::TrainConfig;
 use landing_sim::evaluate::{EvalSettings, TestConditions};
 use serde::{Deserialize, Serialize};
@@ -70,6 +70,8 @@ pub async fn start_evaluation(
     let eval_id = s.db.insert_evaluation(Some(id), Some(meta.id), &settings_json.to_string()).await?;
     s.jobs.submit_evaluation(EvaluationJob {
         evaluation_id: eval_id,
+        run_id: id,
+        checkpoint_id: meta.id,
         base: cfg.sim_config(),
         checkpoint: bytes,
         settings: EvalSettings { conditions: TestConditions::Speeds(speeds), trials, seed: req.seed.unwrap_or(0) },
@@ -90,4 +92,13 @@ pub async fn get_evaluation(State(s): State<AppState>, ApiPath(id): ApiPath<i64>
 pub async fn list_run_evaluations(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<Vec<EvaluationRow>>> {
     find_run(&s, id).await?;
     Ok(Json(s.db.list_evaluations(id).await?))
+}
+
+#[utoipa::path(get, path = "/api/evaluations/{id}/recordings", params(("id" = i64, Path)), tag = "evaluations",
+    responses((status = 200, body = Vec<RecordingSummary>), (status = 404, body = ErrorBody)))]
+/// Every trial of a completed evaluation as a replay link, in trial order
+/// (`episode_idx` = condition index * trials + trial).
+pub async fn list_evaluation_recordings(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<Vec<RecordingSummary>>> {
+    s.db.get_evaluation(id).await?.ok_or_else(|| ApiError::NotFound(format!("evaluation {id}")))?;
+    Ok(Json(s.db.list_evaluation_recordings(id).await?))
 }

@@ -36,6 +36,7 @@ pub fn router() -> (axum::Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(runs::run_events))
         .routes(routes!(evaluations::start_evaluation, evaluations::list_run_evaluations))
         .routes(routes!(evaluations::get_evaluation))
+        .routes(routes!(evaluations::list_evaluation_recordings))
         .routes(routes!(compare::compare))
         .routes(routes!(recordings::create_recording))
         .routes(routes!(recordings::get_recording))

@@ -13,7 +13,6 @@ use landing_learn::{PolicyController, TrainConfig, Transition};
 use landing_sim::env::Action;
 use landing_sim::replay::{replay_verified, Replay};
 use landing_sim::SimConfig;
-use rand::Rng;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -21,6 +20,7 @@ use super::error::{invalid, ApiError, ApiResult, ErrorBody};
 use super::extract::{ApiJson, ApiPath};
 use super::runs::find_run;
 use crate::app::AppState;
+use crate::ids::new_recording_id as new_id;
 
 /// Longest accepted action log (a 30 s episode at 20 Hz is 600 steps).
 const MAX_ACTIONS: usize = 20_000;
@@ -72,12 +72,6 @@ async fn replay_checked(config: SimConfig, seed: u64, actions: Vec<[f32; 3]>, ha
         .map_err(|e| invalid("final_state_hash", format!("the episode does not replay: {e}")))
 }
 
-fn new_id() -> String {
-    let mut b = [0u8; 12];
-    rand::rng().fill(&mut b); // ThreadRng: ChaCha seeded from the OS, unguessable ids
-    b.iter().map(|x| format!("{x:02x}")).collect()
-}
-
 #[utoipa::path(post, path = "/api/recordings", request_body = NewRecordingRequest, tag = "recordings",
     responses((status = 201, body = RecordingCreated), (status = 422, body = ErrorBody)))]
 pub async fn create_recording(State(s): State<AppState>, ApiJson(req): ApiJson<NewRecordingRequest>) -> ApiResult<impl IntoResponse> {
@@ -103,6 +97,8 @@ pub async fn create_recording(State(s): State<AppState>, ApiJson(req): ApiJson<N
         actions_json,
         final_state_hash: req.final_state_hash,
         outcome: outcome.clone(),
+        episode_idx: None,
+        evaluation_id: None,
     })
     .await?;
     Ok((StatusCode::CREATED, Json(RecordingCreated { url: format!("/replay/{id}"), id, outcome, steps: r.steps.len() })))
@@ -197,6 +193,7 @@ pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i
         }
     };
     let advised = req.advised.clone();
+    let outcome = replayed.outcome.map(|o| o.as_str().to_string());
     let scale = ActionScale::from_limits(&sim.action_limits);
     let ts = tokio::task::spawn_blocking(move || -> Result<Vec<Transition>, landing_learn::LearnError> {
         let mut policy = PolicyController::from_checkpoint(&checkpoint)?;
@@ -216,7 +213,9 @@ pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i
         policy_checkpoint_id: Some(req.policy_checkpoint_id),
         actions_json: serde_json::to_string(&req.actions).map_err(|e| ApiError::Internal(e.into()))?,
         final_state_hash: req.final_state_hash,
-        outcome: ts.last().map(|_| "advised".to_string()),
+        outcome,
+        episode_idx: None,
+        evaluation_id: None,
     })
     .await?;
     s.db.insert_advice(run_id, Some(&recording_id), advised_steps, true, None).await?;

@@ -26,7 +26,8 @@ pub use evaluate::EvaluationJob;
 #[derive(Clone, Debug, Serialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum RunEvent {
-    Episode { metrics: serde_json::Value },
+    /// A committed episode and its replay link id.
+    Episode { metrics: serde_json::Value, recording_id: Option<String> },
     Status { status: RunStatus, error: Option<String> },
     Checkpoint { checkpoint_id: i64, episode_idx: u32 },
 }

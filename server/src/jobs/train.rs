@@ -5,10 +5,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::Context;
-use landing_db::{CheckpointKind, RunStatus};
+use landing_db::{CheckpointKind, NewRecording, RunStatus};
 use landing_learn::{TrainConfig, Trainer};
 
 use super::{Jobs, RunEvent};
+use crate::ids::new_recording_id;
 
 enum Ended {
     Completed,
@@ -78,6 +79,7 @@ impl Jobs {
         rt.block_on(db.set_run_status(run_id, RunStatus::Running, None))?;
         self.publish(run_id, RunEvent::Status { status: RunStatus::Running, error: None });
         let every = self.0.checkpoint_every as usize;
+        let sim_config_json = serde_json::to_string(&trainer.config().sim_config())?;
         while !trainer.is_finished() {
             if cancel.load(Ordering::SeqCst) {
                 return Ok(Ended::Cancelled);
@@ -91,14 +93,31 @@ impl Jobs {
             // Stored as the CLI writes metrics.jsonl (f32 in shortest form).
             let text = serde_json::to_string(&m)?;
             let metrics: serde_json::Value = serde_json::from_str(&text)?;
-            let stored = rt.block_on(db.insert_episode(run_id, m.episode_idx as u32, m.episode_return as f64, m.success, &text));
-            if let Err(e) = stored {
-                if rt.block_on(db.get_run(run_id))?.is_none() {
-                    return Ok(Ended::Deleted);
+            let recording = NewRecording {
+                id: new_recording_id(),
+                run_id: Some(run_id),
+                kind: "training".into(),
+                seed: m.seed,
+                sim_config_json: sim_config_json.clone(),
+                policy_checkpoint_id: None,
+                actions_json: serde_json::to_string(&m.actions_mps)?,
+                final_state_hash: m.final_state_hash.clone(),
+                outcome: Some(m.outcome.clone()),
+                episode_idx: Some(m.episode_idx as u32),
+                evaluation_id: None,
+            };
+            let stored =
+                rt.block_on(db.insert_episode(run_id, m.episode_idx as u32, m.episode_return as f64, m.success, &text, Some(&recording)));
+            let recording_id = match stored {
+                Ok(id) => id,
+                Err(e) => {
+                    if rt.block_on(db.get_run(run_id))?.is_none() {
+                        return Ok(Ended::Deleted);
+                    }
+                    return Err(e.into());
                 }
-                return Err(e.into());
-            }
-            self.publish(run_id, RunEvent::Episode { metrics });
+            };
+            self.publish(run_id, RunEvent::Episode { metrics, recording_id });
             let done = trainer.episodes_done();
             if done % every == 0 || trainer.is_finished() {
                 let episode_idx = done as u32;

@@ -1,0 +1,203 @@
+//! Playback of a recorded episode (a `/replay/<id>` link): re-simulates it from its
+//! config, seed and action log with the same simulator code as the server, checks the
+//! final-state hash, and serves the frame at any time for drawing. Plain Rust, tested natively.
+
+use landing_sim::replay::replay;
+use landing_sim::{SimConfig, StepInfo};
+use serde::Deserialize;
+
+use crate::episode::{norm3, start_info, Hud, Pilot};
+
+/// The fields of `GET /api/recordings/{id}` that playback needs (others are ignored).
+#[derive(Deserialize)]
+pub struct Recording {
+    pub sim_config: SimConfig,
+    pub seed: u64,
+    pub actions: Vec<[f32; 3]>,
+    pub final_state_hash: String,
+}
+
+/// One drawable instant: the step's true state plus what the HUD shows.
+struct Frame {
+    info: StepInfo,
+    observation: [f32; 6],
+    reward: f32,
+    return_sum: f64,
+}
+
+pub struct Playback {
+    config: SimConfig,
+    seed: u64,
+    /// Frame 0 is the start state; frame k is the state after step k.
+    frames: Vec<Frame>,
+    replayed_hash: String,
+    recorded_hash: String,
+    current: usize,
+}
+
+impl Playback {
+    pub fn from_json(json: &str) -> Result<Self, String> {
+        let rec: Recording = serde_json::from_str(json).map_err(|e| format!("not a recording: {e}"))?;
+        Self::new(rec)
+    }
+
+    pub fn new(rec: Recording) -> Result<Self, String> {
+        rec.sim_config.validate().map_err(|e| e.to_string())?;
+        let r = replay(&rec.sim_config, rec.seed, &rec.actions).map_err(|e| e.to_string())?;
+        let mut frames = Vec::with_capacity(r.steps.len() + 1);
+        frames.push(Frame {
+            info: start_info(&rec.sim_config, &r.initial_observation),
+            observation: r.initial_observation.values,
+            reward: 0.0,
+            return_sum: 0.0,
+        });
+        let mut return_sum = 0.0;
+        for step in r.steps {
+            return_sum += f64::from(step.reward);
+            frames.push(Frame { info: step.info, observation: step.observation.values, reward: step.reward, return_sum });
+        }
+        Ok(Self {
+            config: rec.sim_config,
+            seed: rec.seed,
+            frames,
+            replayed_hash: r.final_state_hash,
+            recorded_hash: rec.final_state_hash,
+            current: 0,
+        })
+    }
+
+    /// True when the re-simulation ends in the recorded final state.
+    pub fn verified(&self) -> bool {
+        self.replayed_hash == self.recorded_hash
+    }
+    pub fn replayed_hash(&self) -> &str {
+        &self.replayed_hash
+    }
+    pub fn recorded_hash(&self) -> &str {
+        &self.recorded_hash
+    }
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+    /// Steps in the episode (frames - 1).
+    pub fn steps(&self) -> usize {
+        self.frames.len() - 1
+    }
+    pub fn duration_s(&self) -> f32 {
+        self.frames.last().map_or(0.0, |f| f.info.t_s)
+    }
+
+    /// Moves to the last frame at or before `t_s` (clamped to the episode).
+    pub fn seek(&mut self, t_s: f32) {
+        let t = if t_s.is_finite() { t_s } else { 0.0 };
+        self.current = self.frames.partition_point(|f| f.info.t_s <= t).saturating_sub(1);
+    }
+    pub fn current_frame(&self) -> usize {
+        self.current
+    }
+    pub fn info(&self) -> &StepInfo {
+        &self.frames[self.current].info
+    }
+    pub fn current_t_s(&self) -> f32 {
+        self.info().t_s
+    }
+
+    /// Positions of the UAV and the LP up to the current frame, every `stride` frames.
+    pub fn trails_m(&self, stride: usize) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+        let stride = stride.max(1);
+        let upto = &self.frames[..=self.current];
+        let mut uav: Vec<[f32; 3]> = upto.iter().step_by(stride).map(|f| f.info.uav.position_m).collect();
+        let mut ugv: Vec<[f32; 3]> = upto.iter().step_by(stride).map(|f| f.info.ugv.position_m).collect();
+        uav.push(upto[upto.len() - 1].info.uav.position_m);
+        ugv.push(upto[upto.len() - 1].info.ugv.position_m);
+        (uav, ugv)
+    }
+
+    pub fn hud(&self) -> Hud {
+        let f = &self.frames[self.current];
+        let i = &f.info;
+        let done = self.current == self.steps();
+        Hud {
+            seed: self.seed,
+            pilot: Pilot::Replay,
+            t_s: i.t_s,
+            step_idx: i.step_idx,
+            observation: f.observation,
+            reward: f.reward,
+            return_sum: f.return_sum,
+            done,
+            outcome: if done { i.outcome } else { None },
+            success: done.then(|| i.outcome.is_some_and(|o| o.is_success())),
+            uav: i.uav,
+            ugv: i.ugv,
+            uav_speed_mps: norm3(i.uav.velocity_mps),
+            ugv_speed_mps: norm3(i.ugv.velocity_mps),
+            commanded_velocity_mps: i.commanded_velocity_mps,
+            wind_mps: i.wind_mps,
+            time_limit_s: self.config.time_limit_s,
+            policy_checkpoint_id: None,
+            policy_pending: false,
+            advice_active: false,
+            advised_steps: 0,
+            policy_only: false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::LiveEpisode;
+
+    fn flown(seed: u64) -> LiveEpisode {
+        let mut ep = LiveEpisode::new(SimConfig::scenario_a(), seed).unwrap();
+        for _ in 0..40 {
+            ep.advance(1.0, Pilot::Baseline, [0.0; 3]).unwrap();
+        }
+        assert!(ep.is_done());
+        ep
+    }
+
+    fn recording_of(ep: &LiveEpisode) -> String {
+        // The server's recording row carries the request's config as `sim_config`.
+        let mut v: serde_json::Value = serde_json::from_str(&ep.recording_json().unwrap()).unwrap();
+        let cfg = v["config"].take();
+        v["sim_config"] = cfg;
+        v.to_string()
+    }
+
+    #[test]
+    fn a_live_episode_plays_back_and_verifies() {
+        let ep = flown(4);
+        let mut p = Playback::from_json(&recording_of(&ep)).unwrap();
+        assert!(p.verified(), "{} vs {}", p.replayed_hash(), p.recorded_hash());
+        assert_eq!(p.steps() as u32, ep.hud().step_idx);
+        assert_eq!(p.current_frame(), 0);
+        p.seek(1e9);
+        assert_eq!(p.current_frame(), p.steps());
+        assert_eq!(p.hud().outcome, ep.hud().outcome);
+        assert_eq!(p.info().uav.position_m, ep.info().uav.position_m);
+        p.seek(0.5 * p.duration_s());
+        let mid = p.current_frame();
+        assert!(mid > 0 && mid < p.steps());
+        assert!(p.current_t_s() <= 0.5 * p.duration_s());
+        let (uav, ugv) = p.trails_m(5);
+        assert_eq!(uav.len(), ugv.len());
+        assert_eq!(*uav.last().unwrap(), p.info().uav.position_m);
+        p.seek(f32::NAN);
+        assert_eq!(p.current_frame(), 0);
+    }
+
+    #[test]
+    fn a_tampered_log_does_not_verify_and_garbage_is_an_error() {
+        let ep = flown(5);
+        let mut v: serde_json::Value = serde_json::from_str(&recording_of(&ep)).unwrap();
+        v["actions"][3][0] = serde_json::json!(1.5);
+        let p = Playback::from_json(&v.to_string()).unwrap();
+        assert!(!p.verified());
+        assert!(Playback::from_json("{}").is_err());
+        assert!(Playback::from_json("not json").is_err());
+        v["actions"] = serde_json::json!([]);
+        assert!(Playback::from_json(&v.to_string()).is_err());
+    }
+}

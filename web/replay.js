@@ -1,0 +1,228 @@
+// Landing Lab replay page (/replay/<id>): fetches a recording, re-simulates it in wasm
+// with the same simulator code as the server, shows whether the final-state hash
+// verifies, and plays it with play/pause, scrubbing and speed. All simulation and
+// drawing happen in wasm (sim-wasm's ReplayView).
+
+const MAX_FRAME_DT_S = 0.1;
+
+const el = (id) => document.getElementById(id);
+const elements = {
+  canvas: el('view'),
+  overlay: el('overlay'),
+  loadError: el('load-error'),
+  verify: el('verify'),
+  meta: el('meta'),
+  hashes: el('hashes'),
+  play: el('play'),
+  restart: el('restart'),
+  scrub: el('scrub'),
+  speed: el('speed'),
+  outcome: el('outcome'),
+  clock: el('clock'),
+};
+
+const state = { view: null, recording: null, playing: true, t: 0, duration: 0, lastMs: null, frames: 0, error: null, hud: null };
+
+function fmt(x, digits = 2) {
+  if (x === null || x === undefined || Number.isNaN(x)) return '—';
+  const s = Number(x).toFixed(digits);
+  return s === `-${(0).toFixed(digits)}` ? (0).toFixed(digits) : s;
+}
+
+function recordingId() {
+  const parts = window.location.pathname.split('/').filter(Boolean);
+  return parts[0] === 'replay' && parts[1] ? decodeURIComponent(parts[1]) : new URLSearchParams(window.location.search).get('id');
+}
+
+function setPlaying(playing) {
+  state.playing = playing;
+  elements.play.textContent = playing ? 'Pause' : 'Play';
+}
+
+function seek(t) {
+  state.t = Math.min(Math.max(0, t), state.duration);
+  state.view.seek(state.t);
+}
+
+function showHud() {
+  const hud = JSON.parse(state.view.hud_json());
+  state.hud = hud;
+  const set = (id, text) => {
+    el(id).textContent = text;
+  };
+  const [dx, dy, dz, dvx, dvy] = hud.observation;
+  set('hud-step', String(hud.step_idx));
+  set('hud-dx', fmt(dx));
+  set('hud-dy', fmt(dy));
+  set('hud-dz', fmt(dz));
+  set('hud-dvx', fmt(dvx));
+  set('hud-dvy', fmt(dvy));
+  set('hud-reward', fmt(hud.reward, 3));
+  set('hud-return', fmt(hud.return, 2));
+  set('hud-uav-speed', fmt(hud.uav_speed_mps));
+  set('hud-ugv-speed', fmt(hud.ugv_speed_mps));
+  set('hud-cmd', hud.commanded_velocity_mps.map((v) => fmt(v, 1)).join(' '));
+  set('hud-wind', fmt(Math.hypot(...hud.wind_mps)));
+  elements.clock.textContent = `${fmt(state.t)} / ${fmt(state.duration)} s`;
+  if (hud.done) {
+    elements.outcome.textContent = (hud.outcome ?? 'ended').replaceAll('_', ' ');
+    elements.outcome.className = `badge ${hud.success ? 'success' : 'failure'}`;
+  } else {
+    elements.outcome.textContent = state.playing ? 'playing' : 'paused';
+    elements.outcome.className = `badge ${state.playing ? 'running' : 'paused'}`;
+  }
+  if (document.activeElement !== elements.scrub) elements.scrub.value = String(state.t);
+}
+
+function resizeCanvas() {
+  const canvas = elements.canvas;
+  const dpr = window.devicePixelRatio || 1;
+  const width = Math.max(1, Math.round(canvas.clientWidth * dpr));
+  const height = Math.max(1, Math.round(canvas.clientHeight * dpr));
+  if (canvas.width !== width || canvas.height !== height) {
+    canvas.width = width;
+    canvas.height = height;
+  }
+}
+
+function frame(nowMs) {
+  const dt = state.lastMs === null ? 0 : Math.min((nowMs - state.lastMs) / 1000, MAX_FRAME_DT_S);
+  state.lastMs = nowMs;
+  try {
+    resizeCanvas();
+    if (state.playing) {
+      seek(state.t + dt * Number(elements.speed.value));
+      if (state.t >= state.duration) setPlaying(false);
+    }
+    state.view.render();
+    showHud();
+    state.frames += 1;
+  } catch (error) {
+    showError(error);
+    return;
+  }
+  requestAnimationFrame(frame);
+}
+
+function showError(error) {
+  state.error = String(error && error.message ? error.message : error);
+  elements.loadError.hidden = false;
+  elements.loadError.textContent = `Replay unavailable: ${state.error}`;
+  elements.verify.textContent = 'not replayed';
+  elements.verify.className = 'badge failure';
+  console.error(error);
+}
+
+function wire() {
+  elements.play.addEventListener('click', (e) => {
+    if (!state.playing && state.t >= state.duration) seek(0);
+    setPlaying(!state.playing);
+    e.target.blur();
+  });
+  elements.restart.addEventListener('click', (e) => {
+    seek(0);
+    setPlaying(true);
+    e.target.blur();
+  });
+  elements.scrub.addEventListener('input', () => {
+    setPlaying(false);
+    seek(Number(elements.scrub.value));
+  });
+  window.addEventListener('keydown', (e) => {
+    if (e.target instanceof HTMLSelectElement) return;
+    if (e.code === 'Space') {
+      setPlaying(!state.playing);
+      e.preventDefault();
+    } else if (e.code === 'ArrowLeft' || e.code === 'ArrowRight') {
+      setPlaying(false);
+      seek(state.t + (e.code === 'ArrowLeft' ? -0.5 : 0.5));
+      e.preventDefault();
+    }
+  });
+  let drag = null;
+  elements.canvas.addEventListener('pointerdown', (e) => {
+    drag = { x: e.clientX, y: e.clientY };
+    elements.canvas.setPointerCapture(e.pointerId);
+  });
+  elements.canvas.addEventListener('pointermove', (e) => {
+    if (!drag) return;
+    state.view.orbit(e.clientX - drag.x, e.clientY - drag.y);
+    drag = { x: e.clientX, y: e.clientY };
+  });
+  elements.canvas.addEventListener('pointerup', () => {
+    drag = null;
+  });
+  elements.canvas.addEventListener(
+    'wheel',
+    (e) => {
+      state.view.zoom(Math.exp(Math.min(200, Math.max(-200, e.deltaY)) * 0.001));
+      e.preventDefault();
+    },
+    { passive: false },
+  );
+}
+
+function describe(rec) {
+  const parts = [`${rec.kind} episode`, `seed ${rec.seed}`, `${rec.actions.length} steps`];
+  if (rec.run_id !== null) parts.push(`run ${rec.run_id}`);
+  if (rec.episode_idx !== null && rec.kind === 'training') parts.push(`training episode ${rec.episode_idx}`);
+  if (rec.evaluation_id !== null) parts.push(`evaluation ${rec.evaluation_id}, trial ${rec.episode_idx}`);
+  if (rec.policy_checkpoint_id !== null) parts.push(`policy checkpoint #${rec.policy_checkpoint_id}`);
+  parts.push(`recorded ${rec.created_at.replace('T', ' ').slice(0, 19)} UTC`);
+  return parts.join(' · ');
+}
+
+// What the browser tests can read.
+window.landingLabReplay = {
+  get ready() {
+    return state.view !== null;
+  },
+  get error() {
+    return state.error;
+  },
+  get verified() {
+    return state.view ? state.view.verified() : null;
+  },
+  get frames() {
+    return state.frames;
+  },
+  get t() {
+    return state.t;
+  },
+  get duration() {
+    return state.duration;
+  },
+  get playing() {
+    return state.playing;
+  },
+  hud: () => state.hud,
+  recording: () => state.recording,
+};
+
+async function main() {
+  const id = recordingId();
+  if (!id) throw new Error('no recording id in the link');
+  const response = await fetch(`/api/recordings/${encodeURIComponent(id)}`);
+  if (!response.ok) {
+    const body = await response.json().catch(() => ({}));
+    throw new Error(response.status === 404 ? `there is no recording ${id}` : body.error ?? `HTTP ${response.status}`);
+  }
+  const text = await response.text();
+  state.recording = JSON.parse(text);
+  const wasm = await import('/pkg/sim_wasm.js');
+  await wasm.default();
+  state.view = new wasm.ReplayView('view', text);
+  state.duration = state.view.duration_s();
+  elements.scrub.max = String(state.duration);
+  elements.meta.textContent = describe(state.recording);
+  const ok = state.view.verified();
+  elements.verify.textContent = ok ? 'hash verified' : 'hash mismatch';
+  elements.verify.className = `badge ${ok ? 'success' : 'failure'}`;
+  elements.hashes.textContent = ok
+    ? `re-simulated ${state.view.steps()} steps here; final state ${state.view.replayed_hash()} = recorded`
+    : `re-simulated final state ${state.view.replayed_hash()}, recorded ${state.view.recorded_hash()}: this build's simulator differs from the recorder's`;
+  wire();
+  requestAnimationFrame(frame);
+}
+
+main().catch(showError);
