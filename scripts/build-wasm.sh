@@ -48,7 +48,8 @@ fi
 # Skip bindgen + opt when the package is newer than the compiled wasm.
 stamp="$OUT_DIR/.built-from"
 fingerprint="$(sha256sum "$wasm_file" | cut -d' ' -f1)"
-if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$fingerprint" ] && [ -f "$OUT_DIR/${ARTIFACT}_bg.wasm" ] && [ -f "$OUT_DIR/${ARTIFACT}.js" ]; then
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$fingerprint" ] && [ -f "$OUT_DIR/${ARTIFACT}_bg.wasm" ] && [ -f "$OUT_DIR/${ARTIFACT}.js" ] \
+    && [ -f "$OUT_DIR/${ARTIFACT}_bg.wasm.gz" ]; then
   log "web/pkg is up to date"
 else
   mkdir -p "$OUT_DIR"
@@ -73,8 +74,11 @@ else
   else
     log "skipping wasm-opt: need binaryen >= 116, found '${opt_version:-none}'"
   fi
+  # The server sends this to browsers that accept gzip (ServeDir::precompressed_gzip).
+  gzip -9 -k -f "$OUT_DIR/${ARTIFACT}_bg.wasm"
+  log "gzip -9 for the wire: $(stat -c %s "$OUT_DIR/${ARTIFACT}_bg.wasm.gz") bytes"
   echo "$fingerprint" > "$stamp"
 fi
 
 final_bytes=$(stat -c %s "$OUT_DIR/${ARTIFACT}_bg.wasm")
-echo "wasm size: raw ${raw_bytes} bytes ($wasm_file), shipped ${final_bytes} bytes ($OUT_DIR/${ARTIFACT}_bg.wasm)"
+echo "wasm size: raw ${raw_bytes} bytes ($wasm_file), shipped ${final_bytes} bytes ($OUT_DIR/${ARTIFACT}_bg.wasm), $(stat -c %s "$OUT_DIR/${ARTIFACT}_bg.wasm.gz") bytes gzipped"

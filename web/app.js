@@ -2,6 +2,7 @@
 // loop, the controls and the HUD. All simulation and drawing happen in wasm
 // (sim-wasm's LiveView); this file only moves input in and numbers out.
 
+import { api } from './dashboard/api.js';
 import { RunLink, shareRecording } from './live-run.js';
 
 // Imported in main(), so a missing build shows a message instead of a blank page.
@@ -442,6 +443,12 @@ window.landingLab = {
     return state.lastShareUrl;
   },
   bench: (nSteps) => wasm.bench_steps_per_second(nSteps),
+  /** Steps/s with the linked run's policy flying (simulation + actor forward pass). */
+  benchPolicy: async (nSteps) => {
+    const id = state.run?.policy?.checkpoint_id;
+    if (id === undefined) throw new Error('no policy loaded');
+    return wasm.bench_policy_steps_per_second(await api.checkpointBytes(id), nSteps);
+  },
 };
 
 async function main() {

@@ -37,8 +37,10 @@ pub struct AppState {
 pub fn build(state: AppState) -> Router {
     let (api_router, openapi) = api::router();
     let openapi = Arc::new(openapi);
-    let static_files =
-        ServeDir::new(&state.web_dir).not_found_service(ServeFile::new(state.web_dir.join("index.html")));
+    // The wasm build ships a `.gz` next to the module (scripts/build-wasm.sh): 4.3 MB -> 1.3 MB on the wire.
+    let static_files = ServeDir::new(&state.web_dir)
+        .precompressed_gzip()
+        .not_found_service(ServeFile::new(state.web_dir.join("index.html")));
     // A shared replay link: the page re-simulates the recording named in its path.
     let replay_page = ServeFile::new(state.web_dir.join("replay.html"));
     Router::new()

@@ -83,5 +83,20 @@ fn bench_sim(steps: u32) -> anyhow::Result<()> {
         );
     }
     println!("reference: gym-pybullet-drones velocity env, ~1,300 control steps/s on one core of this machine (aim: 20x = 26,000)");
+
+    // A learned policy flying instead of the PD: the live view's per-step work.
+    let cfg = landing_learn::TrainConfig { algo: landing_learn::Algo::Td3, episodes: 1, seed: 0, ..Default::default() };
+    let checkpoint = landing_learn::Trainer::new(cfg.clone(), landing_learn::default_advisor(&cfg))?.policy_checkpoint();
+    let mut policy = landing_learn::PolicyController::from_checkpoint(&checkpoint)?;
+    let mut env = LandingEnv::new(SimConfig::default())?;
+    let start = Instant::now();
+    landing_sim::evaluate::fly_steps(&mut env, &mut policy, steps)?;
+    let policy_s = start.elapsed().as_secs_f64();
+    println!(
+        "{:>32}: {:>9.0} control steps/s (actor {:?} on burn flex, one forward pass per step)",
+        "default rates, policy flying",
+        steps as f64 / policy_s,
+        cfg.td3.actor_hidden
+    );
     Ok(())
 }

@@ -505,20 +505,21 @@ pub(crate) fn start_info(config: &SimConfig, obs: &Observation) -> StepInfo {
 /// Control steps per second of wall-clock time (`now_ms` is a millisecond clock)
 /// for the baseline flying default-config episodes back to back.
 pub fn bench_steps_per_second(n_steps: u32, now_ms: impl Fn() -> f64) -> Result<f64, String> {
-    let mut env = LandingEnv::new(SimConfig::default()).map_err(|e| e.to_string())?;
+    let env = LandingEnv::new(SimConfig::default()).map_err(|e| e.to_string())?;
     let mut pilot = baseline_for(&env);
-    let mut seed = 0u64;
-    let mut obs = env.reset(seed);
+    bench_with(env, &mut pilot, n_steps, now_ms)
+}
+
+/// The same with a policy checkpoint flying (simulation + one actor forward pass per step).
+pub fn bench_policy_steps_per_second(checkpoint: &[u8], n_steps: u32, now_ms: impl Fn() -> f64) -> Result<f64, String> {
+    let env = LandingEnv::new(SimConfig::default()).map_err(|e| e.to_string())?;
+    let mut policy = PolicyController::from_checkpoint(checkpoint).map_err(|e| e.to_string())?;
+    bench_with(env, &mut policy, n_steps, now_ms)
+}
+
+fn bench_with(mut env: LandingEnv, pilot: &mut dyn Controller, n_steps: u32, now_ms: impl Fn() -> f64) -> Result<f64, String> {
     let start_ms = now_ms();
-    for _ in 0..n_steps {
-        let result = env.step(pilot.act(&obs)).map_err(|e| e.to_string())?;
-        obs = result.observation;
-        if result.terminated || result.truncated {
-            seed += 1;
-            obs = env.reset(seed);
-            pilot.reset();
-        }
-    }
+    landing_sim::evaluate::fly_steps(&mut env, pilot, n_steps).map_err(|e| e.to_string())?;
     let elapsed_s = (now_ms() - start_ms) / 1000.0;
     Ok(f64::from(n_steps) / elapsed_s.max(1e-9))
 }

@@ -32,6 +32,12 @@ pub fn bench_steps_per_second(n_steps: u32) -> Result<f64, JsError> {
     episode::bench_steps_per_second(n_steps, now_ms).map_err(|e| JsError::new(&e))
 }
 
+/// Control steps per second here with a policy checkpoint (its bytes) flying.
+#[wasm_bindgen]
+pub fn bench_policy_steps_per_second(checkpoint: &[u8], n_steps: u32) -> Result<f64, JsError> {
+    episode::bench_policy_steps_per_second(checkpoint, n_steps, now_ms).map_err(|e| JsError::new(&e))
+}
+
 /// The page's scenario names, as a JSON `SimConfig`: `a`, `b`, `speed-<m/s>`.
 #[wasm_bindgen]
 pub fn scenario_config_json(name: &str) -> Result<String, JsError> {

@@ -117,6 +117,25 @@ pub fn run_episode(env: &mut LandingEnv, controller: &mut dyn Controller, seed: 
     }
 }
 
+/// Flies `n_steps` control steps with `controller`, starting a new episode (seeds
+/// 0, 1, 2, ...) whenever one ends: the loop the step-rate benchmarks time, natively
+/// and in wasm. Returns the number of episodes started.
+pub fn fly_steps(env: &mut LandingEnv, controller: &mut dyn Controller, n_steps: u32) -> Result<u64, crate::env::EnvError> {
+    let mut seed = 0u64;
+    let mut obs = env.reset(seed);
+    controller.reset();
+    for _ in 0..n_steps {
+        let r = env.step(controller.act(&obs))?;
+        obs = r.observation;
+        if r.terminated || r.truncated {
+            seed += 1;
+            obs = env.reset(seed);
+            controller.reset();
+        }
+    }
+    Ok(seed + 1)
+}
+
 /// Which UGV motions to test.
 #[derive(Clone, Debug)]
 pub enum TestConditions {

@@ -115,6 +115,9 @@ test('two users coach the run at once; the server replays and counts their advis
   // The run keeps training: the page loads its newer checkpoints.
   await a.waitForFunction((id) => window.landingLab.run.policy.checkpoint_id > id, firstCheckpoint, { timeout: 120_000 });
   await a.waitForFunction(() => window.landingLab.hud().policy_checkpoint_id === window.landingLab.run.policy.checkpoint_id || window.landingLab.hud().policy_pending, null);
+  const rate = await a.evaluate(() => window.landingLab.benchPolicy(2000));
+  console.log(`# in-browser sim with the policy flying: ${Math.round(rate)} control steps/s (2000 steps)`);
+  assert.ok(rate > 0);
   assert.deepEqual(pageErrors, []);
 });
 
@@ -185,6 +188,7 @@ test('training episodes and evaluation trials are replay links too', async () =>
   const page = pages[0];
   await page.goto(`${baseUrl}/#/runs/${runId}`);
   await page.waitForSelector('.recent-episodes a.replay-link');
+  await page.waitForFunction(() => /advised episodes? received/.test(document.querySelector('#run-advice')?.textContent ?? ''));
   await page.locator(`.eval-table tr[data-eval-id="${evalId}"]`).click();
   await page.waitForSelector('#trial-strips a.trial');
   assert.equal(await page.locator('#trial-strips a.trial').count(), 2);

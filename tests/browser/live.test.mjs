@@ -9,7 +9,7 @@
 
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { existsSync, rmSync } from 'node:fs';
+import { existsSync, rmSync, statSync } from 'node:fs';
 import { launchBrowser, root, screenshotDir, startServer, VIEWPORT } from './helpers.mjs';
 
 const SPEED = 4;
@@ -80,11 +80,18 @@ after(async () => {
   if (server) rmSync(server.dbDir, { recursive: true, force: true });
 });
 
-test('the server serves the wasm with its MIME type', async () => {
-  const response = await fetch(`${baseUrl}/pkg/sim_wasm_bg.wasm`);
+test('the server serves the wasm with its MIME type, gzipped to browsers that accept it', async () => {
+  const response = await fetch(`${baseUrl}/pkg/sim_wasm_bg.wasm`, { headers: { 'accept-encoding': 'gzip' } });
   assert.equal(response.status, 200);
   // instantiateStreaming needs it; without it the page falls back to a slower path.
   assert.equal(response.headers.get('content-type'), 'application/wasm');
+  assert.equal(response.headers.get('content-encoding'), 'gzip');
+  const wire = Number(response.headers.get('content-length'));
+  const body = new Uint8Array(await response.arrayBuffer()); // fetch inflates it
+  const raw = statSync(`${root}web/pkg/sim_wasm_bg.wasm`).size;
+  assert.equal(body.length, raw);
+  assert.deepEqual([...body.subarray(0, 4)], [0x00, 0x61, 0x73, 0x6d]);
+  console.log(`# wasm bundle: ${raw} bytes, ${wire} bytes gzipped on the wire`);
 });
 
 test('the page loads and draws a varied scene', async () => {

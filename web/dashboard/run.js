@@ -86,7 +86,10 @@ export async function mount(root, { id }) {
         h('span', {}, h('b', {}, 'observation '), run.config?.observation ?? '—'),
         h('span', { id: 'run-progress' }, h('b', {}, 'episodes '), `${run.episodes_done}/${run.episodes_total}`),
         h('span', { class: 'progress inline' }, h('div', { class: `progress-bar status-${run.status}`, style: `width: ${(100 * frac).toFixed(1)}%` })),
-        h('span', {}, h('b', {}, 'web advice '), run.accepts_web_advice ? 'yes' : 'no'),
+        h('span', { id: 'run-advice' }, h('b', {}, 'web advice '), run.accepts_web_advice ? 'yes' : 'no',
+          advice && (advice.accepted_episodes || advice.rejected_episodes)
+            ? ` · ${advice.accepted_episodes} advised episode${advice.accepted_episodes === 1 ? '' : 's'} received${advice.rejected_episodes ? `, ${advice.rejected_episodes} rejected` : ''}`
+            : ''),
         run.tags.length ? h('span', {}, run.tags.map((t) => h('span', { class: 'tag' }, t))) : null,
         h('span', { class: 'muted' }, `created ${formatTime(run.created_at)}`),
         run.finished_at ? h('span', { class: 'muted' }, `finished ${formatTime(run.finished_at)}`) : null,
@@ -145,7 +148,14 @@ export async function mount(root, { id }) {
   root.append(header, curvesCard, recentCard, evalCard);
 
   let latestCheckpoint = null;
+  let advice = null; // advised episodes received from web users
+  const refreshAdvice = () =>
+    api.adviceCounts(id).then((c) => {
+      advice = c;
+      renderHeader();
+    }, () => {});
   renderHeader();
+  refreshAdvice();
 
   const returnChart = lineChart(returnCol, {
     title: 'Episode return',
@@ -245,6 +255,7 @@ export async function mount(root, { id }) {
       latestCheckpoint = { id: ev.checkpoint_id, episode_idx: ev.episode_idx };
       renderHeader();
       refreshCheckpoints();
+      refreshAdvice();
     },
     status: async (ev) => {
       run.status = ev.status;
