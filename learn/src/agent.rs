@@ -59,6 +59,8 @@ pub struct Learner {
     /// ACOACH's supervised steps get their own Adam moments.
     pub coach_optim: ModuleOptimizer,
     pub updates_done: u64,
+    /// Episodes finished, set by the trainer before its updates (the discriminator's annealing).
+    pub episodes_done: usize,
 }
 
 /// A batch as flat row-major arrays.
@@ -142,6 +144,7 @@ impl Learner {
             critic2_optim: adam(),
             coach_optim: adam(),
             updates_done: 0,
+            episodes_done: 0,
             train_device,
             infer_device,
         }
@@ -200,13 +203,14 @@ impl Learner {
             let pi = self.actor.forward(s.clone());
             let q = self.critic1.forward(s, pi.clone());
             let mut actor_loss = q.clone().mean().neg();
-            if self.cfg.algo.uses_mctd3() && self.cfg.mctd3.discriminator_weight > 0.0 {
+            let weight = self.discriminator_weight();
+            if self.cfg.algo.uses_mctd3() && weight > 0.0 {
                 let mask: Vec<f32> = td.iter().map(|&x| if x > 0.0 { 1.0 } else { 0.0 }).collect();
                 let mask = tensor2(&mask, n, 1, tdev);
                 let scale = q.clone().inner().abs().mean().into_scalar::<f32>() as f64;
                 let diff = pi - a;
                 let bc = (mask * (diff.clone() * diff).sum_dim(1)).mean();
-                actor_loss = actor_loss + bc.mul_scalar(self.cfg.mctd3.discriminator_weight * scale.max(1e-3));
+                actor_loss = actor_loss + bc.mul_scalar(weight * scale.max(1e-3));
             }
             let grads = actor_loss.backward();
             let ga = GradientsParams::from_grads(grads, &self.actor);
@@ -214,6 +218,15 @@ impl Learner {
             self.soft_update_targets();
         }
         UpdateStats { td_errors: td, critic_loss }
+    }
+
+    /// `mctd3.discriminator_weight`, annealed over `discriminator_anneal_episodes`.
+    pub(crate) fn discriminator_weight(&self) -> f64 {
+        let m = &self.cfg.mctd3;
+        if m.discriminator_anneal_episodes == 0 {
+            return m.discriminator_weight;
+        }
+        m.discriminator_weight * (1.0 - self.episodes_done as f64 / m.discriminator_anneal_episodes as f64).max(0.0)
     }
 
     fn soft_update_targets(&mut self) {

@@ -223,6 +223,10 @@ pub struct Mctd3Config {
     /// Weight of the TD-error discriminator (eq. 13) in the actor loss, relative to
     /// the mean |Q| of the batch (0.4 would be TD3+BC's alpha of 2.5; 2.0 measured better).
     pub discriminator_weight: f64,
+    /// The discriminator's weight falls linearly to 0 over this many episodes (0: constant).
+    /// Ours: a pull towards replayed actions steadies early learning but also caps the
+    /// policy at the commands it has seen, e.g. below what a 1.0 m/s UGV needs.
+    pub discriminator_anneal_episodes: usize,
 }
 
 impl Default for Mctd3Config {
@@ -235,6 +239,7 @@ impl Default for Mctd3Config {
             per_beta_start: 0.4,
             per_epsilon: 1e-3,
             discriminator_weight: 2.0,
+            discriminator_anneal_episodes: 0,
         }
     }
 }
@@ -363,6 +368,7 @@ impl TrainConfig {
         check_f("mctd3.per_beta_start", m.per_beta_start, 0.0, 1.0)?;
         check_f("mctd3.per_epsilon", m.per_epsilon, 1e-12, 10.0)?;
         check_f("mctd3.discriminator_weight", m.discriminator_weight, 0.0, 100.0)?;
+        check_u("mctd3.discriminator_anneal_episodes", m.discriminator_anneal_episodes, 0, 1_000_000)?;
         let a = &self.acoach;
         check_f("acoach.bias", a.bias, 0.0, 1.0)?;
         check_f("acoach.gain", a.gain, 0.0, 1.0)?;

@@ -243,6 +243,7 @@ impl Trainer {
             return (0, None);
         }
         let n_updates = self.updates_for(steps);
+        self.learner.episodes_done = self.episodes_done;
         let mut loss_sum = 0.0;
         for _ in 0..n_updates {
             loss_sum += self.one_update();
