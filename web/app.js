@@ -81,6 +81,7 @@ const state = {
   lastShareUrl: null,
   // The linked run's SimConfig JSON (the `run` scenario).
   runSimJson: null,
+  shownPending: null,
 };
 
 function clamp(x, lo, hi) {
@@ -202,6 +203,10 @@ function updateHud(hud) {
   elements.episodes.textContent =
     `episode ${state.episodeIdx} · ${state.successes}/${state.episodesFinished} landed`;
   elements.statusLine.textContent = `seed ${hud.seed} · ${hud.pilot} pilot · ×${speed} speed`;
+  if (hud.policy_pending !== state.shownPending) {
+    state.shownPending = hud.policy_pending;
+    updateRunPanel();
+  }
   if (hud.pilot === 'policy') {
     const advising = hud.advice_active && !hud.done;
     elements.adviceBadge.textContent = advising ? 'advice active' : `${hud.advised_steps} advised steps`;
@@ -219,10 +224,13 @@ function updateRunPanel() {
   }
   const r = link.run;
   const p = link.policy;
-  const parts = [`run ${r.id}: ${r.algo}, scenario ${r.scenario}, ${r.status}, ${r.episodes_done}/${r.episodes_total} episodes`];
-  parts.push(p ? `policy: checkpoint #${p.checkpoint_id} (after ${p.episode_idx} episodes)` : 'no policy checkpoint yet');
+  const parts = [`run ${r.id}: ${r.algo}, scenario ${r.scenario.toUpperCase()}, ${r.status}, ${r.episodes_done}/${r.episodes_total} episodes`];
+  const hud = state.hud;
+  if (p && hud?.policy_pending) parts.push(`flying checkpoint #${hud.policy_checkpoint_id}; #${p.checkpoint_id} (after ${p.episode_idx} episodes) takes over at the next episode`);
+  else if (p) parts.push(`flying checkpoint #${p.checkpoint_id} (after ${p.episode_idx} episodes)`);
+  else parts.push('no policy checkpoint yet');
   if (link.message) parts.push(link.message);
-  parts.push(link.acceptsAdvice ? 'this run accepts web advice' : 'this run does not take web advice (advice is flown, not sent)');
+  parts.push(link.acceptsAdvice ? 'accepts web advice' : 'takes no web advice (advice is flown, not sent)');
   elements.runInfo.textContent = parts.join(' · ');
   elements.advice.hidden = !p;
   elements.adviceCount.textContent = `advised episodes received: ${link.accepted ?? '—'}`;

@@ -61,9 +61,7 @@ export class RunLink {
     const bytes = await api.checkpointBytes(meta.id);
     const info = JSON.parse(this.view.load_policy(bytes, meta.id));
     this.policy = { ...info, episode_idx: meta.episode_idx };
-    this.message = info.active
-      ? `flying checkpoint #${meta.id}`
-      : `checkpoint #${meta.id} loaded; it takes over at the next episode`;
+    this.message = '';
     this.onChange();
   }
 
