@@ -4,6 +4,7 @@
 
 import { api } from './dashboard/api.js';
 import { RunLink, shareRecording } from './live-run.js';
+import { fmt, resizeCanvas, showHudRows, wireOrbit } from './view-common.js';
 
 // Imported in main(), so a missing build shows a message instead of a blank page.
 let wasm = null;
@@ -88,11 +89,6 @@ function clamp(x, lo, hi) {
   return Math.min(hi, Math.max(lo, x));
 }
 
-function fmt(x, digits = 2) {
-  if (x === null || x === undefined || Number.isNaN(x)) return '—';
-  const s = Number(x).toFixed(digits);
-  return s === `-${(0).toFixed(digits)}` ? (0).toFixed(digits) : s;
-}
 
 function currentSeed() {
   const n = Math.floor(Number(elements.seed.value));
@@ -171,23 +167,7 @@ function onEpisodeEnd(hud, nowMs) {
 }
 
 function updateHud(hud) {
-  const set = (id, text) => {
-    document.getElementById(id).textContent = text;
-  };
-  const [dx, dy, dz, dvx, dvy, dt] = hud.observation;
-  set('hud-t', fmt(hud.t_s));
-  set('hud-dx', fmt(dx));
-  set('hud-dy', fmt(dy));
-  set('hud-dz', fmt(dz));
-  set('hud-dvx', fmt(dvx));
-  set('hud-dvy', fmt(dvy));
-  set('hud-dt', fmt(dt, 0));
-  set('hud-reward', fmt(hud.reward, 3));
-  set('hud-return', fmt(hud.return, 2));
-  set('hud-uav-speed', fmt(hud.uav_speed_mps));
-  set('hud-ugv-speed', fmt(hud.ugv_speed_mps));
-  set('hud-cmd', hud.commanded_velocity_mps.map((v) => fmt(v, 1)).join(' '));
-  set('hud-wind', fmt(Math.hypot(...hud.wind_mps)));
+  showHudRows(hud);
 
   const badge = elements.outcome;
   if (hud.done) {
@@ -263,22 +243,12 @@ async function linkRun(id) {
   updateRunPanel();
 }
 
-function resizeCanvas() {
-  const canvas = elements.canvas;
-  const dpr = window.devicePixelRatio || 1;
-  const width = Math.max(1, Math.round(canvas.clientWidth * dpr));
-  const height = Math.max(1, Math.round(canvas.clientHeight * dpr));
-  if (canvas.width !== width || canvas.height !== height) {
-    canvas.width = width;
-    canvas.height = height;
-  }
-}
 
 function frame(nowMs) {
   const dtS = state.lastFrameMs === null ? 0 : Math.min((nowMs - state.lastFrameMs) / 1000, MAX_FRAME_DT_S);
   state.lastFrameMs = nowMs;
   try {
-    resizeCanvas();
+    resizeCanvas(elements.canvas);
     if (!state.paused) {
       const cmd = keyboardCommand();
       state.view.advance(dtS * speed, elements.pilot.value, cmd.vx, cmd.vy, cmd.vz);
@@ -381,28 +351,7 @@ function wireControls() {
   window.addEventListener('keyup', (e) => state.keys.delete(e.code));
   window.addEventListener('blur', () => state.keys.clear());
 
-  let drag = null;
-  elements.canvas.addEventListener('pointerdown', (e) => {
-    drag = { x: e.clientX, y: e.clientY };
-    elements.canvas.setPointerCapture(e.pointerId);
-    elements.canvas.focus();
-  });
-  elements.canvas.addEventListener('pointermove', (e) => {
-    if (!drag) return;
-    state.view.orbit(e.clientX - drag.x, e.clientY - drag.y);
-    drag = { x: e.clientX, y: e.clientY };
-  });
-  elements.canvas.addEventListener('pointerup', () => {
-    drag = null;
-  });
-  elements.canvas.addEventListener(
-    'wheel',
-    (e) => {
-      state.view.zoom(Math.exp(clamp(e.deltaY, -200, 200) * 0.001));
-      e.preventDefault();
-    },
-    { passive: false },
-  );
+  wireOrbit(elements.canvas, () => state.view);
 }
 
 function applyUrlParams() {

@@ -3,6 +3,8 @@
 // verifies, and plays it with play/pause, scrubbing and speed. All simulation and
 // drawing happen in wasm (sim-wasm's ReplayView).
 
+import { fmt, resizeCanvas, showHudRows, wireOrbit } from '/view-common.js';
+
 const MAX_FRAME_DT_S = 0.1;
 
 const el = (id) => document.getElementById(id);
@@ -23,11 +25,6 @@ const elements = {
 
 const state = { view: null, recording: null, playing: true, t: 0, duration: 0, lastMs: null, frames: 0, error: null, hud: null };
 
-function fmt(x, digits = 2) {
-  if (x === null || x === undefined || Number.isNaN(x)) return '—';
-  const s = Number(x).toFixed(digits);
-  return s === `-${(0).toFixed(digits)}` ? (0).toFixed(digits) : s;
-}
 
 function recordingId() {
   const parts = window.location.pathname.split('/').filter(Boolean);
@@ -47,22 +44,7 @@ function seek(t) {
 function showHud() {
   const hud = JSON.parse(state.view.hud_json());
   state.hud = hud;
-  const set = (id, text) => {
-    el(id).textContent = text;
-  };
-  const [dx, dy, dz, dvx, dvy] = hud.observation;
-  set('hud-step', String(hud.step_idx));
-  set('hud-dx', fmt(dx));
-  set('hud-dy', fmt(dy));
-  set('hud-dz', fmt(dz));
-  set('hud-dvx', fmt(dvx));
-  set('hud-dvy', fmt(dvy));
-  set('hud-reward', fmt(hud.reward, 3));
-  set('hud-return', fmt(hud.return, 2));
-  set('hud-uav-speed', fmt(hud.uav_speed_mps));
-  set('hud-ugv-speed', fmt(hud.ugv_speed_mps));
-  set('hud-cmd', hud.commanded_velocity_mps.map((v) => fmt(v, 1)).join(' '));
-  set('hud-wind', fmt(Math.hypot(...hud.wind_mps)));
+  showHudRows(hud);
   elements.clock.textContent = `${fmt(state.t)} / ${fmt(state.duration)} s`;
   if (hud.done) {
     elements.outcome.textContent = (hud.outcome ?? 'ended').replaceAll('_', ' ');
@@ -74,22 +56,12 @@ function showHud() {
   if (document.activeElement !== elements.scrub) elements.scrub.value = String(state.t);
 }
 
-function resizeCanvas() {
-  const canvas = elements.canvas;
-  const dpr = window.devicePixelRatio || 1;
-  const width = Math.max(1, Math.round(canvas.clientWidth * dpr));
-  const height = Math.max(1, Math.round(canvas.clientHeight * dpr));
-  if (canvas.width !== width || canvas.height !== height) {
-    canvas.width = width;
-    canvas.height = height;
-  }
-}
 
 function frame(nowMs) {
   const dt = state.lastMs === null ? 0 : Math.min((nowMs - state.lastMs) / 1000, MAX_FRAME_DT_S);
   state.lastMs = nowMs;
   try {
-    resizeCanvas();
+    resizeCanvas(elements.canvas);
     if (state.playing) {
       seek(state.t + dt * Number(elements.speed.value));
       if (state.t >= state.duration) setPlaying(false);
@@ -139,27 +111,7 @@ function wire() {
       e.preventDefault();
     }
   });
-  let drag = null;
-  elements.canvas.addEventListener('pointerdown', (e) => {
-    drag = { x: e.clientX, y: e.clientY };
-    elements.canvas.setPointerCapture(e.pointerId);
-  });
-  elements.canvas.addEventListener('pointermove', (e) => {
-    if (!drag) return;
-    state.view.orbit(e.clientX - drag.x, e.clientY - drag.y);
-    drag = { x: e.clientX, y: e.clientY };
-  });
-  elements.canvas.addEventListener('pointerup', () => {
-    drag = null;
-  });
-  elements.canvas.addEventListener(
-    'wheel',
-    (e) => {
-      state.view.zoom(Math.exp(Math.min(200, Math.max(-200, e.deltaY)) * 0.001));
-      e.preventDefault();
-    },
-    { passive: false },
-  );
+  wireOrbit(elements.canvas, () => state.view);
 }
 
 function describe(rec) {

@@ -5,7 +5,7 @@ use std::time::Instant;
 use landing_sim::quadrotor::Wrench;
 use landing_sim::world::SimWorld;
 use landing_sim::rapier3d::math::Vector;
-use landing_sim::{Controller, LandingEnv, PdLander, SimConfig};
+use landing_sim::{LandingEnv, PdLander, SimConfig};
 
 use crate::cli::{BenchArgs, BenchWhat};
 
@@ -27,19 +27,8 @@ struct SimFigures {
 fn measure(cfg: &SimConfig, control_steps: u32) -> anyhow::Result<SimFigures> {
     let mut env = LandingEnv::new(cfg.clone())?;
     let mut pd = PdLander::new(landing_sim::baseline::PdConfig { dt_s: env.control_dt_s(), ..Default::default() });
-    let mut seed = 0;
-    let mut obs = env.reset(seed);
-    pd.reset();
     let start = Instant::now();
-    for _ in 0..control_steps {
-        let r = env.step(pd.act(&obs))?;
-        obs = r.observation;
-        if r.terminated || r.truncated {
-            seed += 1;
-            obs = env.reset(seed);
-            pd.reset();
-        }
-    }
+    landing_sim::evaluate::fly_steps(&mut env, &mut pd, control_steps)?;
     let env_s = start.elapsed().as_secs_f64();
 
     // A bare rapier step of the same world: same bodies and colliders, no controller, no MDP.

@@ -1,7 +1,7 @@
 //! [`LiveView`]: a live episode drawn into a page's canvas; wasm32 only, since it
 //! needs the browser's WebGL2.
 
-use landing_sim::SimConfig;
+use landing_sim::{SimConfig, StepInfo};
 use wasm_bindgen::prelude::*;
 
 use crate::episode::{LiveEpisode, Pilot};
@@ -26,6 +26,27 @@ pub(crate) fn scene_geometry(config: &SimConfig) -> scene::SceneGeometry {
         camera_half_angle_rad: c.fov_deg.to_radians() * 0.5,
         camera_aspect: c.image_height_px as f32 / c.image_width_px.max(1) as f32,
     }
+}
+
+/// Draws one state (and the trails so far) with the chase camera.
+fn draw(
+    scene: &mut scene::Scene,
+    orbit: &scene::ChaseOrbit,
+    canvas: &canvas::CanvasContext,
+    info: &StepInfo,
+    uav_trail_m: &[[f32; 3]],
+    ugv_trail_m: &[[f32; 3]],
+) {
+    let frame = scene::SceneFrame {
+        uav_position_m: info.uav.position_m,
+        uav_rotation_xyzw: info.uav.rotation_xyzw,
+        ugv_position_m: info.ugv.position_m,
+        ugv_yaw_rad: info.ugv.yaw_rad,
+        uav_trail_m,
+        ugv_trail_m,
+    };
+    let (width_px, height_px) = canvas.size_px();
+    scene.render(&frame, orbit, width_px, height_px);
 }
 
 /// A live episode drawn into a canvas.
@@ -88,17 +109,8 @@ impl LiveView {
     }
 
     pub fn render(&mut self) {
-        let info = self.episode.info();
-        let frame = scene::SceneFrame {
-            uav_position_m: info.uav.position_m,
-            uav_rotation_xyzw: info.uav.rotation_xyzw,
-            ugv_position_m: info.ugv.position_m,
-            ugv_yaw_rad: info.ugv.yaw_rad,
-            uav_trail_m: self.episode.uav_trail_m(),
-            ugv_trail_m: self.episode.ugv_trail_m(),
-        };
-        let (width_px, height_px) = self.canvas.size_px();
-        self.scene.render(&frame, &self.orbit, width_px, height_px);
+        let e = &self.episode;
+        draw(&mut self.scene, &self.orbit, &self.canvas, e.info(), e.uav_trail_m(), e.ugv_trail_m());
     }
 
     /// Mouse drag in CSS pixels: orbits the chase camera.
@@ -194,18 +206,8 @@ impl ReplayView {
     }
 
     pub fn render(&mut self) {
-        let info = self.playback.info();
         let (uav_trail_m, ugv_trail_m) = self.playback.trails_m(2);
-        let frame = scene::SceneFrame {
-            uav_position_m: info.uav.position_m,
-            uav_rotation_xyzw: info.uav.rotation_xyzw,
-            ugv_position_m: info.ugv.position_m,
-            ugv_yaw_rad: info.ugv.yaw_rad,
-            uav_trail_m: &uav_trail_m,
-            ugv_trail_m: &ugv_trail_m,
-        };
-        let (width_px, height_px) = self.canvas.size_px();
-        self.scene.render(&frame, &self.orbit, width_px, height_px);
+        draw(&mut self.scene, &self.orbit, &self.canvas, self.playback.info(), &uav_trail_m, &ugv_trail_m);
     }
 
     pub fn orbit(&mut self, dx_px: f32, dy_px: f32) {

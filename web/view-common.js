@@ -1,0 +1,70 @@
+// What the live view (app.js) and the replay page (replay.js) share: number
+// formatting, the canvas's pixel size, mouse orbit/zoom of the chase camera, and
+// the HUD rows both pages show. The wasm views (LiveView, ReplayView) have the same
+// `orbit`, `zoom` and `render` methods.
+
+export function fmt(x, digits = 2) {
+  if (x === null || x === undefined || Number.isNaN(x)) return '—';
+  const s = Number(x).toFixed(digits);
+  return s === `-${(0).toFixed(digits)}` ? (0).toFixed(digits) : s;
+}
+
+/** Keeps the canvas's backing store at its CSS size times the device pixel ratio. */
+export function resizeCanvas(canvas) {
+  const dpr = window.devicePixelRatio || 1;
+  const width = Math.max(1, Math.round(canvas.clientWidth * dpr));
+  const height = Math.max(1, Math.round(canvas.clientHeight * dpr));
+  if (canvas.width !== width || canvas.height !== height) {
+    canvas.width = width;
+    canvas.height = height;
+  }
+}
+
+/** Drag to orbit, wheel to zoom; `getView` returns the current wasm view. */
+export function wireOrbit(canvas, getView) {
+  let drag = null;
+  canvas.addEventListener('pointerdown', (e) => {
+    drag = { x: e.clientX, y: e.clientY };
+    canvas.setPointerCapture(e.pointerId);
+    canvas.focus();
+  });
+  canvas.addEventListener('pointermove', (e) => {
+    if (!drag) return;
+    getView().orbit(e.clientX - drag.x, e.clientY - drag.y);
+    drag = { x: e.clientX, y: e.clientY };
+  });
+  canvas.addEventListener('pointerup', () => {
+    drag = null;
+  });
+  canvas.addEventListener(
+    'wheel',
+    (e) => {
+      getView().zoom(Math.exp(Math.min(200, Math.max(-200, e.deltaY)) * 0.001));
+      e.preventDefault();
+    },
+    { passive: false },
+  );
+}
+
+/** Fills the HUD rows (elements `hud-<name>`) that exist on the page from a HUD record. */
+export function showHudRows(hud) {
+  const set = (id, text) => {
+    const cell = document.getElementById(id);
+    if (cell) cell.textContent = text;
+  };
+  const [dx, dy, dz, dvx, dvy, dt] = hud.observation;
+  set('hud-t', fmt(hud.t_s));
+  set('hud-step', String(hud.step_idx));
+  set('hud-dx', fmt(dx));
+  set('hud-dy', fmt(dy));
+  set('hud-dz', fmt(dz));
+  set('hud-dvx', fmt(dvx));
+  set('hud-dvy', fmt(dvy));
+  set('hud-dt', fmt(dt, 0));
+  set('hud-reward', fmt(hud.reward, 3));
+  set('hud-return', fmt(hud.return, 2));
+  set('hud-uav-speed', fmt(hud.uav_speed_mps));
+  set('hud-ugv-speed', fmt(hud.ugv_speed_mps));
+  set('hud-cmd', hud.commanded_velocity_mps.map((v) => fmt(v, 1)).join(' '));
+  set('hud-wind', fmt(Math.hypot(...hud.wind_mps)));
+}
