@@ -307,6 +307,28 @@ pub struct TrainConfig {
     pub td3: Td3Config,
     pub mctd3: Mctd3Config,
     pub acoach: AcoachConfig,
+    pub validation: ValidationConfig,
+}
+
+/// Model selection (ours, not the paper's): every `every_episodes` episodes the
+/// current policy flies `trials_per_speed` noise-free episodes at each of
+/// `speeds_mps` (the VI-C conditions) on validation seeds, which share no episode
+/// with training (`TRAIN_SEED_SALT`) or testing (`EVAL_SEED_SALT` with the test
+/// seed); the best policy so far is kept as well as the last one. Training curves of
+/// TD3-family learners often peak and then fall; the last policy is what the paper reports.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ValidationConfig {
+    /// 0 turns validation off.
+    pub every_episodes: usize,
+    pub trials_per_speed: u32,
+    pub speeds_mps: Vec<f32>,
+}
+
+impl Default for ValidationConfig {
+    fn default() -> Self {
+        Self { every_episodes: 20, trials_per_speed: 10, speeds_mps: vec![0.0, 0.2, 0.5, 1.0] }
+    }
 }
 
 impl Default for TrainConfig {
@@ -322,6 +344,7 @@ impl Default for TrainConfig {
             td3: Td3Config::default(),
             mctd3: Mctd3Config::default(),
             acoach: AcoachConfig::default(),
+            validation: ValidationConfig::default(),
         }
     }
 }
@@ -334,6 +357,17 @@ impl TrainConfig {
 
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_u("episodes", self.episodes, 1, 1_000_000)?;
+        let v = &self.validation;
+        check_u("validation.every_episodes", v.every_episodes, 0, 1_000_000)?;
+        check_u("validation.trials_per_speed", v.trials_per_speed as usize, 1, 1000)?;
+        if v.speeds_mps.is_empty() || v.speeds_mps.len() > 20 {
+            return Err(ConfigError::new("validation.speeds_mps", "give 1 to 20 speeds"));
+        }
+        for (i, x) in v.speeds_mps.iter().enumerate() {
+            if !x.is_finite() || !(0.0..=5.0).contains(x) {
+                return Err(ConfigError::new(format!("validation.speeds_mps[{i}]"), format!("must be within [0, 5] m/s, got {x}")));
+            }
+        }
         if let Some(sim) = &self.sim {
             sim.validate().map_err(|e| ConfigError::new(format!("sim.{}", e.field), e.message))?;
         }

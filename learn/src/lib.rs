@@ -48,10 +48,10 @@ pub mod state;
 pub mod trainer;
 
 pub use advisor::{ActionSmoother, AdviceRequest, Advisor, ChannelAdvisor, NoAdvisor, ScriptedAdvisor};
-pub use config::{AcoachConfig, Algo, ConfigError, Mctd3Config, ObservationMode, Scenario, Td3Config, TrainConfig};
+pub use config::{AcoachConfig, Algo, ConfigError, Mctd3Config, ObservationMode, Scenario, Td3Config, TrainConfig, ValidationConfig};
 pub use policy::{PolicyController, PolicyHeader};
 pub use replay::Transition;
-pub use trainer::{EpisodeMetrics, Trainer};
+pub use trainer::{BestPolicy, EpisodeMetrics, Trainer};
 
 /// Errors of the learning crate.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

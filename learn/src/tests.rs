@@ -171,3 +171,25 @@ fn the_discriminator_weight_anneals_linearly_to_zero() {
     l.episodes_done = 100;
     assert_eq!(l.discriminator_weight(), 2.0);
 }
+
+#[test]
+fn validation_keeps_the_best_policy_across_a_resume() {
+    let mut cfg = tiny(Algo::Lcs);
+    cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 2, speeds_mps: vec![0.0, 0.5] };
+    let mut t = Trainer::new(cfg.clone(), default_advisor(&cfg)).unwrap();
+    let first: Vec<EpisodeMetrics> = (0..2).map(|_| t.run_episode()).collect();
+    assert!(first.iter().all(|m| m.validation_success_rate.is_some()));
+    let best = t.best_policy().unwrap().clone();
+    assert!(best.episodes == 1 || best.episodes == 2);
+    let rates: Vec<f64> = first.iter().map(|m| m.validation_success_rate.unwrap()).collect();
+    assert_eq!(best.mean_success_rate, rates.iter().cloned().fold(f64::MIN, f64::max));
+    PolicyController::from_checkpoint(&best.checkpoint).unwrap();
+    let resumed = Trainer::resume(cfg.clone(), default_advisor(&cfg), &t.save_state()).unwrap();
+    assert_eq!(resumed.best_policy(), Some(&best));
+    assert_eq!(resumed.best_policy().unwrap().checkpoint, best.checkpoint);
+    // Off: no validation, no best.
+    cfg.validation.every_episodes = 0;
+    let mut off = Trainer::new(cfg.clone(), default_advisor(&cfg)).unwrap();
+    assert!(off.run_episode().validation_success_rate.is_none());
+    assert!(off.best_policy().is_none());
+}

@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::advisor::{ActionSmoother, AdviceRequest, Advisor};
+use crate::policy::PolicyController;
 use crate::agent::{Batch, Learner};
 use crate::config::TrainConfig;
 use crate::nets::{features, ActionScale};
@@ -41,6 +42,9 @@ pub struct EpisodeMetrics {
     pub updates: u32,
     pub updates_total: u64,
     pub mean_critic_loss: Option<f32>,
+    /// After validation episodes: the policy's mean success over the validation speeds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation_success_rate: Option<f64>,
     /// The executed commands (m/s, as given to the simulator) and the final state
     /// hash: with `seed` and the run's sim config, a replayable recording of the
     /// episode. Kept out of metrics.jsonl.
@@ -74,7 +78,31 @@ pub struct Trainer {
     smoother: ActionSmoother,
     episodes_done: usize,
     total_steps: u64,
+    best: Option<BestPolicy>,
 }
+
+/// The best policy by validation so far.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BestPolicy {
+    /// Episodes trained when it was validated.
+    pub episodes: usize,
+    pub mean_success_rate: f64,
+    /// Mean landing distance over the validation landings (tie-break: smaller is better).
+    pub mean_landing_distance_m: Option<f64>,
+    #[serde(skip)]
+    pub checkpoint: Vec<u8>,
+}
+
+impl BestPolicy {
+    fn beats(&self, other: &BestPolicy) -> bool {
+        let d = |b: &BestPolicy| b.mean_landing_distance_m.unwrap_or(f64::INFINITY);
+        self.mean_success_rate > other.mean_success_rate || (self.mean_success_rate == other.mean_success_rate && d(self) < d(other))
+    }
+}
+
+/// Salt of validation seeds: neither training's nor the test protocol's.
+pub const VALIDATION_SEED_SALT: u64 = 0x7a1_1d;
+const _: () = assert!(VALIDATION_SEED_SALT != TRAIN_SEED_SALT && VALIDATION_SEED_SALT != landing_sim::evaluate::EVAL_SEED_SALT);
 
 fn new_buffers(cfg: &TrainConfig) -> (ReplayBuffer, Option<ReplayBuffer>) {
     if cfg.algo.uses_mctd3() {
@@ -93,11 +121,55 @@ impl Trainer {
         let learner = Learner::new(&cfg, &mut rng);
         let (buffer, mandatory) = new_buffers(&cfg);
         let scale = ActionScale::from_limits(&env.config().action_limits);
-        Ok(Trainer { cfg, env, learner, buffer, mandatory, rng, advisor, scale, smoother: ActionSmoother::default(), episodes_done: 0, total_steps: 0 })
+        Ok(Trainer {
+            cfg,
+            env,
+            learner,
+            buffer,
+            mandatory,
+            rng,
+            advisor,
+            scale,
+            smoother: ActionSmoother::default(),
+            episodes_done: 0,
+            total_steps: 0,
+            best: None,
+        })
     }
 
     pub fn config(&self) -> &TrainConfig {
         &self.cfg
+    }
+    /// The best policy by validation so far (none before the first validation, or with validation off).
+    pub fn best_policy(&self) -> Option<&BestPolicy> {
+        self.best.as_ref()
+    }
+
+    /// Flies the current policy on the validation episodes; keeps it if it is the best so far.
+    fn validate(&mut self) -> f64 {
+        let v = &self.cfg.validation;
+        let settings = landing_sim::evaluate::EvalSettings {
+            conditions: landing_sim::evaluate::TestConditions::Speeds(v.speeds_mps.clone()),
+            trials: v.trials_per_speed,
+            seed: derive_seed(self.cfg.seed, VALIDATION_SEED_SALT, 0),
+        };
+        let checkpoint = self.policy_checkpoint();
+        let mut policy = PolicyController::from_checkpoint(&checkpoint).expect("a checkpoint just written loads");
+        let report = landing_sim::evaluate::evaluate(&landing_sim::SimConfig::default(), &mut policy, "validation", &settings)
+            .expect("the default config is valid");
+        let landed: Vec<(f64, u32)> =
+            report.speeds.iter().filter_map(|r| r.mean_landing_distance_m.map(|d| (d, r.successes))).collect();
+        let n: u32 = landed.iter().map(|x| x.1).sum();
+        let candidate = BestPolicy {
+            episodes: self.episodes_done,
+            mean_success_rate: report.mean_success_rate,
+            mean_landing_distance_m: (n > 0).then(|| landed.iter().map(|(d, k)| d * f64::from(*k)).sum::<f64>() / f64::from(n)),
+            checkpoint,
+        };
+        if self.best.as_ref().is_none_or(|b| candidate.beats(b)) {
+            self.best = Some(candidate);
+        }
+        report.mean_success_rate
     }
     pub fn episodes_done(&self) -> usize {
         self.episodes_done
@@ -211,6 +283,8 @@ impl Trainer {
         };
         let (updates, loss) = self.train_after_episode(last.info.step_idx);
         self.episodes_done += 1;
+        let every = self.cfg.validation.every_episodes;
+        let validation_success_rate = (every > 0 && (self.episodes_done % every == 0 || self.is_finished())).then(|| self.validate());
         let outcome = last.info.outcome.expect("terminal step has an outcome");
         let p = last.info.landing_point_lp_m;
         EpisodeMetrics {
@@ -227,6 +301,7 @@ impl Trainer {
             updates,
             updates_total: self.learner.updates_done,
             mean_critic_loss: loss,
+            validation_success_rate,
             actions_mps,
             final_state_hash: last.info.state_hash,
         }
@@ -346,6 +421,11 @@ impl Trainer {
         let nets = self.learner.sections().expect("in-memory optimizer records");
         let mut sections: Vec<(&str, &[u8])> = vec![("meta", &meta), ("buffer", &b), ("mandatory", &bv)];
         sections.extend(nets.iter().map(|(n, d)| (*n, d.as_slice())));
+        let best_meta = self.best.as_ref().map(|b| serde_json::to_vec(b).expect("serialisable"));
+        if let (Some(b), Some(m)) = (&self.best, &best_meta) {
+            sections.push(("best_meta", m));
+            sections.push(("best_policy", &b.checkpoint));
+        }
         write_container(STATE_MAGIC, &sections)
     }
 
@@ -369,7 +449,17 @@ impl Trainer {
         let learner = Learner::restore(&cfg, &get, meta.updates_done)?;
         let env = LandingEnv::new(cfg.sim_config())?;
         let scale = ActionScale::from_limits(&env.config().action_limits);
+        let best = match (c.get("best_meta"), c.get("best_policy")) {
+            (Ok(m), Ok(p)) => {
+                let mut b: BestPolicy = serde_json::from_slice(m).map_err(|e| LearnError::State(format!("best_meta: {e}")))?;
+                PolicyController::from_checkpoint(p)?;
+                b.checkpoint = p.to_vec();
+                Some(b)
+            }
+            _ => None,
+        };
         Ok(Trainer {
+            best,
             cfg,
             env,
             learner,

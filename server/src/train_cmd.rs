@@ -1,5 +1,5 @@
 //! `landing-lab train`: one training run on the simulator, written to a directory
-//! (config.json, metrics.jsonl, policy.llp; state.bin on request).
+//! (config.json, metrics.jsonl, policy.llp, policy_best.llp; state.bin on request).
 
 use std::io::Write;
 use std::time::Instant;
@@ -13,6 +13,8 @@ use crate::cli::{AlgoArg, ObservationArg, ScenarioArg, TrainArgs};
 pub const CONFIG_FILE: &str = "config.json";
 pub const METRICS_FILE: &str = "metrics.jsonl";
 pub const POLICY_FILE: &str = "policy.llp";
+/// The best policy by validation (`validation` in the config), when validation ran.
+pub const BEST_POLICY_FILE: &str = "policy_best.llp";
 pub const STATE_FILE: &str = "state.bin";
 
 /// Turns the parsed arguments into a validated config (parsing never trains).
@@ -100,6 +102,16 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     }
     metrics.flush()?;
     std::fs::write(args.out.join(POLICY_FILE), trainer.policy_checkpoint())?;
+    if let Some(best) = trainer.best_policy() {
+        std::fs::write(args.out.join(BEST_POLICY_FILE), &best.checkpoint)?;
+        println!(
+            "best policy by validation: after {} episodes, {:.1} % mean validation success{} -> {}",
+            best.episodes,
+            100.0 * best.mean_success_rate,
+            best.mean_landing_distance_m.map(|d| format!(", {:.1} cm mean landing distance", 100.0 * d)).unwrap_or_default(),
+            args.out.join(BEST_POLICY_FILE).display()
+        );
+    }
     if args.save_state {
         std::fs::write(args.out.join(STATE_FILE), trainer.save_state())?;
     }

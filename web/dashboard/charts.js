@@ -108,7 +108,7 @@ export function lineChart(container, { title, xLabel, yLabel, series, bands = []
         width: s.width ?? 1.5,
         dash: s.dash,
         fill: s.fill,
-        points: { show: s.points ?? false, size: 4 },
+        points: { show: s.points ?? false, size: s.pointSize ?? 4 },
         spanGaps: true,
         show: s.show ?? true,
         value: s.value,

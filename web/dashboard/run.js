@@ -174,6 +174,7 @@ export async function mount(root, { id }) {
     series: [
       { label: 'landed (0/1)', stroke: withAlpha(PALETTE[2], 0.35), width: 0, points: true },
       { label: 'moving average', stroke: PALETTE[2], width: 2 },
+      { label: 'validation (no noise)', stroke: PALETTE[3], width: 0, points: true, pointSize: 7 },
     ],
   });
   for (const b of [returnChart, successChart]) {
@@ -188,7 +189,8 @@ export async function mount(root, { id }) {
     const returns = rows.map((r) => r.episode_return);
     const successes = rows.map((r) => (r.success ? 1 : 0));
     returnChart.setData([xs, returns, movingAverage(returns, state.window)]);
-    successChart.setData([xs, successes, movingAverage(successes, state.window)]);
+    const validation = rows.map((r) => r.metrics?.validation_success_rate ?? null);
+    successChart.setData([xs, successes, movingAverage(successes, state.window), validation]);
     const last = rows.slice(-20);
     const rate = last.length ? last.filter((r) => r.success).length / last.length : null;
     const outcomes = {};
@@ -217,7 +219,7 @@ export async function mount(root, { id }) {
   });
   exportCurves.addEventListener('click', () => {
     const rows = [...episodes.values()].sort((a, b) => a.episode_idx - b.episode_idx);
-    const keys = ['episode_idx', 'episode_return', 'success', 'outcome', 'time_s', 'steps', 'landing_distance_m', 'advised_steps', 'updates', 'mean_critic_loss'];
+    const keys = ['episode_idx', 'episode_return', 'success', 'outcome', 'time_s', 'steps', 'landing_distance_m', 'advised_steps', 'updates', 'mean_critic_loss', 'validation_success_rate'];
     const lines = [keys.join(',')];
     for (const r of rows) lines.push(keys.map((k) => (k in r ? r[k] : r.metrics?.[k]) ?? '').join(','));
     downloadBlob(`run-${id}-episodes.csv`, new Blob([lines.join('\n') + '\n'], { type: 'text/csv' }));

@@ -22,7 +22,7 @@ const OBSERVATIONS = [
   ['previous_action', 'previous_action (6-D state + last action)'],
   ['paper', 'paper (6-D state)'],
 ];
-const ADVANCED_SECTIONS = ['td3', 'mctd3', 'acoach', 'sim'];
+const ADVANCED_SECTIONS = ['td3', 'mctd3', 'acoach', 'validation', 'sim'];
 
 function select(options, value) {
   const el = h('select', {});
@@ -263,7 +263,7 @@ function buildLaunchForm(onLaunched) {
     h(
       'details',
       { class: 'advanced' },
-      h('summary', {}, 'Advanced: td3 / mctd3 / acoach / sim sections (JSON)'),
+      h('summary', {}, 'Advanced: td3 / mctd3 / acoach / validation / sim sections (JSON)'),
       field('advanced', 'Sections (defaults of GET /api/sim/default-config; sim: null = the scenario\'s simulator)', advanced),
       h('div', { class: 'advanced-buttons' }, resetAdvanced, insertSim),
     ),
