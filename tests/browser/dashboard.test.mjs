@@ -62,7 +62,8 @@ test('the runs page loads with the launch form pre-filled from the defaults', as
   await page.waitForSelector('#runs-table');
   await page.waitForFunction(() => document.querySelector('#f-advanced')?.value.includes('"td3"'));
   const advanced = JSON.parse(await page.inputValue('#f-advanced'));
-  assert.deepEqual(Object.keys(advanced).sort(), ['acoach', 'mctd3', 'sim', 'td3']);
+  assert.deepEqual(Object.keys(advanced).sort(), ['acoach', 'mctd3', 'sim', 'td3', 'validation']);
+  assert.equal(advanced.validation.every_episodes, 20);
   assert.equal(advanced.td3.batch_size, 32);
   assert.equal(await page.inputValue('#f-episodes'), '400');
   assert.match(await page.locator('#runs-table').textContent(), /No runs yet/);
