@@ -213,6 +213,35 @@ pub struct SpeedReport {
     pub outcomes: BTreeMap<String, u32>,
     pub landing_points: LandingPointStats,
     pub trajectory_errors: Option<TrajectoryErrorStats>,
+    /// UAV and LP paths of the first successful episodes (the figure of trajectories),
+    /// every `TRAJECTORY_SAMPLE_STEPS`-th step plus the last.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub example_trajectories: Vec<ExampleTrajectory>,
+}
+
+/// One episode's path for the trajectories figure.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExampleTrajectory {
+    pub seed: u64,
+    pub points: Vec<TrajectoryPoint>,
+}
+
+/// Successful episodes per condition whose paths go into the report.
+const EXAMPLE_TRAJECTORIES: usize = 3;
+/// Every 5th control step (4 Hz at 20 Hz control) is enough for a figure.
+const TRAJECTORY_SAMPLE_STEPS: usize = 5;
+
+fn example_trajectories(episodes: &[EpisodeSummary]) -> Vec<ExampleTrajectory> {
+    episodes
+        .iter()
+        .filter(|e| e.success && !e.trajectory.is_empty())
+        .take(EXAMPLE_TRAJECTORIES)
+        .map(|e| {
+            let last = e.trajectory.len() - 1;
+            let points = e.trajectory.iter().enumerate().filter(|(i, _)| i % TRAJECTORY_SAMPLE_STEPS == 0 || *i == last).map(|(_, p)| *p).collect();
+            ExampleTrajectory { seed: e.seed, points }
+        })
+        .collect()
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -318,6 +347,7 @@ pub fn summarise(speed_mps: Option<f32>, condition: String, episodes: &[EpisodeS
         outcomes,
         landing_points,
         trajectory_errors: trajectory_errors(episodes),
+        example_trajectories: example_trajectories(episodes),
     }
 }
 

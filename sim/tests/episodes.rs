@@ -24,6 +24,18 @@ fn baseline_lands_at_every_test_speed() {
         assert!(s.mean_landing_distance_m.unwrap() < 0.2);
     }
     assert!(report.mean_success_rate >= 0.9);
+    // The report carries the paths of the first successful episodes for the trajectories figure.
+    for s in &report.speeds {
+        assert_eq!(s.example_trajectories.len(), 3, "{:?}", s.speed_mps);
+        for t in &s.example_trajectories {
+            let (first, last) = (t.points[0], *t.points.last().unwrap());
+            assert!(t.points.len() > 10 && last.t_s > first.t_s);
+            // The UAV ends over the LP, which has moved with the UGV's speed.
+            assert!((last.uav_m[0] - last.ugv_m[0]).abs() < 0.25 && (last.uav_m[1] - last.ugv_m[1]).abs() < 0.25);
+            let moved = last.ugv_m[0] - first.ugv_m[0];
+            assert!((moved - s.speed_mps.unwrap() * (last.t_s - first.t_s)).abs() < 0.2, "{moved}");
+        }
+    }
 }
 
 #[test]

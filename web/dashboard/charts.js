@@ -224,3 +224,39 @@ export function landingPointsChart(container, { title, points, sigma, lpLength =
   // The plot's aspect follows the axis ranges so the LP keeps its shape.
   return new Figure(container, title, opts, data, { aspect: limY / limX, minHeight: 200, maxHeight: 420 });
 }
+
+/**
+ * Top view (world frame, x east, y north) of the UAV's and the LP's paths in a few
+ * episodes: `trajectories` = [{ seed, points: [{ uav_m, ugv_m }] }] from an evaluation report.
+ */
+export function trajectoriesChart(container, { title, trajectories }) {
+  const series = [{}];
+  const data = [null];
+  trajectories.forEach((tr, i) => {
+    const colour = PALETTE[i % PALETTE.length];
+    // (Seeds are 64-bit: past JavaScript's exact integers, so they are not shown.)
+    series.push({ label: `UAV, episode ${i + 1}`, stroke: colour, width: 2, paths: uPlot.paths.linear(), points: { show: false } });
+    data.push([tr.points.map((p) => p.uav_m[0]), tr.points.map((p) => p.uav_m[1])]);
+    series.push({ label: `LP, episode ${i + 1} (dashed)`, stroke: withAlpha(colour, 0.55), width: 2, dash: [6, 4], paths: uPlot.paths.linear(), points: { show: false } });
+    data.push([tr.points.map((p) => p.ugv_m[0]), tr.points.map((p) => p.ugv_m[1])]);
+  });
+  const all = trajectories.flatMap((t) => t.points.flatMap((p) => [p.uav_m, p.ugv_m]));
+  const xs = all.map((p) => p[0]);
+  const ys = all.map((p) => p[1]);
+  const pad = 0.3;
+  const x0 = Math.min(...xs) - pad;
+  const x1 = Math.max(...xs) + pad;
+  const yHalf = Math.max(0.6, ...ys.map((y) => Math.abs(y) + pad));
+  const opts = {
+    mode: 2,
+    scales: { x: { time: false, range: [x0, x1] }, y: { range: [-yHalf, yHalf] } },
+    axes: [
+      { ...AXIS, label: 'x (m, east)' },
+      { ...AXIS, label: 'y (m, north)', size: 55 },
+    ],
+    legend: { live: false },
+    cursor: { show: false },
+    series,
+  };
+  return new Figure(container, title, opts, data, { aspect: Math.min(0.8, (2 * yHalf) / (x1 - x0)), minHeight: 180, maxHeight: 360 });
+}

@@ -3,7 +3,7 @@
 // (trajectory errors), the per-speed figures and the landing points on the LP,
 // with CSV/JSON/PNG exports.
 
-import { barChart, landingPointsChart, PALETTE } from './charts.js';
+import { barChart, landingPointsChart, PALETTE, trajectoriesChart } from './charts.js';
 import { download as save, fmt, h, meanStd, pct, toCsv } from './util.js';
 
 const speedLabel = (s) => (s.speed_mps === null || s.speed_mps === undefined ? s.condition : `${Number(s.speed_mps.toPrecision(6))} m/s`);
@@ -150,5 +150,18 @@ export function renderReport(holder, evaluation, basename, run) {
     pngButton(fig, `${basename}-landing-points-${i}.png`);
     return fig;
   });
-  window.dashboard = { ...(window.dashboard ?? {}), report: { figures: [successFig, timeFig, ...lpFigs], evaluationId: evaluation.id } };
+  const withPaths = s.map((r, i) => [r, i]).filter(([r]) => (r.example_trajectories ?? []).length > 0);
+  const trajFigs = [];
+  if (withPaths.length) {
+    const row = h('div', { class: 'lp-row', id: 'trajectories' });
+    holder.append(h('h4', {}, 'Trajectories of the UAV and the LP (top view, first successful test episodes)'), row);
+    for (const [r, i] of withPaths) {
+      const col = h('div', { class: 'lp-col' });
+      row.append(col);
+      const fig = trajectoriesChart(col, { title: `Trajectories, ${speedLabel(r)}`, trajectories: r.example_trajectories });
+      pngButton(fig, `${basename}-trajectories-${i}.png`);
+      trajFigs.push(fig);
+    }
+  }
+  window.dashboard = { ...(window.dashboard ?? {}), report: { figures: [successFig, timeFig, ...lpFigs, ...trajFigs], evaluationId: evaluation.id } };
 }
