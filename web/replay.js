@@ -114,8 +114,9 @@ function wire() {
   wireOrbit(elements.canvas, () => state.view);
 }
 
-function describe(rec) {
-  const parts = [`${rec.kind} episode`, `seed ${rec.seed}`, `${rec.actions.length} steps`];
+// Seeds are 64-bit, past JavaScript's exact integers: the digits come from the text.
+function describe(rec, seedText) {
+  const parts = [`${rec.kind} episode`, `seed ${seedText ?? rec.seed}`, `${rec.actions.length} steps`];
   if (rec.run_id !== null) parts.push(`run ${rec.run_id}`);
   if (rec.episode_idx !== null && rec.kind === 'training') parts.push(`training episode ${rec.episode_idx}`);
   if (rec.evaluation_id !== null) parts.push(`evaluation ${rec.evaluation_id}, trial ${rec.episode_idx}`);
@@ -166,7 +167,7 @@ async function main() {
   state.view = new wasm.ReplayView('view', text);
   state.duration = state.view.duration_s();
   elements.scrub.max = String(state.duration);
-  elements.meta.textContent = describe(state.recording);
+  elements.meta.textContent = describe(state.recording, text.match(/"seed":\s*(\d+)/)?.[1]);
   const ok = state.view.verified();
   elements.verify.textContent = ok ? 'hash verified' : 'hash mismatch';
   elements.verify.className = `badge ${ok ? 'success' : 'failure'}`;

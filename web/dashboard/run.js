@@ -27,7 +27,7 @@ async function renderTrialStrips(holder, evaluation) {
         h('a', {
           href: `/replay/${t.id}`,
           class: `trial ${t.outcome === 'landed' ? 'ok' : 'bad'}`,
-          title: `trial ${t.episode_idx % perCondition}: ${(t.outcome ?? '?').replaceAll('_', ' ')}, ${t.steps} steps (seed ${t.seed})`,
+          title: `trial ${t.episode_idx % perCondition}: ${(t.outcome ?? '?').replaceAll('_', ' ')}, ${t.steps} steps`,
         }),
       );
     const label = speed.speed_mps !== null ? `${speed.speed_mps} m/s` : speed.condition;
