@@ -77,9 +77,7 @@ impl ScriptedAdvisor {
     }
 
     fn normal(&mut self, std: f64) -> f32 {
-        let u1: f64 = 1.0 - self.rng.random::<f64>();
-        let u2: f64 = self.rng.random::<f64>();
-        (std * libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(std::f64::consts::TAU * u2)) as f32
+        gaussian(&mut self.rng, std)
     }
 
     /// The PD law on a (delayed) observation, with a UGV-velocity estimate built
@@ -146,6 +144,13 @@ impl Advisor for ChannelAdvisor {
     }
 }
 
+/// A draw of N(0, std^2) (Box-Muller with `libm`, so it is the same on every platform).
+pub fn gaussian(rng: &mut impl Rng, std: f64) -> f32 {
+    let u1: f64 = 1.0 - rng.random::<f64>();
+    let u2: f64 = rng.random::<f64>();
+    (std * libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(std::f64::consts::TAU * u2)) as f32
+}
+
 /// Eq. 15's action smoother: a~^e = eta (a^e_t + xi/2 (a^e_{t-1} + a^e_{t-2})),
 /// eta ~ dz / H (kept >= eta_min), xi ~ N(mu, sigma^2); a^e_{t-k} is 0 on steps
 /// without advice. Works in normalised action units; the result is clipped to [-1, 1].
@@ -158,6 +163,14 @@ impl ActionSmoother {
     pub fn reset(&mut self) {
         self.history = [[0.0; 3]; 2];
     }
+    /// Eq. 15 with a run's ACOACH settings: eta = dz / H clamped to [eta_min, 1], xi =
+    /// mu + `noise` (`noise` ~ N(0, sigma^2), drawn by the caller from its own stream).
+    /// What the trainer and the browser's live view both apply to advice.
+    pub fn smooth(&mut self, cfg: &AcoachConfig, advice: Option<[f32; 3]>, dz_m: f32, take_off_height_m: f32, noise: f32) -> Option<[f32; 3]> {
+        let eta = (dz_m / take_off_height_m).clamp(cfg.eta_min as f32, 1.0);
+        self.step(advice, eta, cfg.smoother_mu as f32 + noise)
+    }
+
     /// Shifts the history on a step; returns the smoothed action when advice came.
     pub fn step(&mut self, advice: Option<[f32; 3]>, eta: f32, xi: f32) -> Option<[f32; 3]> {
         let [h1, h2] = self.history;

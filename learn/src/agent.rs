@@ -59,8 +59,6 @@ pub struct Learner {
     /// ACOACH's supervised steps get their own Adam moments.
     pub coach_optim: ModuleOptimizer,
     pub updates_done: u64,
-    /// Episodes finished, set by the trainer before its updates (the discriminator's annealing).
-    pub episodes_done: usize,
 }
 
 /// A batch as flat row-major arrays.
@@ -144,7 +142,6 @@ impl Learner {
             critic2_optim: adam(),
             coach_optim: adam(),
             updates_done: 0,
-            episodes_done: 0,
             train_device,
             infer_device,
         }
@@ -161,9 +158,10 @@ impl Learner {
         [v[0], v[1], v[2]]
     }
 
-    /// One TD3 update (eq. 3-6); the actor and the targets move every `policy_delay` updates.
+    /// One TD3 update (eq. 3-6); the actor and the targets move every `policy_delay`
+    /// updates. `discriminator_weight` is eq. 13's weight now (MCTD3 only).
     #[allow(clippy::manual_is_multiple_of)] // rust-version 1.86 predates u64::is_multiple_of
-    pub fn update(&mut self, b: &Batch) -> UpdateStats {
+    pub fn update(&mut self, b: &Batch, discriminator_weight: f64) -> UpdateStats {
         let n = b.n;
         let d = self.in_dim();
         let td3 = &self.cfg.td3;
@@ -203,7 +201,7 @@ impl Learner {
             let pi = self.actor.forward(s.clone());
             let q = self.critic1.forward(s, pi.clone());
             let mut actor_loss = q.clone().mean().neg();
-            let weight = self.discriminator_weight();
+            let weight = discriminator_weight;
             if self.cfg.algo.uses_mctd3() && weight > 0.0 {
                 let mask: Vec<f32> = td.iter().map(|&x| if x > 0.0 { 1.0 } else { 0.0 }).collect();
                 let mask = tensor2(&mask, n, 1, tdev);
@@ -218,15 +216,6 @@ impl Learner {
             self.soft_update_targets();
         }
         UpdateStats { td_errors: td, critic_loss }
-    }
-
-    /// `mctd3.discriminator_weight`, annealed over `discriminator_anneal_episodes`.
-    pub(crate) fn discriminator_weight(&self) -> f64 {
-        let m = &self.cfg.mctd3;
-        if m.discriminator_anneal_episodes == 0 {
-            return m.discriminator_weight;
-        }
-        m.discriminator_weight * (1.0 - self.episodes_done as f64 / m.discriminator_anneal_episodes as f64).max(0.0)
     }
 
     fn soft_update_targets(&mut self) {

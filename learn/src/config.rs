@@ -229,6 +229,17 @@ pub struct Mctd3Config {
     pub discriminator_anneal_episodes: usize,
 }
 
+impl Mctd3Config {
+    /// `discriminator_weight` after `episodes_done` episodes, annealed over
+    /// `discriminator_anneal_episodes` (constant when that is 0).
+    pub fn discriminator_weight_at(&self, episodes_done: usize) -> f64 {
+        if self.discriminator_anneal_episodes == 0 {
+            return self.discriminator_weight;
+        }
+        self.discriminator_weight * (1.0 - episodes_done as f64 / self.discriminator_anneal_episodes as f64).max(0.0)
+    }
+}
+
 impl Default for Mctd3Config {
     fn default() -> Self {
         Self {

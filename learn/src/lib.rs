@@ -47,7 +47,7 @@ pub mod replay;
 pub mod state;
 pub mod trainer;
 
-pub use advisor::{ActionSmoother, AdviceRequest, Advisor, ChannelAdvisor, NoAdvisor, ScriptedAdvisor};
+pub use advisor::{gaussian, ActionSmoother, AdviceRequest, Advisor, ChannelAdvisor, NoAdvisor, ScriptedAdvisor};
 pub use config::{AcoachConfig, Algo, ConfigError, Mctd3Config, ObservationMode, Scenario, Td3Config, TrainConfig, ValidationConfig};
 pub use policy::{PolicyController, PolicyHeader};
 pub use replay::Transition;

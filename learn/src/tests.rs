@@ -156,20 +156,13 @@ fn channel_advice_replaces_actions_and_ingest_feeds_acoach() {
 
 #[test]
 fn the_discriminator_weight_anneals_linearly_to_zero() {
-    let mut cfg = tiny(Algo::Lcs);
-    cfg.mctd3.discriminator_weight = 2.0;
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
-    let mut l = agent::Learner::new(&cfg, &mut rng);
-    assert_eq!(l.discriminator_weight(), 2.0, "constant by default");
-    cfg.mctd3.discriminator_anneal_episodes = 4;
-    let mut l2 = agent::Learner::new(&cfg, &mut rng);
-    let w: Vec<f64> = (0..6).map(|e| {
-        l2.episodes_done = e;
-        l2.discriminator_weight()
-    }).collect();
+    let mut m = Mctd3Config { discriminator_weight: 2.0, ..Mctd3Config::default() };
+    assert_eq!(m.discriminator_weight_at(0), 2.0, "constant by default");
+    m.discriminator_anneal_episodes = 4;
+    let w: Vec<f64> = (0..6).map(|e| m.discriminator_weight_at(e)).collect();
     assert_eq!(w, [2.0, 1.5, 1.0, 0.5, 0.0, 0.0]);
-    l.episodes_done = 100;
-    assert_eq!(l.discriminator_weight(), 2.0);
+    m.discriminator_anneal_episodes = 0;
+    assert_eq!(m.discriminator_weight_at(100), 2.0);
 }
 
 #[test]

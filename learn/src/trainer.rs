@@ -8,7 +8,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::advisor::{ActionSmoother, AdviceRequest, Advisor};
+use crate::advisor::{gaussian, ActionSmoother, AdviceRequest, Advisor};
 use crate::policy::PolicyController;
 use crate::agent::{Batch, Learner};
 use crate::config::TrainConfig;
@@ -188,9 +188,7 @@ impl Trainer {
     }
 
     fn normal(&mut self, std: f64) -> f32 {
-        let u1: f64 = 1.0 - self.rng.random::<f64>();
-        let u2: f64 = self.rng.random::<f64>();
-        (std * libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(std::f64::consts::TAU * u2)) as f32
+        gaussian(&mut self.rng, std)
     }
 
     fn input(&self, obs: &Observation, prev: &[f32; 3]) -> Vec<f32> {
@@ -247,10 +245,9 @@ impl Trainer {
             } else {
                 None
             };
-            let ac = &self.cfg.acoach;
-            let eta = (obs.values[2] / take_off_height_m).clamp(ac.eta_min as f32, 1.0);
-            let xi = ac.smoother_mu as f32 + self.normal(ac.smoother_sigma);
-            let smoothed = self.smoother.step(advice.map(|a| self.scale.to_normalised(&a)), eta, xi);
+            let noise = self.normal(self.cfg.acoach.smoother_sigma);
+            let advice = advice.map(|a| self.scale.to_normalised(&a));
+            let smoothed = self.smoother.smooth(&self.cfg.acoach, advice, obs.values[2], take_off_height_m, noise);
             // A diverged network (NaN weights) must not take the worker thread down.
             let action = smoothed.unwrap_or(policy).map(|x| if x.is_finite() { x } else { 0.0 });
             let executed = self.scale.to_action(action);
@@ -318,7 +315,6 @@ impl Trainer {
             return (0, None);
         }
         let n_updates = self.updates_for(steps);
-        self.learner.episodes_done = self.episodes_done;
         let mut loss_sum = 0.0;
         for _ in 0..n_updates {
             loss_sum += self.one_update();
@@ -352,7 +348,8 @@ impl Trainer {
             let e = self.normal(std).clamp(-clip, clip);
             batch.target_noise.push(e);
         }
-        let stats = self.learner.update(&batch);
+        let weight = self.cfg.mctd3.discriminator_weight_at(self.episodes_done);
+        let stats = self.learner.update(&batch, weight);
         self.buffer.update_priorities(&drawn.indices, &stats.td_errors[..drawn.indices.len()]);
         stats.critic_loss
     }

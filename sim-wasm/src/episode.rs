@@ -7,7 +7,7 @@ use landing_sim::baseline::PdConfig;
 use landing_sim::{
     Action, BodyState, Controller, LandingEnv, Observation, Outcome, PdLander, SimConfig, StepInfo,
 };
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
@@ -98,6 +98,37 @@ pub struct Hud {
     pub policy_only: bool,
 }
 
+impl Hud {
+    /// The fields that come from the true state of one instant; the agent's view
+    /// (observation, reward, return) and the policy fields are left empty for the caller.
+    pub(crate) fn from_info(seed: u64, pilot: Pilot, i: &StepInfo, time_limit_s: f32, done: bool, outcome: Option<Outcome>) -> Hud {
+        Hud {
+            seed,
+            pilot,
+            t_s: i.t_s,
+            step_idx: i.step_idx,
+            observation: [0.0; 6],
+            reward: 0.0,
+            return_sum: 0.0,
+            done,
+            outcome,
+            success: done.then(|| outcome.is_some_and(|o| o.is_success())),
+            uav: i.uav,
+            ugv: i.ugv,
+            uav_speed_mps: norm3(i.uav.velocity_mps),
+            ugv_speed_mps: norm3(i.ugv.velocity_mps),
+            commanded_velocity_mps: i.commanded_velocity_mps,
+            wind_mps: i.wind_mps,
+            time_limit_s,
+            policy_checkpoint_id: None,
+            policy_pending: false,
+            advice_active: false,
+            advised_steps: 0,
+            policy_only: false,
+        }
+    }
+}
+
 /// An advised episode, in the shape of the server's `POST /api/runs/{id}/advice`.
 #[derive(Serialize)]
 struct AdvisedEpisodeLog<'a> {
@@ -179,7 +210,7 @@ fn baseline_for(env: &LandingEnv) -> PdLander {
     })
 }
 
-pub(crate) fn norm3(v: [f32; 3]) -> f32 {
+fn norm3(v: [f32; 3]) -> f32 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
@@ -344,14 +375,9 @@ impl LiveEpisode {
             let c = scale.to_normalised(&Action::new(correction_mps[0], correction_mps[1], correction_mps[2]));
             std::array::from_fn(|i| (proposed[i] + c[i]).clamp(-1.0, 1.0))
         });
-        let a = &self.acoach;
+        let noise = landing_learn::gaussian(&mut self.xi_rng, self.acoach.smoother_sigma);
         let take_off_height_m = self.config.start.height_above_lp_m;
-        let eta = (self.observation.values[2] / take_off_height_m).clamp(a.eta_min as f32, 1.0);
-        // xi ~ N(mu, sigma^2), Box-Muller as in the trainer.
-        let (u1, u2) = (1.0 - self.xi_rng.random::<f64>(), self.xi_rng.random::<f64>());
-        let z = libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(std::f64::consts::TAU * u2);
-        let xi = (a.smoother_mu + a.smoother_sigma * z) as f32;
-        let smoothed = self.smoother.step(advice, eta, xi);
+        let smoothed = self.smoother.smooth(&self.acoach, advice, self.observation.values[2], take_off_height_m, noise);
         let normalised = smoothed.unwrap_or(proposed).map(|x| if x.is_finite() { x } else { 0.0 });
         (scale.to_action(normalised), smoothed.is_some())
     }
@@ -392,32 +418,16 @@ impl LiveEpisode {
     }
 
     pub fn hud(&self) -> Hud {
-        let i = &self.info;
         Hud {
-            seed: self.seed,
-            pilot: self.last_pilot,
-            t_s: i.t_s,
-            step_idx: i.step_idx,
             observation: self.observation.values,
             reward: self.last_reward,
             return_sum: self.return_sum,
-            done: self.done,
-            outcome: self.outcome,
-            success: self
-                .done
-                .then(|| self.outcome.is_some_and(|o| o.is_success())),
-            uav: i.uav,
-            ugv: i.ugv,
-            uav_speed_mps: norm3(i.uav.velocity_mps),
-            ugv_speed_mps: norm3(i.ugv.velocity_mps),
-            commanded_velocity_mps: i.commanded_velocity_mps,
-            wind_mps: i.wind_mps,
-            time_limit_s: self.config.time_limit_s,
             policy_checkpoint_id: self.policy.as_ref().map(|p| p.checkpoint_id),
             policy_pending: self.pending_policy.is_some(),
             advice_active: self.advised.last().copied().unwrap_or(false),
             advised_steps: self.advised.iter().filter(|a| **a).count() as u32,
             policy_only: self.policy_only && self.policy.is_some(),
+            ..Hud::from_info(self.seed, self.last_pilot, &self.info, self.config.time_limit_s, self.done, self.outcome)
         }
     }
 

@@ -6,7 +6,7 @@ use landing_sim::replay::replay;
 use landing_sim::{SimConfig, StepInfo};
 use serde::Deserialize;
 
-use crate::episode::{norm3, start_info, Hud, Pilot};
+use crate::episode::{start_info, Hud, Pilot};
 
 /// The fields of `GET /api/recordings/{id}` that playback needs (others are ignored).
 #[derive(Deserialize)]
@@ -115,31 +115,12 @@ impl Playback {
 
     pub fn hud(&self) -> Hud {
         let f = &self.frames[self.current];
-        let i = &f.info;
         let done = self.current == self.steps();
         Hud {
-            seed: self.seed,
-            pilot: Pilot::Replay,
-            t_s: i.t_s,
-            step_idx: i.step_idx,
             observation: f.observation,
             reward: f.reward,
             return_sum: f.return_sum,
-            done,
-            outcome: if done { i.outcome } else { None },
-            success: done.then(|| i.outcome.is_some_and(|o| o.is_success())),
-            uav: i.uav,
-            ugv: i.ugv,
-            uav_speed_mps: norm3(i.uav.velocity_mps),
-            ugv_speed_mps: norm3(i.ugv.velocity_mps),
-            commanded_velocity_mps: i.commanded_velocity_mps,
-            wind_mps: i.wind_mps,
-            time_limit_s: self.config.time_limit_s,
-            policy_checkpoint_id: None,
-            policy_pending: false,
-            advice_active: false,
-            advised_steps: 0,
-            policy_only: false,
+            ..Hud::from_info(self.seed, Pilot::Replay, &f.info, self.config.time_limit_s, done, f.info.outcome.filter(|_| done))
         }
     }
 }
