@@ -41,6 +41,7 @@
 pub mod advisor;
 pub mod agent;
 pub mod config;
+pub mod leaky;
 pub mod nets;
 pub mod policy;
 pub mod replay;

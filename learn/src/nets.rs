@@ -4,7 +4,7 @@
 
 use burn::module::{Module, Param};
 use burn::nn::Linear;
-use burn::tensor::activation::{leaky_relu, tanh};
+use burn::tensor::activation::tanh;
 use burn::tensor::{Device, Tensor, TensorData};
 use landing_sim::config::ActionLimits;
 use landing_sim::{Action, Observation};
@@ -13,6 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::ObservationMode;
+use crate::leaky::leaky_relu;
 
 /// Negative slope of the Leaky ReLU of Table I (its usual value; the paper gives none).
 pub const LEAKY_SLOPE: f64 = 0.01;

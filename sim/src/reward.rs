@@ -16,6 +16,13 @@
 //!   says 200 - d_t, eq. 9 says 200 d_in - 200 d_t. Default: eq. 9 as printed
 //!   ([`LandRewardForm::Equation9`]), which rewards precision much more strongly;
 //!   the text's form is [`LandRewardForm::Text`].
+//!
+//! Not in the paper: [`RewardConfig::step_cost`], subtracted from every step's total
+//! (default 0, the paper's reward). Eq. 7 and 8 pay up to about +2 per step while the
+//! UAV hovers centred over the LP at any height, which at gamma = 0.99 is worth more
+//! (~150-200) than the at most 200 d_in = 50 of landing (eq. 9 as printed): a learner
+//! that finds this out stops landing. A step cost of about the largest per-step
+//! shaping makes hovering worth nothing, so ending the episode with a landing pays.
 
 use serde::{Deserialize, Serialize};
 
@@ -55,6 +62,8 @@ pub struct RewardConfig {
     /// Magnitude of the landing reward and penalty of eq. 9 (200).
     pub land_scale: f32,
     pub land_form: LandRewardForm,
+    /// Subtracted from every step's reward (not in the paper; 0 = the paper's eq. 10).
+    pub step_cost: f32,
 }
 
 impl Default for RewardConfig {
@@ -71,6 +80,7 @@ impl Default for RewardConfig {
             w_land: 1.0,
             land_scale: 200.0,
             land_form: LandRewardForm::Equation9,
+            step_cost: 0.0,
         }
     }
 }
@@ -88,7 +98,8 @@ impl RewardConfig {
         check_range("reward.w_dist", self.w_dist, -1000.0, 1000.0)?;
         check_range("reward.w_velo", self.w_velo, -1000.0, 1000.0)?;
         check_range("reward.w_land", self.w_land, -1000.0, 1000.0)?;
-        check_range("reward.land_scale", self.land_scale, 0.0, 1e6)
+        check_range("reward.land_scale", self.land_scale, 0.0, 1e6)?;
+        check_range("reward.step_cost", self.step_cost, 0.0, 1000.0)
     }
 
     /// The warning indicator D_t of the state (III-1, III-4).
@@ -164,8 +175,8 @@ impl RewardState {
             },
             Terminal::Failed => -cfg.land_scale,
         };
-        // eq. 10
-        let total = cfg.w_dist * r_dist + cfg.w_velo * r_velo + cfg.w_land * r_land;
+        // eq. 10, less the (non-paper) step cost
+        let total = cfg.w_dist * r_dist + cfg.w_velo * r_velo + cfg.w_land * r_land - cfg.step_cost;
         RewardTerms { r_dist, r_velo, r_land, total }
     }
 }
@@ -261,6 +272,23 @@ mod tests {
         let c = RewardConfig { w_dist: 2.0, w_velo: 3.0, w_land: 0.5, ..cfg() };
         let r = RewardState::default().step(&c, 0.6, 1.0, Terminal::Failed);
         assert!(close(r.total, 2.0 * -1.0 + 3.0 * -1.0 + 0.5 * -200.0));
+    }
+
+    #[test]
+    fn step_cost_is_subtracted_from_every_step_and_makes_hovering_centred_worthless() {
+        let paper = cfg();
+        let costed = RewardConfig { step_cost: 2.0, ..cfg() };
+        let (mut a, mut b) = (RewardState::default(), RewardState::default());
+        for _ in 0..10 {
+            let (ra, rb) = (a.step(&paper, 0.0, 0.0, Terminal::No), b.step(&costed, 0.0, 0.0, Terminal::No));
+            assert!(close(rb.total, ra.total - 2.0));
+            // the largest per-step shaping of eq. 7-8 (centred, matched speed, n capped)
+            assert!(ra.total <= 5.0 * 0.25 + 0.5 * 5.0 * 0.3 + 1e-6);
+            assert!(rb.total <= 1e-6, "hovering centred must not pay with the cost: {}", rb.total);
+        }
+        let land = b.step(&costed, 0.0, 0.0, Terminal::Landed);
+        assert!(close(land.total, a.step(&paper, 0.0, 0.0, Terminal::Landed).total - 2.0));
+        assert!(RewardConfig { step_cost: -1.0, ..cfg() }.validate().is_err());
     }
 
     #[test]
