@@ -28,12 +28,13 @@
 //! learn from it in the regular updates.
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::store::ModuleRecord;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::adam::FusedAdam;
 use crate::config::TrainConfig;
 use crate::nets::{features, Actor, Critic, ACTION_DIM};
 use crate::replay::Transition;
@@ -114,8 +115,9 @@ pub(crate) fn to_vec(t: Tensor<2>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().expect("f32 tensor")
 }
 
+/// burn's Adam, computed one pass per parameter (`adam.rs`).
 fn adam() -> ModuleOptimizer {
-    AdamConfig::new().init()
+    FusedAdam::default().init()
 }
 
 impl Learner {

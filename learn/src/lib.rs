@@ -38,6 +38,7 @@
 //! from our own stream, not burn's global RNG) and the flex backend runs on one
 //! thread, so the same config and seed give the same run.
 
+pub mod adam;
 pub mod advisor;
 pub mod agent;
 pub mod config;

@@ -13,6 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::ObservationMode;
+use crate::adam::lerp;
 use crate::leaky::leaky_relu;
 
 /// Negative slope of the Leaky ReLU of Table I (its usual value; the paper gives none).
@@ -107,13 +108,12 @@ impl Critic {
 /// theta' <- tau theta + (1 - tau) theta' (eq. 6), keeping the target's parameter ids.
 /// `online` may live on the autodiff device; the target stays on the plain one.
 fn soft_linear(target: Linear, online: &Linear, tau: f64) -> Linear {
-    let mix = |t: Tensor<2>, o: Tensor<2>| t.mul_scalar(1.0 - tau) + o.inner().mul_scalar(tau);
     let (wid, w, _) = target.weight.consume();
-    let weight = Param::initialized(wid, mix(w, online.weight.val()));
+    let weight = Param::initialized(wid, lerp(w, online.weight.val().inner(), tau));
     let bias = match (target.bias, &online.bias) {
         (Some(tb), Some(ob)) => {
             let (bid, b, _) = tb.consume();
-            Some(Param::initialized(bid, b.mul_scalar(1.0 - tau) + ob.val().inner().mul_scalar(tau)))
+            Some(Param::initialized(bid, lerp(b, ob.val().inner(), tau)))
         }
         (b, _) => b,
     };

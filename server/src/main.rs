@@ -16,6 +16,11 @@ mod train_cmd;
 
 use clap::Parser;
 
+/// Training allocates and frees many mid-sized tensors per update; mimalloc
+/// serves them from thread-local pages instead of glibc's arenas and page faults.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> std::process::ExitCode {
     let args = cli::Cli::parse();
     let result = match args.command {
