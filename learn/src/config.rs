@@ -227,16 +227,20 @@ pub struct Mctd3Config {
     /// Ours: a pull towards replayed actions steadies early learning but also caps the
     /// policy at the commands it has seen, e.g. below what a 1.0 m/s UGV needs.
     pub discriminator_anneal_episodes: usize,
+    /// Where the annealed weight ends (0: the pull vanishes). Ours: without any pull,
+    /// TD3's actor can drift away from landing once the weight is gone (session 2).
+    pub discriminator_final_weight: f64,
 }
 
 impl Mctd3Config {
     /// `discriminator_weight` after `episodes_done` episodes, annealed over
-    /// `discriminator_anneal_episodes` (constant when that is 0).
+    /// `discriminator_anneal_episodes` towards `discriminator_final_weight` (constant when that is 0).
     pub fn discriminator_weight_at(&self, episodes_done: usize) -> f64 {
         if self.discriminator_anneal_episodes == 0 {
             return self.discriminator_weight;
         }
-        self.discriminator_weight * (1.0 - episodes_done as f64 / self.discriminator_anneal_episodes as f64).max(0.0)
+        let remaining = (1.0 - episodes_done as f64 / self.discriminator_anneal_episodes as f64).max(0.0);
+        self.discriminator_final_weight + (self.discriminator_weight - self.discriminator_final_weight) * remaining
     }
 }
 
@@ -251,6 +255,7 @@ impl Default for Mctd3Config {
             per_epsilon: 1e-3,
             discriminator_weight: 2.0,
             discriminator_anneal_episodes: 0,
+            discriminator_final_weight: 0.0,
         }
     }
 }
@@ -414,6 +419,7 @@ impl TrainConfig {
         check_f("mctd3.per_epsilon", m.per_epsilon, 1e-12, 10.0)?;
         check_f("mctd3.discriminator_weight", m.discriminator_weight, 0.0, 100.0)?;
         check_u("mctd3.discriminator_anneal_episodes", m.discriminator_anneal_episodes, 0, 1_000_000)?;
+        check_f("mctd3.discriminator_final_weight", m.discriminator_final_weight, 0.0, 100.0)?;
         let a = &self.acoach;
         check_f("acoach.bias", a.bias, 0.0, 1.0)?;
         check_f("acoach.gain", a.gain, 0.0, 1.0)?;

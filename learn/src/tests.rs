@@ -155,12 +155,15 @@ fn channel_advice_replaces_actions_and_ingest_feeds_acoach() {
 }
 
 #[test]
-fn the_discriminator_weight_anneals_linearly_to_zero() {
+fn the_discriminator_weight_anneals_linearly_to_its_final_weight() {
     let mut m = Mctd3Config { discriminator_weight: 2.0, ..Mctd3Config::default() };
     assert_eq!(m.discriminator_weight_at(0), 2.0, "constant by default");
     m.discriminator_anneal_episodes = 4;
     let w: Vec<f64> = (0..6).map(|e| m.discriminator_weight_at(e)).collect();
     assert_eq!(w, [2.0, 1.5, 1.0, 0.5, 0.0, 0.0]);
+    m.discriminator_final_weight = 0.4;
+    let w: Vec<f64> = (0..6).map(|e| m.discriminator_weight_at(e)).collect();
+    assert!(w.iter().zip([2.0, 1.6, 1.2, 0.8, 0.4, 0.4]).all(|(a, b)| (a - b).abs() < 1e-12), "{w:?}");
     m.discriminator_anneal_episodes = 0;
     assert_eq!(m.discriminator_weight_at(100), 2.0);
 }
