@@ -29,7 +29,8 @@ export class RunLink {
     this.run = await api.getRun(id);
     this.view.set_acoach_json(JSON.stringify(this.run.config.acoach ?? {}));
     await this.refreshCounts();
-    const checkpoints = await api.checkpoints(id);
+    // The latest periodic checkpoint: the policy as it trains (validation's best may be older).
+    const checkpoints = (await api.checkpoints(id)).filter((c) => c.source !== 'validation');
     if (checkpoints.length > 0) await this.loadCheckpoint(checkpoints[checkpoints.length - 1]);
     else this.message = 'no policy checkpoint yet; the first one arrives after a few episodes';
     this.events = runEvents(id, {

@@ -16,7 +16,7 @@ use std::time::Duration;
 
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
 
-pub use checkpoints::{CheckpointKind, CheckpointMeta};
+pub use checkpoints::{CheckpointKind, CheckpointMeta, ValidationFigures};
 pub use evaluations::EvaluationRow;
 pub use recordings::{AdviceRow, NewRecording, RecordingRow, RecordingSummary};
 pub use runs::{EpisodeRow, NewRun, RunFilter, RunRow, RunStatus};

@@ -1,6 +1,6 @@
 //! Storage round trips against a real SQLite file.
 
-use landing_db::{parse_version, CheckpointKind, Db, NewRecording, NewRun, RunFilter, RunStatus, MIN_SQLITE_VERSION};
+use landing_db::{parse_version, CheckpointKind, Db, NewRecording, NewRun, RunFilter, RunStatus, ValidationFigures, MIN_SQLITE_VERSION};
 
 fn temp_db_path(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("landing-db-test-{}-{name}", std::process::id()));
@@ -92,6 +92,20 @@ async fn runs_episodes_checkpoints_round_trip() {
     assert_eq!((meta.id, bytes.as_slice()), (c2, &b"state-2"[..]));
     assert!(db.get_checkpoint(c1).await.unwrap().is_none(), "older trainer states are pruned");
     assert_eq!(db.list_checkpoints(a.id, Some(CheckpointKind::Policy)).await.unwrap().len(), 1);
+
+    // validation's best policies: listed with their figures, never "the latest"
+    assert!(db.validation_policy(a.id).await.unwrap().is_none());
+    let figures = ValidationFigures { episodes: 1, success_rate: 0.75, landing_distance_m: Some(0.04) };
+    db.insert_validation_policy(a.id, figures, b"best-1").await.unwrap();
+    let best = db.insert_validation_policy(a.id, ValidationFigures { episodes: 2, ..figures }, b"best-2").await.unwrap();
+    let (latest, bytes) = db.latest_checkpoint(a.id, CheckpointKind::Policy).await.unwrap().unwrap();
+    assert_eq!((latest.source.as_str(), bytes.as_slice()), ("periodic", &b"policy"[..]));
+    let current = db.validation_policy(a.id).await.unwrap().unwrap();
+    assert_eq!((current.id, current.episode_idx, current.kind.as_str()), (best, 2, "policy"));
+    assert_eq!((current.validation_success_rate, current.validation_landing_distance_m), (Some(0.75), Some(0.04)));
+    let policies = db.list_checkpoints(a.id, Some(CheckpointKind::Policy)).await.unwrap();
+    assert_eq!(policies.iter().map(|c| c.source.as_str()).collect::<Vec<_>>(), ["periodic", "validation", "validation"]);
+    assert_eq!(db.get_checkpoint(best).await.unwrap().unwrap().1, b"best-2");
 
     let e = db.insert_evaluation(Some(a.id), None, r#"{"trials": 5}"#).await.unwrap();
     let trials: Vec<NewRecording> = (0..2)

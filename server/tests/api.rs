@@ -35,6 +35,10 @@ fn create_watch_evaluate_compare_delete() {
     let episodes: Vec<_> = events.iter().filter(|(n, _)| n == "episode").collect();
     assert!(!episodes.is_empty(), "episode events arrive: {events:?}");
     assert!(events.iter().any(|(n, _)| n == "checkpoint"));
+    // Validation (on by default; it runs when the last episode ends) keeps a best policy.
+    let best_event = events.iter().find(|(n, _)| n == "best_policy").map(|(_, v)| v.clone()).expect("a best_policy event");
+    assert_eq!(best_event["episode_idx"], 4);
+    assert!(best_event["validation_success_rate"].is_number(), "{best_event}");
 
     let run = server.json(&format!("/api/runs/{id}"));
     assert_eq!(run["status"], "completed");
@@ -49,13 +53,22 @@ fn create_watch_evaluate_compare_delete() {
     let bytes = server.get(&format!("/api/checkpoints/{last_ck}"));
     assert_eq!(bytes.status, 200);
     assert!(bytes.headers.contains("application/octet-stream"));
+    let mut sources: Vec<_> = cks.as_array().unwrap().iter().map(|c| (c["source"].as_str().unwrap(), c["episode_idx"].as_u64().unwrap())).collect();
+    sources.sort();
+    assert_eq!(sources, [("periodic", 2), ("periodic", 4), ("validation", 4)]);
+    let best_id = best_event["checkpoint_id"].as_i64().unwrap();
+    let best = cks.as_array().unwrap().iter().find(|c| c["source"] == "validation").unwrap();
+    assert_eq!(best["id"].as_i64(), Some(best_id));
+    assert_eq!(best["validation_success_rate"], best_event["validation_success_rate"]);
 
-    // Evaluate the latest checkpoint.
-    let r = server.post(&format!("/api/runs/{id}/evaluations"), r#"{"speeds_mps": [0.0, 0.5], "trials": 2, "seed": 3}"#);
+    // Evaluate the best policy by validation (the default is the latest periodic one).
+    let body = json!({"speeds_mps": [0.0, 0.5], "trials": 2, "seed": 3, "checkpoint_id": best_id}).to_string();
+    let r = server.post(&format!("/api/runs/{id}/evaluations"), &body);
     assert_eq!(r.status, 202, "{}", r.body);
     let eval_id = r.json()["id"].as_i64().unwrap();
     let ev = server.wait_for(&format!("/api/evaluations/{eval_id}"), LONG, |v| v["status"] == "completed" || v["status"] == "failed");
     assert_eq!(ev["status"], "completed", "{ev}");
+    assert_eq!(ev["checkpoint_id"].as_i64(), Some(best_id));
     assert_eq!(ev["report"]["speeds"].as_array().unwrap().len(), 2);
     assert!(ev["report"]["mean_success_rate"].is_number());
     assert_eq!(server.json(&format!("/api/runs/{id}/evaluations")).as_array().unwrap().len(), 1);

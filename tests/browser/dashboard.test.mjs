@@ -177,6 +177,15 @@ test('an evaluation with 2 trials renders the paper tables and figures', async (
   await slot.waitFor({ state: 'visible' });
   assert.match(await slot.textContent(), /speeds_mps\[1\]: must be within \[0, 5\]/);
 
+  // Validation kept a best policy (it validates when the last episode ends): the header
+  // names it and the checkpoint menu offers it first.
+  const best = (await apiCall(baseUrl, 'GET', `/api/runs/${launchedRunId}/checkpoints`)).body.filter((c) => c.source === 'validation').pop();
+  assert.equal(best.episode_idx, RUN_EPISODES);
+  assert.match(await page.locator('#run-best').textContent(), new RegExp(`episode ${RUN_EPISODES}, [0-9.]+ % \\(#${best.id}\\)`));
+  const options = await page.locator('#f-checkpoint option').allTextContents();
+  assert.equal(options[1], `best by validation (episode ${RUN_EPISODES}, validation ${(100 * best.validation_success_rate).toFixed(1)} % (#${best.id}))`);
+  await page.selectOption('#f-checkpoint', String(best.id));
+
   await page.fill('#f-speeds', '0, 0.5, 1.0');
   await page.fill('#f-trials', '2');
   await page.fill('#f-seed', '3');
@@ -190,6 +199,8 @@ test('an evaluation with 2 trials renders the paper tables and figures', async (
   assert.equal(await page.locator('.report canvas').count(), 5);
   const evals = (await apiCall(baseUrl, 'GET', `/api/runs/${launchedRunId}/evaluations`)).body;
   assert.equal(evals[0].report.trials_per_condition, 2);
+  assert.equal(evals[0].checkpoint_id, best.id);
+  assert.match(await page.locator('.eval-list tbody tr').first().textContent(), new RegExp(`ep\\. ${RUN_EPISODES} \\(best\\)`));
 
   const [download] = await Promise.all([page.waitForEvent('download'), page.click('#export-csv')]);
   const csv = readFileSync(await download.path(), 'utf8').trim().split('\n');

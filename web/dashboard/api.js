@@ -83,7 +83,7 @@ export const api = {
   health: () => request('GET', '/api/health'),
 };
 
-/** Live events of a run (SSE): handlers for `snapshot`, `episode`, `checkpoint`, `status`. */
+/** Live events of a run (SSE): handlers for `snapshot`, `episode`, `checkpoint`, `best_policy`, `status`. */
 export function runEvents(id, handlers) {
   const source = new EventSource(`/api/runs/${id}/events`);
   for (const [name, fn] of Object.entries(handlers)) {

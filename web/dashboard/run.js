@@ -74,6 +74,9 @@ export async function mount(root, { id }) {
       h('a', { class: 'button', id: 'live-link', href: `./live.html?run=${id}&pilot=policy`, title: 'Fly the latest policy checkpoint in the browser and coach it' }, 'Fly & coach live'),
     );
     const ckpt = latestCheckpoint ? `latest policy checkpoint: episode ${latestCheckpoint.episode_idx} (#${latestCheckpoint.id})` : 'no policy checkpoint yet';
+    const best = bestPolicy
+      ? h('span', { id: 'run-best' }, h('b', {}, 'best by validation '), `episode ${bestPolicy.episode_idx}, ${pct(bestPolicy.validation_success_rate, 1)} (#${bestPolicy.id})`)
+      : null;
     header.replaceChildren(
       ...[
       h('div', { class: 'run-title' }, h('a', { href: '#/', class: 'muted' }, '← runs'), h('h2', {}, `Run ${run.id}: ${run.name}`), statusBadge(run.status), buttons),
@@ -94,6 +97,7 @@ export async function mount(root, { id }) {
         h('span', { class: 'muted' }, `created ${formatTime(run.created_at)}`),
         run.finished_at ? h('span', { class: 'muted' }, `finished ${formatTime(run.finished_at)}`) : null,
         h('span', { class: 'muted' }, ckpt),
+        best,
       ),
       run.error ? h('p', { class: 'error' }, run.error) : null,
       h('details', {}, h('summary', {}, 'Training configuration (JSON)'), h('pre', { class: 'code' }, JSON.stringify(run.config, null, 2))),
@@ -147,7 +151,8 @@ export async function mount(root, { id }) {
   const evalCard = h('section', { class: 'card evaluations' });
   root.append(header, curvesCard, recentCard, evalCard);
 
-  let latestCheckpoint = null;
+  let latestCheckpoint = null; // the latest periodic policy checkpoint
+  let bestPolicy = null; // the policy validation kept (a checkpoint of source "validation")
   let advice = null; // advised episodes received from web users
   const refreshAdvice = () =>
     api.adviceCounts(id).then((c) => {
@@ -259,6 +264,7 @@ export async function mount(root, { id }) {
       refreshCheckpoints();
       refreshAdvice();
     },
+    best_policy: () => refreshCheckpoints(),
     status: async (ev) => {
       run.status = ev.status;
       run.error = ev.error;
@@ -302,9 +308,19 @@ export async function mount(root, { id }) {
   async function refreshCheckpoints() {
     try {
       const list = await api.checkpoints(id);
-      if (list.length) latestCheckpoint = list[list.length - 1];
+      const periodic = list.filter((c) => c.source !== 'validation');
+      const kept = list.filter((c) => c.source === 'validation');
+      if (periodic.length) latestCheckpoint = periodic[periodic.length - 1];
+      bestPolicy = kept.length ? kept[kept.length - 1] : null;
+      const label = (c) =>
+        c.source === 'validation' ? `episode ${c.episode_idx}, validation ${pct(c.validation_success_rate, 1)} (#${c.id})` : `episode ${c.episode_idx} (#${c.id})`;
       const current = checkpointSel.value;
-      checkpointSel.replaceChildren(h('option', { value: '' }, 'latest'), ...list.map((c) => h('option', { value: c.id }, `episode ${c.episode_idx} (#${c.id})`)));
+      checkpointSel.replaceChildren(
+        h('option', { value: '' }, 'latest'),
+        ...(bestPolicy ? [h('option', { value: bestPolicy.id }, `best by validation (${label(bestPolicy)})`)] : []),
+        // every stored policy, the earlier bests included
+        ...list.map((c) => h('option', { value: c.id }, label(c))),
+      );
       checkpointSel.value = current;
       renderHeader();
     } catch {
@@ -362,7 +378,7 @@ export async function mount(root, { id }) {
                   { class: e.id === shownEval ? 'selected' : '', dataset: { evalId: e.id, status: e.status }, onclick: () => { shownEval = e.id; refreshEvaluations(); } },
                   h('td', { class: 'num' }, e.id),
                   h('td', {}, statusBadge(e.status)),
-                  h('td', {}, e.settings?.checkpoint_episode !== undefined ? `ep. ${e.settings.checkpoint_episode}` : '—'),
+                  h('td', {}, e.settings?.checkpoint_episode !== undefined ? `ep. ${e.settings.checkpoint_episode}${e.settings.checkpoint_source === 'validation' ? ' (best)' : ''}` : '—'),
                   h('td', {}, (e.settings?.speeds_mps ?? []).map((v) => Number(v.toPrecision(6))).join(', ')),
                   h('td', { class: 'num' }, e.settings?.trials ?? '—'),
                   h('td', { class: 'num' }, e.settings?.seed ?? '—'),

@@ -65,7 +65,7 @@ pub async fn start_evaluation(
     let cfg: TrainConfig = serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
     let settings_json = serde_json::json!({
         "speeds_mps": speeds, "trials": trials, "seed": req.seed.unwrap_or(0), "checkpoint_id": meta.id,
-        "checkpoint_episode": meta.episode_idx,
+        "checkpoint_episode": meta.episode_idx, "checkpoint_source": meta.source,
     });
     let eval_id = s.db.insert_evaluation(Some(id), Some(meta.id), &settings_json.to_string()).await?;
     s.jobs.submit_evaluation(EvaluationJob {

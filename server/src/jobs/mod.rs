@@ -30,6 +30,8 @@ pub enum RunEvent {
     Episode { metrics: serde_json::Value, recording_id: Option<String> },
     Status { status: RunStatus, error: Option<String> },
     Checkpoint { checkpoint_id: i64, episode_idx: u32 },
+    /// Validation kept a new best policy (stored as a checkpoint of source "validation").
+    BestPolicy { checkpoint_id: i64, episode_idx: u32, validation_success_rate: f64 },
 }
 
 impl RunEvent {
@@ -38,6 +40,7 @@ impl RunEvent {
             RunEvent::Episode { .. } => "episode",
             RunEvent::Status { .. } => "status",
             RunEvent::Checkpoint { .. } => "checkpoint",
+            RunEvent::BestPolicy { .. } => "best_policy",
         }
     }
 }

@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::Context;
-use landing_db::{CheckpointKind, NewRecording, RunStatus};
+use landing_db::{CheckpointKind, NewRecording, RunStatus, ValidationFigures};
 use landing_learn::{TrainConfig, Trainer};
 
 use super::{Jobs, RunEvent};
@@ -80,6 +80,9 @@ impl Jobs {
         self.publish(run_id, RunEvent::Status { status: RunStatus::Running, error: None });
         let every = self.0.checkpoint_every as usize;
         let sim_config_json = serde_json::to_string(&trainer.config().sim_config())?;
+        // Episodes of the best policy already stored. A later best has more episodes;
+        // a resumed run recomputes the bests after its state deterministically.
+        let mut stored_best = rt.block_on(db.validation_policy(run_id))?.map(|c| c.episode_idx as usize);
         while !trainer.is_finished() {
             if cancel.load(Ordering::SeqCst) {
                 return Ok(Ended::Cancelled);
@@ -118,6 +121,19 @@ impl Jobs {
                 }
             };
             self.publish(run_id, RunEvent::Episode { metrics, recording_id });
+            if let Some(best) = trainer.best_policy().filter(|b| stored_best.is_none_or(|s| b.episodes > s)) {
+                let figures = ValidationFigures {
+                    episodes: best.episodes as u32,
+                    success_rate: best.mean_success_rate,
+                    landing_distance_m: best.mean_landing_distance_m,
+                };
+                let checkpoint_id = rt.block_on(db.insert_validation_policy(run_id, figures, &best.checkpoint))?;
+                stored_best = Some(best.episodes);
+                self.publish(
+                    run_id,
+                    RunEvent::BestPolicy { checkpoint_id, episode_idx: figures.episodes, validation_success_rate: figures.success_rate },
+                );
+            }
             let done = trainer.episodes_done();
             if done % every == 0 || trainer.is_finished() {
                 let episode_idx = done as u32;
