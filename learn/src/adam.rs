@@ -160,8 +160,8 @@ mod tests {
     use burn::tensor::{Device, Tensor, TensorData};
 
     fn values(l: &Linear) -> Vec<f32> {
-        let mut v = l.weight.val().inner().into_data().to_vec::<f32>().unwrap();
-        v.extend(l.bias.as_ref().unwrap().val().inner().into_data().to_vec::<f32>().unwrap());
+        let mut v = l.weight.val().inner().into_data().try_to_vec::<f32>().unwrap();
+        v.extend(l.bias.as_ref().unwrap().val().inner().into_data().try_to_vec::<f32>().unwrap());
         v
     }
 
@@ -203,6 +203,6 @@ mod tests {
         let t = Tensor::<1>::from_data(TensorData::new(vec![1.0f32, -2.0, 4.0], [3]), &dev);
         let o = Tensor::<1>::from_data(TensorData::new(vec![3.0f32, 0.0, 4.0], [3]), &dev);
         let expected = t.clone().mul_scalar(1.0 - 0.25) + o.clone().mul_scalar(0.25);
-        assert_eq!(super::lerp(t, o, 0.25).into_data().to_vec::<f32>().unwrap(), expected.into_data().to_vec::<f32>().unwrap());
+        assert_eq!(super::lerp(t, o, 0.25).into_data().try_to_vec::<f32>().unwrap(), expected.into_data().try_to_vec::<f32>().unwrap());
     }
 }

@@ -101,8 +101,8 @@ mod tests {
         let plain = Device::flex();
         let a = Tensor::<1>::from_data(TensorData::new(xs.to_vec(), [8]), &plain);
         assert_eq!(
-            super::leaky_relu(a.clone(), 0.01).into_data().to_vec::<f32>().unwrap(),
-            burn::tensor::activation::leaky_relu(a, 0.01).into_data().to_vec::<f32>().unwrap()
+            super::leaky_relu(a.clone(), 0.01).into_data().try_to_vec::<f32>().unwrap(),
+            burn::tensor::activation::leaky_relu(a, 0.01).into_data().try_to_vec::<f32>().unwrap()
         );
         let dev = Device::flex().autodiff();
         let grad_of = |fused: bool| {
@@ -110,8 +110,8 @@ mod tests {
             let y = if fused { super::leaky_relu(x.clone(), 0.01) } else { burn::tensor::activation::leaky_relu(x.clone(), 0.01) };
             let loss = (y.clone() * Tensor::<1>::from_data(TensorData::new(w.to_vec(), [8]), &dev)).sum();
             let grads = loss.backward();
-            let g = x.grad(&grads).expect("x requires grad").into_data().to_vec::<f32>().unwrap();
-            (y.inner().into_data().to_vec::<f32>().unwrap(), g)
+            let g = x.grad(&grads).expect("x requires grad").into_data().try_to_vec::<f32>().unwrap();
+            (y.inner().into_data().try_to_vec::<f32>().unwrap(), g)
         };
         let (fused, default) = (grad_of(true), grad_of(false));
         assert_eq!(fused, default);

@@ -70,17 +70,15 @@ mod tests {
         let mut pd = PdLander::for_env(&env);
         let mut obs = env.reset(12);
         let mut actions = vec![];
-        let mut hash = String::new();
-        loop {
+        let hash = loop {
             let a = pd.act(&obs);
             actions.push([a.vx_mps, a.vy_mps, a.vz_mps]);
             let r = env.step(a).unwrap();
             obs = r.observation;
-            hash = r.info.state_hash.clone();
             if r.info.outcome.is_some() {
-                break;
+                break r.info.state_hash;
             }
-        }
+        };
         let r = replay_verified(&cfg, 12, &actions, &hash).unwrap();
         assert_eq!(r.steps.len(), actions.len());
         assert!(r.outcome.is_some());
