@@ -12,8 +12,8 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::config::ObservationMode;
 use crate::adam::lerp;
+use crate::config::ObservationMode;
 use crate::leaky::leaky_relu;
 
 /// Negative slope of the Leaky ReLU of Table I (its usual value; the paper gives none).

@@ -127,7 +127,11 @@ impl Jobs {
                     success_rate: best.mean_success_rate,
                     landing_distance_m: best.mean_landing_distance_m,
                 };
-                let checkpoint_id = rt.block_on(db.insert_validation_policy(run_id, figures, &best.checkpoint))?;
+                let checkpoint_id = match rt.block_on(db.insert_validation_policy(run_id, figures, &best.checkpoint)) {
+                    Ok(id) => id,
+                    Err(_) if rt.block_on(db.get_run(run_id))?.is_none() => return Ok(Ended::Deleted),
+                    Err(e) => return Err(e.into()),
+                };
                 stored_best = Some(best.episodes);
                 self.publish(
                     run_id,
