@@ -213,9 +213,13 @@ pub struct Mctd3Config {
     pub bv_size: usize,
     /// Copies of each terminal transition put into B_v: Table II N_Bv, 5.
     pub bv_copies: usize,
-    /// Share of each batch drawn from B_v (the text: "drawn from both buffers"; the share is ours).
+    /// Share of each batch drawn from B_v (the text: "drawn from both buffers"; the share is
+    /// ours): 0.1, measured (session 3; 0.25 made terminal transitions a quarter of every
+    /// batch and LCS collapsed more often, 0.05 was worse again).
     pub bv_fraction: f64,
-    /// PER exponents (Schaul et al. 2016, the paper's [11]): alpha 0.6, beta annealed from 0.4 to 1.
+    /// PER exponents (Schaul et al. 2016, the paper's [11]): beta annealed from 0.4 to 1 as
+    /// there; alpha 0.3 instead of their 0.6, measured with the rest of these defaults
+    /// (`docs/results/learning.md`, session 3).
     pub per_alpha: f64,
     pub per_beta_start: f64,
     /// Added to |TD error| so no transition gets zero priority.
@@ -223,9 +227,10 @@ pub struct Mctd3Config {
     /// Weight of the TD-error discriminator (eq. 13) in the actor loss, relative to
     /// the mean |Q| of the batch (0.4 would be TD3+BC's alpha of 2.5; 2.0 measured better).
     pub discriminator_weight: f64,
-    /// The discriminator's weight falls linearly to 0 over this many episodes (0: constant).
-    /// Ours: a pull towards replayed actions steadies early learning but also caps the
-    /// policy at the commands it has seen, e.g. below what a 1.0 m/s UGV needs.
+    /// The discriminator's weight falls linearly to `discriminator_final_weight` over this
+    /// many episodes (0: constant). Ours, 200: a pull towards replayed actions steadies early
+    /// learning but also caps the policy at the commands it has seen, e.g. below what a
+    /// 1.0 m/s UGV needs (session 2: 0 % at 1.0 m/s with a constant weight).
     pub discriminator_anneal_episodes: usize,
     /// Where the annealed weight ends (0: the pull vanishes). Ours: without any pull,
     /// TD3's actor can drift away from landing once the weight is gone (session 2).
@@ -249,12 +254,12 @@ impl Default for Mctd3Config {
         Self {
             bv_size: 1_600,
             bv_copies: 5,
-            bv_fraction: 0.25,
-            per_alpha: 0.6,
+            bv_fraction: 0.1,
+            per_alpha: 0.3,
             per_beta_start: 0.4,
             per_epsilon: 1e-3,
             discriminator_weight: 2.0,
-            discriminator_anneal_episodes: 0,
+            discriminator_anneal_episodes: 200,
             discriminator_final_weight: 0.0,
         }
     }
@@ -343,7 +348,9 @@ pub struct ValidationConfig {
 
 impl Default for ValidationConfig {
     fn default() -> Self {
-        Self { every_episodes: 20, trials_per_speed: 10, speeds_mps: vec![0.0, 0.2, 0.5, 1.0] }
+        // Every 10 episodes with 20 trials per speed: with 10 trials, the choice was noisy
+        // (session 2: a "best" of 67.5 % in validation that tested at 68 %).
+        Self { every_episodes: 10, trials_per_speed: 20, speeds_mps: vec![0.0, 0.2, 0.5, 1.0] }
     }
 }
 

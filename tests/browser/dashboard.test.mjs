@@ -63,7 +63,8 @@ test('the runs page loads with the launch form pre-filled from the defaults', as
   await page.waitForFunction(() => document.querySelector('#f-advanced')?.value.includes('"td3"'));
   const advanced = JSON.parse(await page.inputValue('#f-advanced'));
   assert.deepEqual(Object.keys(advanced).sort(), ['acoach', 'mctd3', 'sim', 'td3', 'validation']);
-  assert.equal(advanced.validation.every_episodes, 20);
+  assert.equal(advanced.validation.every_episodes, 10);
+  assert.equal(advanced.mctd3.discriminator_anneal_episodes, 200);
   assert.equal(advanced.td3.batch_size, 32);
   assert.equal(await page.inputValue('#f-episodes'), '400');
   assert.match(await page.locator('#runs-table').textContent(), /No runs yet/);
@@ -180,10 +181,10 @@ test('an evaluation with 2 trials renders the paper tables and figures', async (
   // Validation kept a best policy (it validates when the last episode ends): the header
   // names it and the checkpoint menu offers it first.
   const best = (await apiCall(baseUrl, 'GET', `/api/runs/${launchedRunId}/checkpoints`)).body.filter((c) => c.source === 'validation').pop();
-  assert.equal(best.episode_idx, RUN_EPISODES);
-  assert.match(await page.locator('#run-best').textContent(), new RegExp(`episode ${RUN_EPISODES}, [0-9.]+ % \\(#${best.id}\\)`));
+  assert.ok(best.episode_idx > 0 && best.episode_idx <= RUN_EPISODES, `best after ${best.episode_idx} episodes`);
+  assert.match(await page.locator('#run-best').textContent(), new RegExp(`episode ${best.episode_idx}, [0-9.]+ % \\(#${best.id}\\)`));
   const options = await page.locator('#f-checkpoint option').allTextContents();
-  assert.equal(options[1], `best by validation (episode ${RUN_EPISODES}, validation ${(100 * best.validation_success_rate).toFixed(1)} % (#${best.id}))`);
+  assert.equal(options[1], `best by validation (episode ${best.episode_idx}, validation ${(100 * best.validation_success_rate).toFixed(1)} % (#${best.id}))`);
   await page.selectOption('#f-checkpoint', String(best.id));
 
   await page.fill('#f-speeds', '0, 0.5, 1.0');
@@ -200,7 +201,7 @@ test('an evaluation with 2 trials renders the paper tables and figures', async (
   const evals = (await apiCall(baseUrl, 'GET', `/api/runs/${launchedRunId}/evaluations`)).body;
   assert.equal(evals[0].report.trials_per_condition, 2);
   assert.equal(evals[0].checkpoint_id, best.id);
-  assert.match(await page.locator('.eval-list tbody tr').first().textContent(), new RegExp(`ep\\. ${RUN_EPISODES} \\(best\\)`));
+  assert.match(await page.locator('.eval-list tbody tr').first().textContent(), new RegExp(`ep\\. ${best.episode_idx} \\(best\\)`));
 
   const [download] = await Promise.all([page.waitForEvent('download'), page.click('#export-csv')]);
   const csv = readFileSync(await download.path(), 'utf8').trim().split('\n');
