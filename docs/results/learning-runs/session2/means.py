@@ -1,12 +1,12 @@
 import json, os, sys
-# Means over seeds 0-2 per variant: RUNS=runs python3 means.py wide anneal ...
+# Means over seeds per variant: RUNS=runs SEEDS=0,1,2,3,4,5 python3 means.py annealbvper ... (default seeds 0,1,2)
 base = os.environ.get('RUNS', 'runs')
 print('| variant | policy | seeds | 0 m/s | 0.2 | 0.5 | 1.0 | mean | dist. at 0.5 m/s cm (mean over seeds that land) |')
 print('|---|---|---|---|---|---|---|---|---|')
 for variant in sys.argv[1:]:
     for which, f in (('last', 'eval.json'), ('best', 'eval_best.json')):
         evs = []
-        for s in range(3):
+        for s in map(int, os.environ.get('SEEDS', '0,1,2').split(',')):
             p = f'{base}/var_{variant}_s{s}/{f}'
             if os.path.exists(p):
                 evs.append(json.load(open(p)))
