@@ -4,7 +4,7 @@
 //! (moments, bias correction, square root, division, update), each a separate pass
 //! with its own allocation; with Table I's networks that is most of a TD3 update's
 //! memory traffic at small batches. [`FusedAdam`] computes the same step in one loop
-//! per parameter (in place where the tensors are not shared), with the same f32
+//! per parameter (in place where the buffers are not shared), with the same f32
 //! operations in the same order, so its results equal burn's bit for bit (tested
 //! below). Its state is burn's [`AdamState`], so optimizer records written by either
 //! load in the other. [`lerp`] is eq. 6's `tau online + (1 - tau) target` as one pass.
@@ -12,8 +12,7 @@
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{backend_extension, Dispatch, ExtensionType, Flex};
 use burn::optim::{AdamState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer};
-use burn::tensor::{Bytes, DType, Device, Tensor};
-use burn_flex::{FlexTensor, Layout};
+use burn::tensor::{DType, Device, Tensor};
 
 /// burn's `AdamConfig` defaults (beta_1, beta_2, epsilon), which Table II does not change.
 pub const BETA_1: f32 = 0.9;
@@ -56,23 +55,14 @@ pub trait FusedAdamOps: burn::backend::Backend {
     fn lerp(target: FloatTensor<Self>, online: FloatTensor<Self>, tau: f64) -> FloatTensor<Self>;
 }
 
-/// The tensor itself when no one else holds its buffer and it covers it densely,
-/// otherwise a contiguous copy: a buffer we may write in place.
-fn writable(t: FlexTensor) -> FlexTensor {
-    if t.is_unique() && t.layout().is_dense_unique_storage() && t.layout().start_offset() == 0 {
-        return t;
-    }
-    let c = t.to_contiguous();
-    let values = c.as_slice::<f32>().expect("contiguous f32 tensor").to_vec();
-    FlexTensor::new(Bytes::from_elems(values), Layout::contiguous(c.layout().shape().clone()), DType::F32)
-}
-
 impl FusedAdamOps for Flex {
     fn adam_step(t: AdamTensors<Self>, k: AdamScalars) -> AdamUpdated<Self> {
         assert_eq!(t.param.dtype(), DType::F32, "FusedAdam handles f32 parameters");
         let grad = t.grad.to_contiguous();
         let g = grad.as_slice::<f32>().expect("contiguous f32 gradient");
-        let (mut p, mut m, mut v) = (writable(t.param), writable(t.moment_1), writable(t.moment_2));
+        // `to_contiguous` gives a tensor whose buffer is exactly its elements (a view is
+        // copied); `storage_mut` writes in place, copying the buffer first only if shared.
+        let (mut p, mut m, mut v) = (t.param.to_contiguous(), t.moment_1.to_contiguous(), t.moment_2.to_contiguous());
         let (ps, ms, vs) = (p.storage_mut::<f32>(), m.storage_mut::<f32>(), v.storage_mut::<f32>());
         assert!(ps.len() == g.len() && ms.len() == g.len() && vs.len() == g.len(), "Adam tensors of one shape");
         let (f1, f2) = (1.0 - k.beta_1, 1.0 - k.beta_2);

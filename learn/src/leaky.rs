@@ -22,30 +22,22 @@ use burn::backend::tensor::FloatTensor;
 use burn::backend::{backend_extension, Dispatch, Flex};
 use burn::tensor::Tensor;
 
-/// The backward kernel, on the plain backend only.
-#[backend_extension(Flex)]
-pub trait LeakyReluGrad: burn::backend::Backend {
-    /// `grad` where `output >= 0`, `slope * grad` elsewhere.
-    fn leaky_relu_grad(output: FloatTensor<Self>, grad: FloatTensor<Self>, slope: f32) -> FloatTensor<Self>;
-}
-
 /// Leaky ReLU with its own backward pass.
 #[backend_extension(Flex, Autodiff)]
 pub trait FusedLeakyRelu: burn::backend::Backend {
     fn fused_leaky_relu(x: FloatTensor<Self>, slope: f32) -> FloatTensor<Self>;
 }
 
-impl LeakyReluGrad for Flex {
-    fn leaky_relu_grad(output: FloatTensor<Self>, grad: FloatTensor<Self>, slope: f32) -> FloatTensor<Self> {
-        let slope64 = slope as f64;
-        burn_flex::ops::binary::binary_op(
-            output,
-            grad,
-            move |o: f32, g: f32| if o >= 0.0 { g } else { slope * g },
-            move |o: f64, g: f64| if o >= 0.0 { g } else { slope64 * g },
-            None,
-        )
-    }
+/// The backward kernel: `grad` where `output >= 0`, `slope * grad` elsewhere.
+fn leaky_relu_grad(output: FloatTensor<Flex>, grad: FloatTensor<Flex>, slope: f32) -> FloatTensor<Flex> {
+    let slope64 = slope as f64;
+    burn_flex::ops::binary::binary_op(
+        output,
+        grad,
+        move |o: f32, g: f32| if o >= 0.0 { g } else { slope * g },
+        move |o: f64, g: f64| if o >= 0.0 { g } else { slope64 * g },
+        None,
+    )
 }
 
 impl FusedLeakyRelu for Flex {
@@ -66,7 +58,7 @@ impl Backward<Flex, 1> for LeakyReluBackward {
     fn backward(self, ops: Ops<Self::State, 1>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let grad = grads.consume::<Flex>(&ops.node);
         if let [Some(parent)] = ops.parents {
-            grads.register::<Flex>(parent.id, Flex::leaky_relu_grad(ops.state, grad, self.slope));
+            grads.register::<Flex>(parent.id, leaky_relu_grad(ops.state, grad, self.slope));
         }
     }
 }
