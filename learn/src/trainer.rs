@@ -9,10 +9,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::advisor::{gaussian, ActionSmoother, AdviceRequest, Advisor};
-use crate::policy::PolicyController;
 use crate::agent::{Batch, Learner};
 use crate::config::TrainConfig;
 use crate::nets::{features, ActionScale};
+use crate::policy::PolicyController;
 use crate::replay::{ReplayBuffer, Transition};
 use crate::state::{write_container, Container, Reader, Writer};
 use crate::LearnError;
