@@ -354,6 +354,24 @@ impl Default for ValidationConfig {
     }
 }
 
+/// `overrides` laid over `base`: objects merge key by key (unless both carry a different
+/// `kind` tag), other values replace.
+fn merge_json(base: &mut serde_json::Value, overrides: serde_json::Value) {
+    match (base, overrides) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(o)) if o.get("kind").is_none_or(|k| b.get("kind") == Some(k)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => merge_json(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
@@ -376,6 +394,33 @@ impl TrainConfig {
     /// The simulator config the run trains on.
     pub fn sim_config(&self) -> SimConfig {
         self.sim.clone().unwrap_or_else(|| self.scenario.sim_config())
+    }
+
+    /// Lays a partial `sim` object of a JSON config over the scenario's simulator config,
+    /// in place, before the config is deserialised: `{"scenario": "b", "sim": {"reward":
+    /// {"landed_gain": 4}}}` means scenario B with that one reward change. Without this,
+    /// serde would fill every field the object leaves out from `SimConfig::default()`, a
+    /// straight line at 0.2 m/s, and quietly drop scenario B's trajectory. Objects merge
+    /// field by field; a tagged object (the trajectory) whose `kind` differs replaces the
+    /// scenario's whole; anything else replaces the value. The scenario is `scenario`
+    /// here, else the config's own, else the default. A `sim` that is not an object is
+    /// left for deserialisation to accept (`null`) or reject.
+    pub fn resolve_sim_overrides(value: &mut serde_json::Value, scenario: Option<Scenario>) -> Result<(), ConfigError> {
+        let Some(obj) = value.as_object_mut() else { return Ok(()) };
+        if !obj.get("sim").is_some_and(serde_json::Value::is_object) {
+            return Ok(());
+        }
+        let scenario = match (scenario, obj.get("scenario")) {
+            (Some(s), _) => s,
+            (None, Some(v)) => serde_json::from_value(v.clone()).map_err(|e| ConfigError::new("scenario", e.to_string()))?,
+            (None, None) => Scenario::default(),
+        };
+        let mut base = serde_json::to_value(scenario.sim_config()).expect("a SimConfig serialises");
+        if let Some(overrides) = obj.remove("sim") {
+            merge_json(&mut base, overrides);
+        }
+        obj.insert("sim".into(), base);
+        Ok(())
     }
 
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -469,6 +514,36 @@ mod tests {
         sim.control_hz = 0.0;
         cfg.sim = Some(sim);
         assert_eq!(cfg.validate().unwrap_err().field, "sim.control_hz");
+    }
+
+    fn parse_resolved(mut v: serde_json::Value, scenario: Option<Scenario>) -> TrainConfig {
+        TrainConfig::resolve_sim_overrides(&mut v, scenario).unwrap();
+        serde_json::from_value(v).unwrap()
+    }
+
+    #[test]
+    fn a_partial_sim_object_changes_only_what_it_names_on_the_scenario() {
+        use landing_sim::trajectory::TrajectorySpec;
+        let cfg = parse_resolved(serde_json::json!({"sim": {"reward": {"landed_gain": 4.0}}}), None);
+        let mut want = SimConfig::scenario_b();
+        want.reward.landed_gain = 4.0;
+        assert_eq!(cfg.sim_config(), want);
+        // the scenario named in the config, or the one given on top of it
+        let cfg = parse_resolved(serde_json::json!({"scenario": "a", "sim": {"time_limit_s": 5.0}}), None);
+        assert_eq!(cfg.sim_config(), SimConfig { time_limit_s: 5.0, ..SimConfig::scenario_a() });
+        let cfg = parse_resolved(serde_json::json!({"scenario": "b", "sim": {"time_limit_s": 5.0}}), Some(Scenario::A));
+        assert_eq!(cfg.sim_config(), SimConfig { time_limit_s: 5.0, ..SimConfig::scenario_a() });
+        // inside the trajectory: one field of scenario B's, or another kind altogether
+        let cfg = parse_resolved(serde_json::json!({"sim": {"trajectory": {"speed_max_mps": 1.1}}}), None);
+        let TrajectorySpec::ScenarioB(b) = cfg.sim_config().trajectory else { panic!("not scenario B") };
+        let TrajectorySpec::ScenarioB(b0) = SimConfig::scenario_b().trajectory else { unreachable!() };
+        assert_eq!((b.speed_max_mps, b.speed_min_mps, b.redraw_period_s), (1.1, b0.speed_min_mps, b0.redraw_period_s));
+        let cfg = parse_resolved(serde_json::json!({"sim": {"trajectory": {"kind": "straight", "speed_mps": 0.7}}}), None);
+        assert_eq!(cfg.sim_config().trajectory, TrajectorySpec::Straight { speed_mps: 0.7 });
+        // no sim object: the scenario's config, untouched
+        assert_eq!(parse_resolved(serde_json::json!({"sim": null}), None).sim, None);
+        let mut bad = serde_json::json!({"scenario": "c", "sim": {}});
+        assert_eq!(TrainConfig::resolve_sim_overrides(&mut bad, None).unwrap_err().field, "scenario");
     }
 
     #[test]

@@ -19,11 +19,17 @@ pub const STATE_FILE: &str = "state.bin";
 
 /// Turns the parsed arguments into a validated config (parsing never trains).
 pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
+    let scenario = args.scenario.map(|s| match s {
+        ScenarioArg::A => Scenario::A,
+        ScenarioArg::B => Scenario::B,
+    });
     let mut cfg = match &args.config {
         None => TrainConfig::default(),
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
-            serde_json::from_str(&text).with_context(|| format!("training config {}", p.display()))?
+            let mut value: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("training config {}", p.display()))?;
+            TrainConfig::resolve_sim_overrides(&mut value, scenario).with_context(|| format!("training config {}", p.display()))?;
+            serde_json::from_value(value).with_context(|| format!("training config {}", p.display()))?
         }
     };
     if let Some(algo) = args.algo {
@@ -34,11 +40,8 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
             AlgoArg::Lcs => Algo::Lcs,
         };
     }
-    if let Some(scenario) = args.scenario {
-        cfg.scenario = match scenario {
-            ScenarioArg::A => Scenario::A,
-            ScenarioArg::B => Scenario::B,
-        };
+    if let Some(scenario) = scenario {
+        cfg.scenario = scenario;
     }
     if let Some(episodes) = args.episodes {
         cfg.episodes = episodes;
@@ -160,6 +163,10 @@ mod tests {
         assert_eq!(metrics.lines().count(), 3);
         let written: landing_learn::TrainConfig = serde_json::from_str(&std::fs::read_to_string(out.join(super::CONFIG_FILE)).unwrap()).unwrap();
         assert_eq!((written.seed, written.episodes, written.td3.actor_hidden), (4, 3, [16, 8]));
+        // the partial `sim` object changed the time limit of scenario B, not the scenario
+        let sim = written.sim_config();
+        assert_eq!(sim.time_limit_s, 2.0);
+        assert!(matches!(sim.trajectory, landing_sim::trajectory::TrajectorySpec::ScenarioB(_)), "{:?}", sim.trajectory);
 
         let policy = out.join(super::POLICY_FILE);
         let Command::Evaluate(e) = parse(&["evaluate", "--policy", policy.to_str().unwrap(), "--trials", "1", "--speeds", "0.5"]) else {

@@ -145,6 +145,8 @@ fn bad_input_gets_4xx_with_a_message() {
         ("POST", "/api/runs", r#"{"config": {}, "colour": "red"}"#, 422, "colour"),
         ("POST", "/api/runs", r#"{"config": "#, 400, "invalid JSON"),
         ("POST", "/api/runs", r#"{"tags": ["", "x"], "config": {}}"#, 422, "tags[0]"),
+        ("POST", "/api/runs", r#"{"config": {"scenario": "c", "sim": {}}}"#, 422, "config.scenario"),
+        ("POST", "/api/runs", r#"{"config": {"sim": {"reward": {"landed_gain": -1}}}}"#, 422, "landed_gain"),
         ("GET", "/api/runs?status=sleeping", "", 400, "status"),
         ("GET", "/api/runs?limit=0", "", 400, "limit"),
         ("GET", "/api/runs/abc", "", 400, "path"),
@@ -170,6 +172,14 @@ fn bad_input_gets_4xx_with_a_message() {
     // An evaluation needs a checkpoint.
     let id = server.post("/api/runs", &small_run("td3", 9, 400)).json()["id"].as_i64().unwrap();
     server.post(&format!("/api/runs/{id}/cancel"), "");
+    // A partial `sim` object changes the scenario's simulator, it does not replace it.
+    let r = server.post("/api/runs", r#"{"config": {"scenario": "b", "episodes": 400, "sim": {"reward": {"landed_gain": 3.0}}}}"#);
+    assert_eq!(r.status, 201, "{}", r.body);
+    let partial = r.json()["id"].as_i64().unwrap();
+    server.post(&format!("/api/runs/{partial}/cancel"), "");
+    let stored = server.json(&format!("/api/runs/{partial}"));
+    assert_eq!(stored["config"]["sim"]["trajectory"]["kind"], "scenario_b", "{stored}");
+    assert_eq!(stored["config"]["sim"]["reward"]["landed_gain"], 3.0);
     let r = server.post(&format!("/api/runs/{id}/evaluations"), r#"{"trials": 5000}"#);
     assert_eq!(r.status, 422, "{}", r.body);
 }

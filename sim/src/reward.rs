@@ -23,6 +23,12 @@
 //! (~150-200) than the at most 200 d_in = 50 of landing (eq. 9 as printed): a learner
 //! that finds this out stops landing. A step cost of about the largest per-step
 //! shaping makes hovering worth nothing, so ending the episode with a landing pays.
+//!
+//! Also not in the paper: [`RewardConfig::landed_gain`], a factor on the first branch of
+//! eq. 9 only (the reward of a landing within d_in; default 1, the paper's). It makes a
+//! centred landing worth more than hovering without touching the -200 of a failure, so
+//! diving off-centre gets no cheaper, and it keeps eq. 9's slope: each centimetre off the
+//! centre costs `landed_gain` x 2 at landing.
 
 use serde::{Deserialize, Serialize};
 
@@ -64,6 +70,9 @@ pub struct RewardConfig {
     pub land_form: LandRewardForm,
     /// Subtracted from every step's reward (not in the paper; 0 = the paper's eq. 10).
     pub step_cost: f32,
+    /// Factor on eq. 9's reward for a landing within d_in, not on its failure penalty
+    /// (not in the paper; 1 = the paper's eq. 9).
+    pub landed_gain: f32,
 }
 
 impl Default for RewardConfig {
@@ -81,6 +90,7 @@ impl Default for RewardConfig {
             land_scale: 200.0,
             land_form: LandRewardForm::Equation9,
             step_cost: 0.0,
+            landed_gain: 1.0,
         }
     }
 }
@@ -99,7 +109,8 @@ impl RewardConfig {
         check_range("reward.w_velo", self.w_velo, -1000.0, 1000.0)?;
         check_range("reward.w_land", self.w_land, -1000.0, 1000.0)?;
         check_range("reward.land_scale", self.land_scale, 0.0, 1e6)?;
-        check_range("reward.step_cost", self.step_cost, 0.0, 1000.0)
+        check_range("reward.step_cost", self.step_cost, 0.0, 1000.0)?;
+        check_range("reward.landed_gain", self.landed_gain, 0.0, 1000.0)
     }
 
     /// The warning indicator D_t of the state (III-1, III-4).
@@ -169,10 +180,13 @@ impl RewardState {
         // eq. 9
         let r_land = match terminal {
             Terminal::No => 0.0,
-            Terminal::Landed => match cfg.land_form {
-                LandRewardForm::Equation9 => cfg.land_scale * cfg.d_in_m - cfg.land_scale * d_m,
-                LandRewardForm::Text => cfg.land_scale - d_m,
-            },
+            Terminal::Landed => {
+                cfg.landed_gain
+                    * match cfg.land_form {
+                        LandRewardForm::Equation9 => cfg.land_scale * cfg.d_in_m - cfg.land_scale * d_m,
+                        LandRewardForm::Text => cfg.land_scale - d_m,
+                    }
+            }
             Terminal::Failed => -cfg.land_scale,
         };
         // eq. 10, less the (non-paper) step cost
@@ -265,6 +279,18 @@ mod tests {
         assert!(close(r.r_land, -200.0));
         let r = RewardState::default().step(&c, 0.1, 0.0, Terminal::No);
         assert!(close(r.r_land, 0.0));
+    }
+
+    #[test]
+    fn landed_gain_scales_only_the_landing_branch_of_eq9() {
+        let c = RewardConfig { landed_gain: 4.0, ..cfg() };
+        let landed = RewardState::default().step(&c, 0.1, 0.0, Terminal::Landed);
+        assert!(close(landed.r_land, 4.0 * (200.0 * c.d_in_m - 200.0 * 0.1)));
+        let failed = RewardState::default().step(&c, 0.1, 0.0, Terminal::Failed);
+        assert!(close(failed.r_land, -200.0));
+        let step = RewardState::default().step(&c, 0.1, 0.0, Terminal::No);
+        assert!(close(step.total, RewardState::default().step(&cfg(), 0.1, 0.0, Terminal::No).total));
+        assert!(RewardConfig { landed_gain: -1.0, ..cfg() }.validate().is_err());
     }
 
     #[test]

@@ -43,7 +43,9 @@ pub struct CreateRun {
 
 /// Parses and validates a run request into what is stored.
 pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
-    let config_value = if req.config.is_null() { serde_json::json!({}) } else { req.config };
+    let mut config_value = if req.config.is_null() { serde_json::json!({}) } else { req.config };
+    // A partial `sim` object means "the scenario's simulator with these changes".
+    TrainConfig::resolve_sim_overrides(&mut config_value, None).map_err(|e| invalid(format!("config.{}", e.field), e.message))?;
     let cfg: TrainConfig = serde_path_to_error::deserialize(config_value).map_err(|e| {
         let path = e.path().to_string();
         invalid(if path == "." { "config".into() } else { format!("config.{path}") }, e.into_inner().to_string())
