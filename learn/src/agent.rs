@@ -251,20 +251,37 @@ impl Learner {
         module_bytes(self.actor.valid())
     }
 
+    /// The names of [`sections`](Self::sections), in order.
+    pub(crate) fn section_names() -> [&'static str; 10] {
+        [
+            "actor",
+            "critic1",
+            "critic2",
+            "actor_target",
+            "critic1_target",
+            "critic2_target",
+            "optim_actor",
+            "optim_critic1",
+            "optim_critic2",
+            "optim_coach",
+        ]
+    }
+
     pub(crate) fn sections(&self) -> Result<Vec<(&'static str, Vec<u8>)>, LearnError> {
         let optim = |o: &ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(|e| LearnError::Record(e.to_string()));
-        Ok(vec![
-            ("actor", module_bytes(self.actor.valid())),
-            ("critic1", module_bytes(self.critic1.valid())),
-            ("critic2", module_bytes(self.critic2.valid())),
-            ("actor_target", module_bytes(self.actor_target.clone())),
-            ("critic1_target", module_bytes(self.critic1_target.clone())),
-            ("critic2_target", module_bytes(self.critic2_target.clone())),
-            ("optim_actor", optim(&self.actor_optim)?),
-            ("optim_critic1", optim(&self.critic1_optim)?),
-            ("optim_critic2", optim(&self.critic2_optim)?),
-            ("optim_coach", optim(&self.coach_optim)?),
-        ])
+        let data = [
+            module_bytes(self.actor.valid()),
+            module_bytes(self.critic1.valid()),
+            module_bytes(self.critic2.valid()),
+            module_bytes(self.actor_target.clone()),
+            module_bytes(self.critic1_target.clone()),
+            module_bytes(self.critic2_target.clone()),
+            optim(&self.actor_optim)?,
+            optim(&self.critic1_optim)?,
+            optim(&self.critic2_optim)?,
+            optim(&self.coach_optim)?,
+        ];
+        Ok(Self::section_names().into_iter().zip(data).collect())
     }
 
     /// Rebuilds the learner from saved sections (the network shapes come from `cfg`).

@@ -344,13 +344,19 @@ pub struct ValidationConfig {
     pub every_episodes: usize,
     pub trials_per_speed: u32,
     pub speeds_mps: Vec<f32>,
+    /// Roll back on collapse (ours; 0 = off): when a validation's mean success falls more
+    /// than this below the best's, the networks, target networks and optimizer moments go
+    /// back to what they were at the best validation; the replay buffers, the counters and
+    /// the random streams carry on, so training continues from the best policy with the
+    /// experience gathered since.
+    pub rollback_drop: f64,
 }
 
 impl Default for ValidationConfig {
     fn default() -> Self {
         // Every 10 episodes with 20 trials per speed: with 10 trials, the choice was noisy
         // (session 2: a "best" of 67.5 % in validation that tested at 68 %).
-        Self { every_episodes: 10, trials_per_speed: 20, speeds_mps: vec![0.0, 0.2, 0.5, 1.0] }
+        Self { every_episodes: 10, trials_per_speed: 20, speeds_mps: vec![0.0, 0.2, 0.5, 1.0], rollback_drop: 0.0 }
     }
 }
 
@@ -428,6 +434,7 @@ impl TrainConfig {
         let v = &self.validation;
         check_u("validation.every_episodes", v.every_episodes, 0, 1_000_000)?;
         check_u("validation.trials_per_speed", v.trials_per_speed as usize, 1, 1000)?;
+        check_f("validation.rollback_drop", v.rollback_drop, 0.0, 1.0)?;
         if v.speeds_mps.is_empty() || v.speeds_mps.len() > 20 {
             return Err(ConfigError::new("validation.speeds_mps", "give 1 to 20 speeds"));
         }

@@ -6,7 +6,7 @@ use landing_sim::{LandingEnv, Observation, SimConfig};
 
 use super::*;
 
-fn tiny(algo: Algo) -> TrainConfig {
+pub(crate) fn tiny(algo: Algo) -> TrainConfig {
     let mut cfg = TrainConfig { algo, episodes: 4, seed: 11, ..TrainConfig::default() };
     cfg.sim = Some(SimConfig { time_limit_s: 2.0, ..SimConfig::scenario_b() });
     cfg.td3.actor_hidden = [16, 8];
@@ -171,7 +171,7 @@ fn the_discriminator_weight_anneals_linearly_to_its_final_weight() {
 #[test]
 fn validation_keeps_the_best_policy_across_a_resume() {
     let mut cfg = tiny(Algo::Lcs);
-    cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 2, speeds_mps: vec![0.0, 0.5] };
+    cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 2, speeds_mps: vec![0.0, 0.5], ..ValidationConfig::default() };
     let mut t = Trainer::new(cfg.clone(), default_advisor(&cfg)).unwrap();
     let first: Vec<EpisodeMetrics> = (0..2).map(|_| t.run_episode()).collect();
     assert!(first.iter().all(|m| m.validation_success_rate.is_some()));

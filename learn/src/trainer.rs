@@ -23,6 +23,8 @@ pub const TRAIN_SEED_SALT: u64 = 0x7a1_7a1;
 const _: () = assert!(TRAIN_SEED_SALT != landing_sim::evaluate::EVAL_SEED_SALT);
 
 const STATE_MAGIC: &[u8; 8] = b"LLTRAIN1";
+/// Prefix of the saved sections of the learner at the best validation.
+const BEST_LEARNER_PREFIX: &str = "best_learner.";
 
 /// What one training episode did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -45,6 +47,10 @@ pub struct EpisodeMetrics {
     /// After validation episodes: the policy's mean success over the validation speeds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub validation_success_rate: Option<f64>,
+    /// That validation fell `validation.rollback_drop` below the best and the learner went
+    /// back to its state at the best validation.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub rolled_back: bool,
     /// The executed commands (m/s, as given to the simulator) and the final state
     /// hash: with `seed` and the run's sim config, a replayable recording of the
     /// episode. Kept out of metrics.jsonl.
@@ -79,6 +85,8 @@ pub struct Trainer {
     episodes_done: usize,
     total_steps: u64,
     best: Option<BestPolicy>,
+    /// The learner's sections at the best validation, kept when `validation.rollback_drop` > 0.
+    best_learner: Option<Vec<(&'static str, Vec<u8>)>>,
 }
 
 /// The best policy by validation so far.
@@ -133,6 +141,7 @@ impl Trainer {
             smoother: ActionSmoother::default(),
             episodes_done: 0,
             total_steps: 0,
+            best_learner: None,
             best: None,
         })
     }
@@ -145,8 +154,10 @@ impl Trainer {
         self.best.as_ref()
     }
 
-    /// Flies the current policy on the validation episodes; keeps it if it is the best so far.
-    fn validate(&mut self) -> f64 {
+    /// Flies the current policy on the validation episodes; keeps it if it is the best so
+    /// far, or rolls the learner back to the best (`validation.rollback_drop`). Returns the
+    /// mean success and whether it rolled back.
+    fn validate(&mut self) -> (f64, bool) {
         let v = &self.cfg.validation;
         let settings = landing_sim::evaluate::EvalSettings {
             conditions: landing_sim::evaluate::TestConditions::Speeds(v.speeds_mps.clone()),
@@ -166,10 +177,23 @@ impl Trainer {
             mean_landing_distance_m: (n > 0).then(|| landed.iter().map(|(d, k)| d * f64::from(*k)).sum::<f64>() / f64::from(n)),
             checkpoint,
         };
+        let drop = self.cfg.validation.rollback_drop;
+        let mut rolled_back = false;
         if self.best.as_ref().is_none_or(|b| candidate.beats(b)) {
             self.best = Some(candidate);
+            if drop > 0.0 {
+                self.best_learner = Some(self.learner.sections().expect("in-memory optimizer records"));
+            }
+        } else if let (Some(best), Some(saved)) = (&self.best, &self.best_learner) {
+            if drop > 0.0 && report.mean_success_rate < best.mean_success_rate - drop {
+                let get = |name: &str| {
+                    saved.iter().find(|(n, _)| *n == name).map(|(_, d)| d.clone()).ok_or_else(|| crate::state::StateError::MissingSection(name.to_string()))
+                };
+                self.learner = Learner::restore(&self.cfg, &get, self.learner.updates_done).expect("sections this learner wrote load");
+                rolled_back = true;
+            }
         }
-        report.mean_success_rate
+        (report.mean_success_rate, rolled_back)
     }
     pub fn episodes_done(&self) -> usize {
         self.episodes_done
@@ -281,7 +305,8 @@ impl Trainer {
         let (updates, loss) = self.train_after_episode(last.info.step_idx);
         self.episodes_done += 1;
         let every = self.cfg.validation.every_episodes;
-        let validation_success_rate = (every > 0 && (self.episodes_done % every == 0 || self.is_finished())).then(|| self.validate());
+        let validation = (every > 0 && (self.episodes_done % every == 0 || self.is_finished())).then(|| self.validate());
+        let validation_success_rate = validation.map(|v| v.0);
         let outcome = last.info.outcome.expect("terminal step has an outcome");
         let p = last.info.landing_point_lp_m;
         EpisodeMetrics {
@@ -299,6 +324,7 @@ impl Trainer {
             updates_total: self.learner.updates_done,
             mean_critic_loss: loss,
             validation_success_rate,
+            rolled_back: validation.is_some_and(|v| v.1),
             actions_mps,
             final_state_hash: last.info.state_hash,
         }
@@ -423,6 +449,11 @@ impl Trainer {
             sections.push(("best_meta", m));
             sections.push(("best_policy", &b.checkpoint));
         }
+        let best_learner_names: Vec<String> =
+            self.best_learner.iter().flatten().map(|(n, _)| format!("{BEST_LEARNER_PREFIX}{n}")).collect();
+        for (name, (_, data)) in best_learner_names.iter().zip(self.best_learner.iter().flatten()) {
+            sections.push((name, data));
+        }
         write_container(STATE_MAGIC, &sections)
     }
 
@@ -455,8 +486,19 @@ impl Trainer {
             }
             _ => None,
         };
+        // The learner at the best validation (rollback on): the same sections, prefixed.
+        let best_learner = match c.get(&format!("{BEST_LEARNER_PREFIX}actor")) {
+            Ok(_) => Some(
+                Learner::section_names()
+                    .iter()
+                    .map(|n| c.get(&format!("{BEST_LEARNER_PREFIX}{n}")).map(|d| (*n, d.to_vec())))
+                    .collect::<Result<Vec<_>, _>>()?,
+            ),
+            Err(_) => None,
+        };
         Ok(Trainer {
             best,
+            best_learner,
             cfg,
             env,
             learner,
@@ -469,5 +511,36 @@ impl Trainer {
             episodes_done: meta.episodes_done,
             total_steps: meta.total_steps,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Algo, ValidationConfig};
+
+    #[test]
+    fn a_validation_far_below_the_best_rolls_the_learner_back_and_a_resume_keeps_the_snapshot() {
+        let mut cfg = crate::tests::tiny(Algo::Lcs);
+        cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 1, speeds_mps: vec![0.5], rollback_drop: 0.1 };
+        let mut t = Trainer::new(cfg.clone(), crate::default_advisor(&cfg)).unwrap();
+        let probe = vec![0.2; t.learner.in_dim()];
+        assert!(!t.run_episode().rolled_back);
+        let at_best = t.learner.act(&probe);
+        assert!(t.best_learner.is_some(), "the first validation is a best and is kept");
+        // Pretend the best was far better than anything the tiny run can do.
+        t.best.as_mut().unwrap().mean_success_rate = 1.0;
+        let m = t.run_episode();
+        assert!(m.updates > 0 && m.rolled_back, "{m:?}");
+        assert_eq!(t.learner.act(&probe), at_best, "the learner is back at the best validation");
+
+        let resumed = Trainer::resume(cfg.clone(), crate::default_advisor(&cfg), &t.save_state()).unwrap();
+        assert_eq!(resumed.best_learner, t.best_learner);
+        // Off (the default): nothing is kept.
+        let mut cfg = crate::tests::tiny(Algo::Lcs);
+        cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 1, speeds_mps: vec![0.5], rollback_drop: 0.0 };
+        let mut off = Trainer::new(cfg.clone(), crate::default_advisor(&cfg)).unwrap();
+        off.run_episode();
+        assert!(off.best.is_some() && off.best_learner.is_none());
     }
 }
