@@ -94,12 +94,25 @@ pub enum Scenario {
     B,
 }
 
+/// The factor on eq. 9's landing reward that training uses (`reward.landed_gain`; the
+/// simulator's own default is the paper's 1). Measured (session 4, scenario B, 400
+/// episodes, six seeds each, `lcs`): with 1 the learner finds that hovering near the LP
+/// centre pays up to ~2 per step (eq. 7-8, at any height), worth more at gamma 0.99 than
+/// the at most 50 of landing, and three of six runs stopped landing; with 4 a centred
+/// landing is worth ~200, the -200 of a failure is unchanged, and the mean test success of
+/// the last policy rose from 41.9 % to 85.6 % (best by validation 87.1 % -> 95.2 %).
+pub const TRAINING_LANDED_GAIN: f32 = 4.0;
+
 impl Scenario {
+    /// The simulator a run of this scenario trains on: the paper's scenario, with
+    /// [`TRAINING_LANDED_GAIN`] on the landing reward.
     pub fn sim_config(self) -> SimConfig {
-        match self {
+        let mut sim = match self {
             Scenario::A => SimConfig::scenario_a(),
             Scenario::B => SimConfig::scenario_b(),
-        }
+        };
+        sim.reward.landed_gain = TRAINING_LANDED_GAIN;
+        sim
     }
 }
 
@@ -531,15 +544,16 @@ mod tests {
     #[test]
     fn a_partial_sim_object_changes_only_what_it_names_on_the_scenario() {
         use landing_sim::trajectory::TrajectorySpec;
-        let cfg = parse_resolved(serde_json::json!({"sim": {"reward": {"landed_gain": 4.0}}}), None);
-        let mut want = SimConfig::scenario_b();
-        want.reward.landed_gain = 4.0;
+        let cfg = parse_resolved(serde_json::json!({"sim": {"reward": {"landed_gain": 3.0}}}), None);
+        let mut want = Scenario::B.sim_config();
+        want.reward.landed_gain = 3.0;
         assert_eq!(cfg.sim_config(), want);
+        assert_eq!(Scenario::B.sim_config(), SimConfig { reward: landing_sim::reward::RewardConfig { landed_gain: TRAINING_LANDED_GAIN, ..Default::default() }, ..SimConfig::scenario_b() });
         // the scenario named in the config, or the one given on top of it
         let cfg = parse_resolved(serde_json::json!({"scenario": "a", "sim": {"time_limit_s": 5.0}}), None);
-        assert_eq!(cfg.sim_config(), SimConfig { time_limit_s: 5.0, ..SimConfig::scenario_a() });
+        assert_eq!(cfg.sim_config(), SimConfig { time_limit_s: 5.0, ..Scenario::A.sim_config() });
         let cfg = parse_resolved(serde_json::json!({"scenario": "b", "sim": {"time_limit_s": 5.0}}), Some(Scenario::A));
-        assert_eq!(cfg.sim_config(), SimConfig { time_limit_s: 5.0, ..SimConfig::scenario_a() });
+        assert_eq!(cfg.sim_config(), SimConfig { time_limit_s: 5.0, ..Scenario::A.sim_config() });
         // inside the trajectory: one field of scenario B's, or another kind altogether
         let cfg = parse_resolved(serde_json::json!({"sim": {"trajectory": {"speed_max_mps": 1.1}}}), None);
         let TrajectorySpec::ScenarioB(b) = cfg.sim_config().trajectory else { panic!("not scenario B") };
