@@ -178,6 +178,9 @@ pub struct Td3Config {
     pub policy_delay: usize,
     /// Exploration noise std, normalised action units: Table II N_t / VI-B, 0.2.
     pub exploration_std: f64,
+    /// When set, the exploration std falls linearly from `exploration_std` to this over the
+    /// run's episodes (ours; unset = constant, the paper's).
+    pub exploration_final_std: Option<f64>,
     /// Target policy smoothing noise std and clip: TD3's 0.2 and 0.5.
     pub target_noise_std: f64,
     pub target_noise_clip: f64,
@@ -191,6 +194,19 @@ pub struct Td3Config {
     pub random_episodes: usize,
     /// Transitions needed in B before updates start.
     pub min_buffer: usize,
+}
+
+impl Td3Config {
+    /// The exploration std after `episodes_done` of `episodes` episodes.
+    pub fn exploration_std_at(&self, episodes_done: usize, episodes: usize) -> f64 {
+        match self.exploration_final_std {
+            None => self.exploration_std,
+            Some(end) => {
+                let progress = (episodes_done as f64 / episodes.max(1) as f64).min(1.0);
+                self.exploration_std + (end - self.exploration_std) * progress
+            }
+        }
+    }
 }
 
 impl Default for Td3Config {
@@ -208,6 +224,7 @@ impl Default for Td3Config {
             updates_per_step: 0.5,
             policy_delay: 2,
             exploration_std: 0.2,
+            exploration_final_std: None,
             target_noise_std: 0.2,
             target_noise_clip: 0.5,
             reward_scale: 0.1,
@@ -363,13 +380,18 @@ pub struct ValidationConfig {
     /// the random streams carry on, so training continues from the best policy with the
     /// experience gathered since.
     pub rollback_drop: f64,
+    /// Validation success rates this close to the highest one seen count as equal when the
+    /// best policy is chosen, and the smaller mean landing distance decides (ours; 0 = the
+    /// highest success wins, distance only breaks exact ties). 20 trials at 4 speeds resolve
+    /// success to 1.25 %, and its noise is about 2.5 % near 95 %.
+    pub success_tolerance: f64,
 }
 
 impl Default for ValidationConfig {
     fn default() -> Self {
         // Every 10 episodes with 20 trials per speed: with 10 trials, the choice was noisy
         // (session 2: a "best" of 67.5 % in validation that tested at 68 %).
-        Self { every_episodes: 10, trials_per_speed: 20, speeds_mps: vec![0.0, 0.2, 0.5, 1.0], rollback_drop: 0.0 }
+        Self { every_episodes: 10, trials_per_speed: 20, speeds_mps: vec![0.0, 0.2, 0.5, 1.0], rollback_drop: 0.0, success_tolerance: 0.0 }
     }
 }
 
@@ -448,6 +470,7 @@ impl TrainConfig {
         check_u("validation.every_episodes", v.every_episodes, 0, 1_000_000)?;
         check_u("validation.trials_per_speed", v.trials_per_speed as usize, 1, 1000)?;
         check_f("validation.rollback_drop", v.rollback_drop, 0.0, 1.0)?;
+        check_f("validation.success_tolerance", v.success_tolerance, 0.0, 1.0)?;
         if v.speeds_mps.is_empty() || v.speeds_mps.len() > 20 {
             return Err(ConfigError::new("validation.speeds_mps", "give 1 to 20 speeds"));
         }
@@ -476,6 +499,9 @@ impl TrainConfig {
         check_f("td3.updates_per_step", t.updates_per_step, 0.0, 100.0)?;
         check_u("td3.policy_delay", t.policy_delay, 1, 1000)?;
         check_f("td3.exploration_std", t.exploration_std, 0.0, 10.0)?;
+        if let Some(x) = t.exploration_final_std {
+            check_f("td3.exploration_final_std", x, 0.0, 10.0)?;
+        }
         check_f("td3.target_noise_std", t.target_noise_std, 0.0, 10.0)?;
         check_f("td3.target_noise_clip", t.target_noise_clip, 0.0, 10.0)?;
         check_f("td3.reward_scale", t.reward_scale, 1e-6, 1e3)?;
@@ -565,6 +591,18 @@ mod tests {
         assert_eq!(parse_resolved(serde_json::json!({"sim": null}), None).sim, None);
         let mut bad = serde_json::json!({"scenario": "c", "sim": {}});
         assert_eq!(TrainConfig::resolve_sim_overrides(&mut bad, None).unwrap_err().field, "scenario");
+    }
+
+    #[test]
+    fn exploration_noise_is_constant_unless_a_final_std_is_set() {
+        let mut t = Td3Config::default();
+        assert_eq!((t.exploration_std_at(0, 400), t.exploration_std_at(399, 400)), (0.2, 0.2));
+        t.exploration_final_std = Some(0.05);
+        assert_eq!(t.exploration_std_at(0, 400), 0.2);
+        assert!((t.exploration_std_at(200, 400) - 0.125).abs() < 1e-12);
+        assert!((t.exploration_std_at(400, 400) - 0.05).abs() < 1e-12);
+        t.exploration_final_std = Some(-1.0);
+        assert_eq!(TrainConfig { td3: t, ..TrainConfig::default() }.validate().unwrap_err().field, "td3.exploration_final_std");
     }
 
     #[test]

@@ -69,6 +69,9 @@ struct Meta {
     total_steps: u64,
     updates_done: u64,
     rng: ChaCha8Rng,
+    /// Absent from states saved before it existed; then the best's success stands in.
+    #[serde(default)]
+    highest_validation_success: Option<f64>,
 }
 
 /// A training run in progress. `Send`: the server runs it on a worker thread.
@@ -87,6 +90,8 @@ pub struct Trainer {
     best: Option<BestPolicy>,
     /// The learner's sections at the best validation, kept when `validation.rollback_drop` > 0.
     best_learner: Option<Vec<(&'static str, Vec<u8>)>>,
+    /// The highest mean validation success so far (`validation.success_tolerance`).
+    highest_validation_success: f64,
 }
 
 /// The best policy by validation so far.
@@ -102,9 +107,15 @@ pub struct BestPolicy {
 }
 
 impl BestPolicy {
-    fn beats(&self, other: &BestPolicy) -> bool {
+    /// Whether this validated policy replaces `best`, given the highest validation success
+    /// seen so far (this one included) and `validation.success_tolerance`: success rates
+    /// within the tolerance of the highest count as equal and the smaller mean landing
+    /// distance decides; a best that falls out of that band is replaced. With a tolerance
+    /// of 0: the higher success wins, the distance breaks exact ties.
+    fn replaces(&self, best: &BestPolicy, highest_success: f64, tolerance: f64) -> bool {
         let d = |b: &BestPolicy| b.mean_landing_distance_m.unwrap_or(f64::INFINITY);
-        self.mean_success_rate > other.mean_success_rate || (self.mean_success_rate == other.mean_success_rate && d(self) < d(other))
+        let floor = highest_success - tolerance;
+        best.mean_success_rate < floor || (self.mean_success_rate >= floor && d(self) < d(best))
     }
 }
 
@@ -142,6 +153,7 @@ impl Trainer {
             episodes_done: 0,
             total_steps: 0,
             best_learner: None,
+            highest_validation_success: 0.0,
             best: None,
         })
     }
@@ -179,7 +191,9 @@ impl Trainer {
         };
         let drop = self.cfg.validation.rollback_drop;
         let mut rolled_back = false;
-        if self.best.as_ref().is_none_or(|b| candidate.beats(b)) {
+        self.highest_validation_success = self.highest_validation_success.max(candidate.mean_success_rate);
+        let (highest, tolerance) = (self.highest_validation_success, self.cfg.validation.success_tolerance);
+        if self.best.as_ref().is_none_or(|b| candidate.replaces(b, highest, tolerance)) {
             self.best = Some(candidate);
             if drop > 0.0 {
                 self.best_learner = Some(self.learner.sections().expect("in-memory optimizer records"));
@@ -254,7 +268,7 @@ impl Trainer {
                 std::array::from_fn(|_| self.rng.random_range(-1.0f32..1.0))
             } else {
                 let a = self.learner.act(&input);
-                let std = self.cfg.td3.exploration_std;
+                let std = self.cfg.td3.exploration_std_at(episode_idx, self.cfg.episodes);
                 std::array::from_fn(|i| (a[i] + self.normal(std)).clamp(-1.0, 1.0))
             };
             let advice = if acoach {
@@ -427,6 +441,7 @@ impl Trainer {
             total_steps: self.total_steps,
             updates_done: self.learner.updates_done,
             rng: self.rng.clone(),
+            highest_validation_success: Some(self.highest_validation_success),
         };
         let meta = serde_json::to_vec(&meta).expect("serialisable meta");
         let mut bw = Writer::default();
@@ -496,9 +511,12 @@ impl Trainer {
             ),
             Err(_) => None,
         };
+        let highest_validation_success =
+            meta.highest_validation_success.or(best.as_ref().map(|b| b.mean_success_rate)).unwrap_or(0.0);
         Ok(Trainer {
             best,
             best_learner,
+            highest_validation_success,
             cfg,
             env,
             learner,
@@ -520,9 +538,28 @@ mod tests {
     use crate::config::{Algo, ValidationConfig};
 
     #[test]
+    fn the_best_policy_is_the_closest_lander_within_the_success_tolerance() {
+        let p = |rate: f64, d: Option<f64>| BestPolicy { episodes: 0, mean_success_rate: rate, mean_landing_distance_m: d, checkpoint: vec![] };
+        let best = p(1.0, Some(0.14));
+        // tolerance 0: success first, distance only on a tie
+        assert!(!p(0.975, Some(0.03)).replaces(&best, 1.0, 0.0));
+        assert!(p(1.0, Some(0.03)).replaces(&best, 1.0, 0.0));
+        assert!(!p(1.0, None).replaces(&best, 1.0, 0.0));
+        assert!(p(0.5, None).replaces(&p(0.4, Some(0.01)), 0.5, 0.0));
+        // tolerance 0.025: 97.5 % ties with 100 %, the closer one wins; 95 % does not
+        assert!(p(0.975, Some(0.03)).replaces(&best, 1.0, 0.025));
+        assert!(!p(0.95, Some(0.01)).replaces(&best, 1.0, 0.025));
+        // no drifting down: the band hangs from the highest success seen, not from the best
+        let kept = p(0.975, Some(0.03));
+        assert!(!p(0.96, Some(0.01)).replaces(&kept, 1.0, 0.025));
+        // a new high leaves the old best out of the band
+        assert!(p(1.0, Some(0.2)).replaces(&p(0.9, Some(0.01)), 1.0, 0.025));
+    }
+
+    #[test]
     fn a_validation_far_below_the_best_rolls_the_learner_back_and_a_resume_keeps_the_snapshot() {
         let mut cfg = crate::tests::tiny(Algo::Lcs);
-        cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 1, speeds_mps: vec![0.5], rollback_drop: 0.1 };
+        cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 1, speeds_mps: vec![0.5], rollback_drop: 0.1, ..ValidationConfig::default() };
         let mut t = Trainer::new(cfg.clone(), crate::default_advisor(&cfg)).unwrap();
         let probe = vec![0.2; t.learner.in_dim()];
         assert!(!t.run_episode().rolled_back);
@@ -530,6 +567,7 @@ mod tests {
         assert!(t.best_learner.is_some(), "the first validation is a best and is kept");
         // Pretend the best was far better than anything the tiny run can do.
         t.best.as_mut().unwrap().mean_success_rate = 1.0;
+        t.highest_validation_success = 1.0;
         let m = t.run_episode();
         assert!(m.updates > 0 && m.rolled_back, "{m:?}");
         assert_eq!(t.learner.act(&probe), at_best, "the learner is back at the best validation");
@@ -538,7 +576,7 @@ mod tests {
         assert_eq!(resumed.best_learner, t.best_learner);
         // Off (the default): nothing is kept.
         let mut cfg = crate::tests::tiny(Algo::Lcs);
-        cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 1, speeds_mps: vec![0.5], rollback_drop: 0.0 };
+        cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 1, speeds_mps: vec![0.5], ..ValidationConfig::default() };
         let mut off = Trainer::new(cfg.clone(), crate::default_advisor(&cfg)).unwrap();
         off.run_episode();
         assert!(off.best.is_some() && off.best_learner.is_none());
