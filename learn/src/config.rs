@@ -437,6 +437,17 @@ impl TrainConfig {
         self.sim.clone().unwrap_or_else(|| self.scenario.sim_config())
     }
 
+    /// The same config with `sim` filled in from the scenario when it is absent, so the
+    /// config says in full what the run trains on: what the CLI writes to `config.json` and
+    /// the server stores with a run (the browser flies a run's own `sim`), and what a later
+    /// change of a scenario default cannot alter.
+    pub fn with_resolved_sim(mut self) -> Self {
+        if self.sim.is_none() {
+            self.sim = Some(self.scenario.sim_config());
+        }
+        self
+    }
+
     /// Lays a partial `sim` object of a JSON config over the scenario's simulator config,
     /// in place, before the config is deserialised: `{"scenario": "b", "sim": {"reward":
     /// {"landed_gain": 4}}}` means scenario B with that one reward change. Without this,

@@ -56,7 +56,7 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
         };
     }
     cfg.validate()?;
-    Ok(cfg)
+    Ok(cfg.with_resolved_sim())
 }
 
 fn progress(done: usize, total: usize, success_window: f64, started: &Instant) {

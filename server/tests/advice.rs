@@ -69,7 +69,8 @@ fn web_advice_is_replayed_counted_and_fed_to_the_run() {
     let ck = server.wait_for(&format!("/api/runs/{id}/checkpoints"), Duration::from_secs(120), |v| !v.as_array().unwrap().is_empty());
     let ck_id = ck[0]["id"].as_i64().unwrap();
     assert_eq!(server.get(&format!("/api/checkpoints/{ck_id}")).status, 200, "the browser can fetch the policy");
-    let cfg = SimConfig::scenario_b();
+    // The browser flies the run's own simulator, stored in full with the run.
+    let cfg: SimConfig = serde_json::from_value(run["config"]["sim"].clone()).expect("a run stores its whole sim config");
     // A "user" gives the PD lander's action as advice on every third step; otherwise a hover.
     let advised_episode = |seed: u64| {
         let mut pd = PdLander::default();

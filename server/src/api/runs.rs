@@ -51,6 +51,8 @@ pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
         invalid(if path == "." { "config".into() } else { format!("config.{path}") }, e.into_inner().to_string())
     })?;
     cfg.validate().map_err(|e| invalid(format!("config.{}", e.field), e.message))?;
+    // Stored in full: the browser flies the run's own simulator, and later defaults leave it be.
+    let cfg = cfg.with_resolved_sim();
     if let Some(name) = &req.name {
         if name.trim().is_empty() || name.len() > MAX_NAME_LEN {
             return Err(invalid("name", format!("must be 1 to {MAX_NAME_LEN} characters")));
