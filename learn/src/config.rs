@@ -382,8 +382,10 @@ pub struct ValidationConfig {
     pub rollback_drop: f64,
     /// Validation success rates this close to the highest one seen count as equal when the
     /// best policy is chosen, and the smaller mean landing distance decides (ours; 0 = the
-    /// highest success wins, distance only breaks exact ties). 20 trials at 4 speeds resolve
-    /// success to 1.25 %, and its noise is about 2.5 % near 95 %.
+    /// highest success wins, distance only breaks exact ties). Default 0.025: 20 trials at 4
+    /// speeds resolve success to 1.25 %, and its noise is about 2.5 % near 95 %; measured
+    /// (session 4, six seeds) it kept policies landing 3-7 cm closer on two seeds at the same
+    /// test success, and the same policy on the others.
     pub success_tolerance: f64,
 }
 
@@ -391,7 +393,7 @@ impl Default for ValidationConfig {
     fn default() -> Self {
         // Every 10 episodes with 20 trials per speed: with 10 trials, the choice was noisy
         // (session 2: a "best" of 67.5 % in validation that tested at 68 %).
-        Self { every_episodes: 10, trials_per_speed: 20, speeds_mps: vec![0.0, 0.2, 0.5, 1.0], rollback_drop: 0.0, success_tolerance: 0.0 }
+        Self { every_episodes: 10, trials_per_speed: 20, speeds_mps: vec![0.0, 0.2, 0.5, 1.0], rollback_drop: 0.0, success_tolerance: 0.025 }
     }
 }
 
