@@ -10,8 +10,9 @@
 //!   says a batch of 32 with 10 iterations "whenever the UAV landed". 10 updates
 //!   per episode is 4,000 updates in 400 episodes, too few to learn anything from
 //!   scratch in our simulator, so we keep Table II's N_update = 100 updates per
-//!   episode and VI-B's batch of 32, and add `updates_per_step` (updates per
-//!   environment step of the finished episode) on top; see [`Td3Config`].
+//!   episode, add `updates_per_step` (updates per environment step of the finished
+//!   episode) on top, and use a batch of 64 (VI-B's 32 until session 4, when 64
+//!   measured better); see [`Td3Config`].
 //! - **Learning rates**: Table II's actor rate of 1e-4 and critic-1 rate of 1e-4
 //!   are replaced by 1e-5 and 1e-3 after measurement (see [`Td3Config::actor_lr`]).
 //! - **Exploration noise** N(0, 0.2) (Table II N_t, VI-B) is applied in the
@@ -167,7 +168,10 @@ pub struct Td3Config {
     pub critic1_lr: f64,
     /// Critic 2 learning rate: Table II alpha_2, 1e-3.
     pub critic2_lr: f64,
-    /// Mini-batch: VI-B, 32 (Table II says 16).
+    /// Mini-batch: 64, ours (VI-B says 32, Table II 16). Measured (session 4, scenario B,
+    /// `lcs`, 12 seeds each, the same number of updates): the best policies' mean test success
+    /// rose from 90.6 % to 98.3 %, and from 73.2 % to 94.2 % at 1.0 m/s
+    /// (`docs/results/learning.md`, "Session 4").
     pub batch_size: usize,
     /// Updates after every episode: Table II N_update, 100.
     pub updates_per_episode: usize,
@@ -219,7 +223,7 @@ impl Default for Td3Config {
             actor_lr: 1e-5,
             critic1_lr: 1e-3,
             critic2_lr: 1e-3,
-            batch_size: 32,
+            batch_size: 64,
             updates_per_episode: 100,
             updates_per_step: 0.5,
             policy_delay: 2,
