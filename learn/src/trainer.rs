@@ -258,6 +258,7 @@ impl Trainer {
         }
         self.smoother.reset();
         let random = episode_idx < self.cfg.td3.random_episodes;
+        let exploration_std = self.cfg.td3.exploration_std_at(episode_idx, self.cfg.episodes);
         let take_off_height_m = self.env.config().start.height_above_lp_m;
         let mut prev = [0.0f32; 3];
         let (mut ret, mut advised_steps, mut step_idx) = (0.0f32, 0u32, 0u32);
@@ -268,8 +269,7 @@ impl Trainer {
                 std::array::from_fn(|_| self.rng.random_range(-1.0f32..1.0))
             } else {
                 let a = self.learner.act(&input);
-                let std = self.cfg.td3.exploration_std_at(episode_idx, self.cfg.episodes);
-                std::array::from_fn(|i| (a[i] + self.normal(std)).clamp(-1.0, 1.0))
+                std::array::from_fn(|i| (a[i] + self.normal(exploration_std)).clamp(-1.0, 1.0))
             };
             let advice = if acoach {
                 let req = AdviceRequest {
@@ -464,11 +464,9 @@ impl Trainer {
             sections.push(("best_meta", m));
             sections.push(("best_policy", &b.checkpoint));
         }
-        let best_learner_names: Vec<String> =
-            self.best_learner.iter().flatten().map(|(n, _)| format!("{BEST_LEARNER_PREFIX}{n}")).collect();
-        for (name, (_, data)) in best_learner_names.iter().zip(self.best_learner.iter().flatten()) {
-            sections.push((name, data));
-        }
+        let best_learner: Vec<(String, &[u8])> =
+            self.best_learner.iter().flatten().map(|(n, d)| (format!("{BEST_LEARNER_PREFIX}{n}"), d.as_slice())).collect();
+        sections.extend(best_learner.iter().map(|(n, d)| (n.as_str(), *d)));
         write_container(STATE_MAGIC, &sections)
     }
 

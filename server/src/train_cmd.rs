@@ -27,9 +27,10 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
         None => TrainConfig::default(),
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
-            let mut value: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("training config {}", p.display()))?;
-            TrainConfig::resolve_sim_overrides(&mut value, scenario).with_context(|| format!("training config {}", p.display()))?;
-            serde_json::from_value(value).with_context(|| format!("training config {}", p.display()))?
+            let what = || format!("training config {}", p.display());
+            let mut value: serde_json::Value = serde_json::from_str(&text).with_context(what)?;
+            TrainConfig::resolve_sim_overrides(&mut value, scenario).with_context(what)?;
+            serde_json::from_value(value).with_context(what)?
         }
     };
     if let Some(algo) = args.algo {
