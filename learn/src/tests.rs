@@ -179,6 +179,7 @@ fn validation_keeps_the_best_policy_across_a_resume() {
     assert!(best.episodes == 1 || best.episodes == 2);
     let rates: Vec<f64> = first.iter().map(|m| m.validation_success_rate.unwrap()).collect();
     assert_eq!(best.mean_success_rate, rates.iter().cloned().fold(f64::MIN, f64::max));
+    assert_eq!(first[best.episodes - 1].validation_landing_distance_m, best.mean_landing_distance_m, "the episode's metrics carry its validation's distance");
     PolicyController::from_checkpoint(&best.checkpoint).unwrap();
     let resumed = Trainer::resume(cfg.clone(), default_advisor(&cfg), &t.save_state()).unwrap();
     assert_eq!(resumed.best_policy(), Some(&best));
@@ -186,6 +187,7 @@ fn validation_keeps_the_best_policy_across_a_resume() {
     // Off: no validation, no best.
     cfg.validation.every_episodes = 0;
     let mut off = Trainer::new(cfg.clone(), default_advisor(&cfg)).unwrap();
-    assert!(off.run_episode().validation_success_rate.is_none());
+    let m = off.run_episode();
+    assert!(m.validation_success_rate.is_none() && m.validation_landing_distance_m.is_none());
     assert!(off.best_policy().is_none());
 }

@@ -47,6 +47,10 @@ pub struct EpisodeMetrics {
     /// After validation episodes: the policy's mean success over the validation speeds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub validation_success_rate: Option<f64>,
+    /// After validation episodes: the mean landing distance over the validation's landings
+    /// (weighted by landings per speed; none if it landed none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation_landing_distance_m: Option<f64>,
     /// That validation fell `validation.rollback_drop` below the best and the learner went
     /// back to its state at the best validation.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -119,6 +123,14 @@ impl BestPolicy {
     }
 }
 
+/// What one validation found.
+#[derive(Clone, Copy, Debug)]
+struct Validation {
+    success_rate: f64,
+    landing_distance_m: Option<f64>,
+    rolled_back: bool,
+}
+
 /// Salt of validation seeds: neither training's nor the test protocol's.
 pub const VALIDATION_SEED_SALT: u64 = 0x7a1_1d;
 const _: () = assert!(VALIDATION_SEED_SALT != TRAIN_SEED_SALT && VALIDATION_SEED_SALT != landing_sim::evaluate::EVAL_SEED_SALT);
@@ -168,8 +180,8 @@ impl Trainer {
 
     /// Flies the current policy on the validation episodes; keeps it if it is the best so
     /// far, or rolls the learner back to the best (`validation.rollback_drop`). Returns the
-    /// mean success and whether it rolled back.
-    fn validate(&mut self) -> (f64, bool) {
+    /// mean success, the mean landing distance and whether it rolled back.
+    fn validate(&mut self) -> Validation {
         let v = &self.cfg.validation;
         let settings = landing_sim::evaluate::EvalSettings {
             conditions: landing_sim::evaluate::TestConditions::Speeds(v.speeds_mps.clone()),
@@ -189,6 +201,7 @@ impl Trainer {
             mean_landing_distance_m: (n > 0).then(|| landed.iter().map(|(d, k)| d * f64::from(*k)).sum::<f64>() / f64::from(n)),
             checkpoint,
         };
+        let landing_distance_m = candidate.mean_landing_distance_m;
         let drop = self.cfg.validation.rollback_drop;
         let mut rolled_back = false;
         self.highest_validation_success = self.highest_validation_success.max(candidate.mean_success_rate);
@@ -207,7 +220,7 @@ impl Trainer {
                 rolled_back = true;
             }
         }
-        (report.mean_success_rate, rolled_back)
+        Validation { success_rate: report.mean_success_rate, landing_distance_m, rolled_back }
     }
     pub fn episodes_done(&self) -> usize {
         self.episodes_done
@@ -320,7 +333,6 @@ impl Trainer {
         self.episodes_done += 1;
         let every = self.cfg.validation.every_episodes;
         let validation = (every > 0 && (self.episodes_done % every == 0 || self.is_finished())).then(|| self.validate());
-        let validation_success_rate = validation.map(|v| v.0);
         let outcome = last.info.outcome.expect("terminal step has an outcome");
         let p = last.info.landing_point_lp_m;
         EpisodeMetrics {
@@ -337,8 +349,9 @@ impl Trainer {
             updates,
             updates_total: self.learner.updates_done,
             mean_critic_loss: loss,
-            validation_success_rate,
-            rolled_back: validation.is_some_and(|v| v.1),
+            validation_success_rate: validation.map(|v| v.success_rate),
+            validation_landing_distance_m: validation.and_then(|v| v.landing_distance_m),
+            rolled_back: validation.is_some_and(|v| v.rolled_back),
             actions_mps,
             final_state_hash: last.info.state_hash,
         }

@@ -120,6 +120,23 @@ test('a short run launched through the form streams its curve and completes', as
   const points = await page.evaluate(() => window.dashboard.charts.returnChart.plot.data[0].length);
   console.log(`curve updates (points per redraw): ${updates.join(' ')}; episodes over SSE: ${sseEpisodes}`);
   assert.equal(points, RUN_EPISODES);
+  // The landing-distance figure: successful landings in cm, and each validation's mean distance.
+  const distance = await page.evaluate(() => {
+    const d = window.dashboard.charts.distanceChart.plot.data;
+    const rows = [...window.dashboard.episodes.values()].sort((a, b) => a.episode_idx - b.episode_idx);
+    return {
+      n: d[0].length,
+      landed: d[1],
+      validation: d[3],
+      expectLanded: rows.map((r) => (r.success ? 100 * r.metrics.landing_distance_m : null)),
+      expectValidation: rows.map((r) => (r.metrics.validation_landing_distance_m ?? null) === null ? null : 100 * r.metrics.validation_landing_distance_m),
+      validated: rows.filter((r) => r.metrics.validation_success_rate !== undefined).length,
+    };
+  });
+  assert.equal(distance.n, RUN_EPISODES);
+  assert.deepEqual(distance.landed, distance.expectLanded);
+  assert.deepEqual(distance.validation, distance.expectValidation);
+  assert.ok(distance.validated >= 1, 'no validation in the run');
   assert.ok(sseEpisodes >= 1, 'no episode arrived over SSE');
   assert.ok(new Set(updates).size >= 2, `the curve never grew: ${updates}`);
   for (let i = 1; i < updates.length; i += 1) assert.ok(updates[i] >= updates[i - 1], `points went down: ${updates}`);

@@ -119,7 +119,8 @@ export async function mount(root, { id }) {
   curvesCard.append(chartsRow);
   const returnCol = h('div', { class: 'chart-col' });
   const successCol = h('div', { class: 'chart-col' });
-  chartsRow.append(returnCol, successCol);
+  const distanceCol = h('div', { class: 'chart-col' });
+  chartsRow.append(returnCol, successCol, distanceCol);
 
   // ---- recent episodes, each a replay link
   const recentBody = h('tbody');
@@ -182,7 +183,17 @@ export async function mount(root, { id }) {
       { label: 'validation (no noise)', stroke: PALETTE[3], width: 0, points: true, pointSize: 7 },
     ],
   });
-  for (const b of [returnChart, successChart]) {
+  const distanceChart = lineChart(distanceCol, {
+    title: 'Landing distance',
+    xLabel: 'episode',
+    yLabel: 'cm from the LP centre',
+    series: [
+      { label: 'landing (cm)', stroke: withAlpha(PALETTE[1], 0.35), width: 0, points: true },
+      { label: 'moving average', stroke: PALETTE[1], width: 2 },
+      { label: 'validation (no noise)', stroke: PALETTE[3], width: 0, points: true, pointSize: 7 },
+    ],
+  });
+  for (const b of [returnChart, successChart, distanceChart]) {
     const png = h('button', { type: 'button', class: 'small secondary png' }, 'PNG');
     png.addEventListener('click', async () => downloadBlob(`run-${id}-${b.title.toLowerCase().replaceAll(' ', '-')}.png`, await b.png()));
     b.frame.querySelector('figcaption').append(png);
@@ -196,6 +207,11 @@ export async function mount(root, { id }) {
     returnChart.setData([xs, returns, movingAverage(returns, state.window)]);
     const validation = rows.map((r) => r.metrics?.validation_success_rate ?? null);
     successChart.setData([xs, successes, movingAverage(successes, state.window), validation]);
+    // Successful landings only: a failed episode's touchdown point says nothing about precision.
+    const cm = (d) => (d === null || d === undefined ? null : 100 * d);
+    const distances = rows.map((r) => (r.success ? cm(r.metrics?.landing_distance_m) : null));
+    const validationDistances = rows.map((r) => cm(r.metrics?.validation_landing_distance_m));
+    distanceChart.setData([xs, distances, movingAverage(distances, state.window), validationDistances]);
     const last = rows.slice(-20);
     const rate = last.length ? last.filter((r) => r.success).length / last.length : null;
     const outcomes = {};
@@ -224,7 +240,7 @@ export async function mount(root, { id }) {
   });
   exportCurves.addEventListener('click', () => {
     const rows = [...episodes.values()].sort((a, b) => a.episode_idx - b.episode_idx);
-    const keys = ['episode_idx', 'episode_return', 'success', 'outcome', 'time_s', 'steps', 'landing_distance_m', 'advised_steps', 'updates', 'mean_critic_loss', 'validation_success_rate'];
+    const keys = ['episode_idx', 'episode_return', 'success', 'outcome', 'time_s', 'steps', 'landing_distance_m', 'advised_steps', 'updates', 'mean_critic_loss', 'validation_success_rate', 'validation_landing_distance_m'];
     const lines = [keys.join(',')];
     for (const r of rows) lines.push(keys.map((k) => (k in r ? r[k] : r.metrics?.[k]) ?? '').join(','));
     downloadBlob(`run-${id}-episodes.csv`, new Blob([lines.join('\n') + '\n'], { type: 'text/csv' }));
@@ -276,7 +292,7 @@ export async function mount(root, { id }) {
       }
     },
   });
-  window.dashboard = { page: 'run', runId: id, state, episodes, charts: { returnChart, successChart } };
+  window.dashboard = { page: 'run', runId: id, state, episodes, charts: { returnChart, successChart, distanceChart } };
 
   redraw();
   // A browser without working SSE still gets the stored curve.
