@@ -95,6 +95,10 @@ test('two users coach the run at once; the server replays and counts their advis
   assert.match(await a.locator('#advice-badge').textContent(), /advice active|\d+ advised steps/);
   await b.waitForFunction(() => window.landingLab.hud().advised_steps > 5, null, { timeout: 10_000 });
   await shot(a, '10-live-advice');
+  // With a run linked and advice shown, the whole panel fits a 1366x768 screen; the HUD floats over the view.
+  const panel = await a.evaluate(() => { const p = document.getElementById('panel'); return { scroll: p.scrollHeight, client: p.clientHeight }; });
+  assert.ok(panel.scroll <= panel.client, `the live panel scrolls at 768 px: ${JSON.stringify(panel)}`);
+  assert.ok(await a.locator('#hud-dx').isVisible());
   await a.keyboard.up('ArrowUp');
   await b.mouse.up();
   // (The advised episode may already have ended and the next begun: its upload is what counts.)
