@@ -172,8 +172,9 @@ impl Learner {
         let s2 = tensor2(&b.s2, n, d, dev);
         let noise = tensor2(&b.target_noise, n, ACTION_DIM, dev);
         let a2 = (self.actor_target.forward(s2.clone()) + noise).clamp(-1.0, 1.0);
-        let q1t = self.critic1_target.forward(s2.clone(), a2.clone());
-        let q2t = self.critic2_target.forward(s2, a2);
+        let sa2 = Critic::join(s2, a2);
+        let q1t = self.critic1_target.forward_joined(sa2.clone());
+        let q2t = self.critic2_target.forward_joined(sa2);
         let r = tensor2(&b.r, n, 1, dev);
         let nd = tensor2(&b.not_done, n, 1, dev);
         let y = r + nd * q1t.min_pair(q2t).mul_scalar(td3.gamma);
@@ -184,8 +185,9 @@ impl Learner {
         let a = tensor2(&b.a, n, ACTION_DIM, tdev);
         let w = tensor2(&b.weights, n, 1, tdev);
         let y_ad = y.autodiff();
-        let q1 = self.critic1.forward(s.clone(), a.clone());
-        let q2 = self.critic2.forward(s.clone(), a.clone());
+        let sa = Critic::join(s.clone(), a.clone());
+        let q1 = self.critic1.forward_joined(sa.clone());
+        let q2 = self.critic2.forward_joined(sa);
         let e1 = q1.clone() - y_ad.clone();
         let e2 = q2 - y_ad;
         let loss = (w.clone() * e1.clone() * e1.clone()).mean() + (w * e2.clone() * e2).mean();
@@ -200,8 +202,10 @@ impl Learner {
 
         if self.updates_done % td3.policy_delay as u64 == 0 {
             // eq. 5: ascend Q1(s, pi(s)); MCTD3 adds the discriminator of eq. 13.
+            // The critic's own parameters get no gradient here (only the actor steps), so
+            // its weight gradients are never computed.
             let pi = self.actor.forward(s.clone());
-            let q = self.critic1.forward(s, pi.clone());
+            let q = self.critic1.clone().no_grad().forward(s, pi.clone());
             let mut actor_loss = q.clone().mean().neg();
             let weight = discriminator_weight;
             if self.cfg.algo.uses_mctd3() && weight > 0.0 {

@@ -98,7 +98,17 @@ impl Critic {
 
     /// `[batch, input_dim]`, `[batch, 3]` -> `[batch, 1]`.
     pub fn forward(&self, s: Tensor<2>, a: Tensor<2>) -> Tensor<2> {
-        let x = Tensor::cat(vec![s, a], 1);
+        self.forward_joined(Self::join(s, a))
+    }
+
+    /// The critic's input `[batch, input_dim + 3]`: state and action side by side (made once
+    /// when both critics see the same pair).
+    pub fn join(s: Tensor<2>, a: Tensor<2>) -> Tensor<2> {
+        Tensor::cat(vec![s, a], 1)
+    }
+
+    /// [`forward`](Self::forward) on an input made by [`join`](Self::join).
+    pub fn forward_joined(&self, x: Tensor<2>) -> Tensor<2> {
         let x = leaky_relu(self.fc1.forward(x), LEAKY_SLOPE);
         let x = leaky_relu(self.fc2.forward(x), LEAKY_SLOPE);
         self.out.forward(x)
