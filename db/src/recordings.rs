@@ -63,6 +63,15 @@ pub struct AdviceRow {
     pub created_at: String,
 }
 
+/// An accepted advised episode as the trainer needs it again after a restart.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StoredAdvice {
+    pub id: i64,
+    /// Episodes trained when the trainer took it in (none: not yet).
+    pub fed_before_episode: Option<u32>,
+    pub transitions_json: String,
+}
+
 type RecTuple = (String, Option<i64>, String, i64, String, Option<i64>, String, String, Option<String>, Option<i64>, Option<i64>, String);
 
 /// The insert of one recording, as a macro so that queries stay `&'static str` literals.
@@ -182,16 +191,68 @@ impl Db {
         .transpose()
     }
 
-    pub async fn insert_advice(&self, run_id: i64, recording_id: Option<&str>, advised_steps: u32, accepted: bool, reason: Option<&str>) -> DbResult<i64> {
-        let id = sqlx::query_scalar("INSERT INTO advice (run_id, recording_id, advised_steps, accepted, reason) VALUES (?, ?, ?, ?, ?) RETURNING id")
+    /// Stores a received advised episode; an accepted one carries its transitions (JSON) for
+    /// the trainer, which are kept so that a restart can feed them again.
+    pub async fn insert_advice(
+        &self,
+        run_id: i64,
+        recording_id: Option<&str>,
+        advised_steps: u32,
+        accepted: bool,
+        reason: Option<&str>,
+        transitions_json: Option<&str>,
+    ) -> DbResult<i64> {
+        let id = sqlx::query_scalar(
+            "INSERT INTO advice (run_id, recording_id, advised_steps, accepted, reason, transitions_json) VALUES (?, ?, ?, ?, ?, ?) RETURNING id",
+        )
+        .bind(run_id)
+        .bind(recording_id)
+        .bind(advised_steps as i64)
+        .bind(accepted as i64)
+        .bind(reason)
+        .bind(transitions_json)
+        .fetch_one(&self.pool)
+        .await?;
+        Ok(id)
+    }
+
+    /// Records that the trainer took in these advised episodes after `episodes_done` episodes.
+    pub async fn set_advice_fed(&self, ids: &[i64], episodes_done: u32) -> DbResult<()> {
+        let mut tx = self.pool.begin().await?;
+        for id in ids {
+            sqlx::query("UPDATE advice SET fed_before_episode = ? WHERE id = ?").bind(episodes_done as i64).bind(id).execute(&mut *tx).await?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// The accepted advised episodes of a run that a trainer resumed after `episodes_done`
+    /// episodes has not seen: those fed at or after that point, and those never fed (last),
+    /// each in the order it was fed or received.
+    pub async fn advice_to_feed(&self, run_id: i64, episodes_done: u32) -> DbResult<Vec<StoredAdvice>> {
+        let rows: Vec<(i64, Option<i64>, String)> = sqlx::query_as(
+            "SELECT id, fed_before_episode, transitions_json FROM advice \
+             WHERE run_id = ? AND accepted = 1 AND transitions_json IS NOT NULL \
+               AND (fed_before_episode IS NULL OR fed_before_episode >= ?) \
+             ORDER BY fed_before_episode IS NULL, fed_before_episode, id",
+        )
+        .bind(run_id)
+        .bind(episodes_done as i64)
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows
+            .into_iter()
+            .map(|(id, fed, transitions_json)| StoredAdvice { id, fed_before_episode: fed.map(|e| e as u32), transitions_json })
+            .collect())
+    }
+
+    /// Accepted advised episodes of a run that the trainer has not taken in yet.
+    pub async fn advice_pending(&self, run_id: i64) -> DbResult<u64> {
+        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM advice WHERE run_id = ? AND accepted = 1 AND transitions_json IS NOT NULL AND fed_before_episode IS NULL")
             .bind(run_id)
-            .bind(recording_id)
-            .bind(advised_steps as i64)
-            .bind(accepted as i64)
-            .bind(reason)
             .fetch_one(&self.pool)
             .await?;
-        Ok(id)
+        Ok(n as u64)
     }
 
     /// (accepted advised episodes, rejected ones) for a run.
@@ -205,3 +266,4 @@ impl Db {
         Ok((a as u64, r as u64))
     }
 }
+

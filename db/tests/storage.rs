@@ -133,9 +133,24 @@ async fn runs_episodes_checkpoints_round_trip() {
     .await
     .unwrap();
     assert_eq!(db.get_recording("abc123").await.unwrap().unwrap().seed, 3);
-    db.insert_advice(a.id, Some("abc123"), 12, true, None).await.unwrap();
-    db.insert_advice(a.id, None, 0, false, Some("hash mismatch")).await.unwrap();
-    assert_eq!(db.advice_counts(a.id).await.unwrap(), (1, 1));
+    let first = db.insert_advice(a.id, Some("abc123"), 12, true, None, Some("[1]")).await.unwrap();
+    db.insert_advice(a.id, None, 0, false, Some("hash mismatch"), None).await.unwrap();
+    let second = db.insert_advice(a.id, Some("abc123"), 4, true, None, Some("[2]")).await.unwrap();
+    let third = db.insert_advice(a.id, Some("abc123"), 5, true, None, Some("[3]")).await.unwrap();
+    assert_eq!(db.advice_counts(a.id).await.unwrap(), (3, 1));
+    assert_eq!(db.advice_pending(a.id).await.unwrap(), 3);
+    // Taken in by the trainer after 7 and 2 episodes; the third not yet.
+    db.set_advice_fed(&[first], 7).await.unwrap();
+    db.set_advice_fed(&[second], 2).await.unwrap();
+    assert_eq!(db.advice_pending(a.id).await.unwrap(), 1);
+    let feed = |from| {
+        let db = db.clone();
+        async move { db.advice_to_feed(a.id, from).await.unwrap().into_iter().map(|s| (s.id, s.fed_before_episode, s.transitions_json)).collect::<Vec<_>>() }
+    };
+    // A trainer resumed after 0 episodes takes all in again, in the order they were fed, the unfed one last;
+    // resumed after 5, only what was fed at or after 5.
+    assert_eq!(feed(0).await, vec![(second, Some(2), "[2]".into()), (first, Some(7), "[1]".into()), (third, None, "[3]".into())]);
+    assert_eq!(feed(5).await, vec![(first, Some(7), "[1]".into()), (third, None, "[3]".into())]);
 
     // Survives a reopen; delete cascades.
     db.close().await;

@@ -28,6 +28,17 @@ fn fly(cfg: &SimConfig, seed: u64, mut pick: impl FnMut(u32, &landing_sim::Obser
     (actions, advised, env.state_hash())
 }
 
+/// The body of an advised episode from a "user" who gives the PD lander's action as advice on
+/// every third step; otherwise half its horizontal command.
+fn advised_episode(cfg: &SimConfig, seed: u64, policy_checkpoint_id: i64) -> serde_json::Value {
+    let mut pd = PdLander::default();
+    let (actions, advised, hash) = fly(cfg, seed, |i, o| {
+        let a = pd.act(o);
+        if i % 3 == 0 { (a, true) } else { (Action::new(a.vx_mps * 0.5, a.vy_mps * 0.5, a.vz_mps), false) }
+    });
+    json!({"seed": seed, "policy_checkpoint_id": policy_checkpoint_id, "actions": actions, "advised": advised, "final_state_hash": hash})
+}
+
 #[test]
 fn recordings_replay_and_reject_tampering() {
     let dir = temp_dir("recordings");
@@ -71,17 +82,8 @@ fn web_advice_is_replayed_counted_and_fed_to_the_run() {
     assert_eq!(server.get(&format!("/api/checkpoints/{ck_id}")).status, 200, "the browser can fetch the policy");
     // The browser flies the run's own simulator, stored in full with the run.
     let cfg: SimConfig = serde_json::from_value(run["config"]["sim"].clone()).expect("a run stores its whole sim config");
-    // A "user" gives the PD lander's action as advice on every third step; otherwise a hover.
-    let advised_episode = |seed: u64| {
-        let mut pd = PdLander::default();
-        let (actions, advised, hash) = fly(&cfg, seed, |i, o| {
-            let a = pd.act(o);
-            if i % 3 == 0 { (a, true) } else { (Action::new(a.vx_mps * 0.5, a.vy_mps * 0.5, a.vz_mps), false) }
-        });
-        json!({"seed": seed, "policy_checkpoint_id": ck_id, "actions": actions, "advised": advised, "final_state_hash": hash})
-    };
     // Two users at once.
-    let (a, b) = (advised_episode(100), advised_episode(101));
+    let (a, b) = (advised_episode(&cfg, 100, ck_id), advised_episode(&cfg, 101, ck_id));
     let port = server.port;
     let t1 = std::thread::spawn({
         let a = a.to_string();
@@ -109,4 +111,43 @@ fn web_advice_is_replayed_counted_and_fed_to_the_run() {
     let r = server.post(&format!("/api/runs/{}/advice", closed["id"]), &a.to_string());
     assert_eq!(r.status, 409, "{}", r.body);
     server.post(&format!("/api/runs/{id}/cancel"), "");
+}
+
+/// Advice taken in after the last trainer state is not lost by a crash: the restarted job
+/// feeds it again where it was first taken in, so the episodes it recomputes are the ones
+/// already stored (which were trained with it).
+#[test]
+fn advice_survives_a_kill_nine_and_the_resumed_run_recomputes_the_same_episodes() {
+    let dir = temp_dir("advice-crash");
+    let db = dir.join("runs.db");
+    // No trainer state before the end, so the restart recomputes every episode; validation
+    // every 2 episodes stores the policy checkpoints that advice is flown with.
+    let args = ["--checkpoint-every", "1000"];
+    let server = Server::start(&db, &args);
+    let config = json!({"algo": "lcs", "scenario": "b", "episodes": 40, "seed": 5, "validation": {"every_episodes": 2, "trials_per_speed": 2}});
+    let run = server.post("/api/runs", &json!({"accepts_web_advice": true, "config": config}).to_string()).json();
+    let id = run["id"].as_i64().unwrap();
+    let ck = server.wait_for(&format!("/api/runs/{id}/checkpoints"), Duration::from_secs(120), |v| !v.as_array().unwrap().is_empty());
+    let cfg: SimConfig = serde_json::from_value(run["config"]["sim"].clone()).unwrap();
+    let r = server.post(&format!("/api/runs/{id}/advice"), &advised_episode(&cfg, 200, ck[0]["id"].as_i64().unwrap()).to_string());
+    assert_eq!(r.status, 202, "{}", r.body);
+    server.wait_for(&format!("/api/runs/{id}/advice"), Duration::from_secs(60), |v| v["pending_episodes"] == 0);
+    let fed_at = server.json(&format!("/api/runs/{id}"))["episodes_done"].as_u64().unwrap();
+    // Two more episodes trained with the advice in the buffer, then a crash.
+    let before = server.wait_for(&format!("/api/runs/{id}/episodes"), Duration::from_secs(120), |v| v.as_array().unwrap().len() as u64 >= fed_at + 2);
+    assert!(server.json(&format!("/api/runs/{id}"))["episodes_done"].as_u64().unwrap() < 40, "the run finished before the crash");
+    server.kill9();
+
+    let server = Server::start(&db, &args);
+    let done = server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(300), |v| v["status"] != "running" && v["status"] != "queued");
+    assert_eq!(done["status"], "completed", "{done}");
+    let after = server.json(&format!("/api/runs/{id}/episodes"));
+    let after: Vec<&serde_json::Value> = after.as_array().unwrap().iter().collect();
+    assert_eq!(after.len(), 40);
+    for e in before.as_array().unwrap() {
+        let i = e["episode_idx"].as_u64().unwrap() as usize;
+        assert_eq!(after[i]["metrics"], e["metrics"], "episode {i} (advice taken in before episode {fed_at}) changed after the restart");
+    }
+    let counts = server.json(&format!("/api/runs/{id}/advice"));
+    assert_eq!((counts["accepted_episodes"].as_u64(), counts["pending_episodes"].as_u64()), (Some(1), Some(0)), "{counts}");
 }

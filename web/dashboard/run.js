@@ -91,7 +91,7 @@ export async function mount(root, { id }) {
         h('span', { class: 'progress inline' }, h('div', { class: `progress-bar status-${run.status}`, style: `width: ${(100 * frac).toFixed(1)}%` })),
         h('span', { id: 'run-advice' }, h('b', {}, 'web advice '), run.accepts_web_advice ? 'yes' : 'no',
           advice && (advice.accepted_episodes || advice.rejected_episodes)
-            ? ` · ${advice.accepted_episodes} advised episode${advice.accepted_episodes === 1 ? '' : 's'} received${advice.rejected_episodes ? `, ${advice.rejected_episodes} rejected` : ''}`
+            ? ` · ${advice.accepted_episodes} advised episode${advice.accepted_episodes === 1 ? '' : 's'} received${advice.pending_episodes ? ` (${advice.pending_episodes} not yet trained on)` : ''}${advice.rejected_episodes ? `, ${advice.rejected_episodes} rejected` : ''}`
             : ''),
         run.tags.length ? h('span', {}, run.tags.map((t) => h('span', { class: 'tag' }, t))) : null,
         h('span', { class: 'muted' }, `created ${formatTime(run.created_at)}`),

@@ -188,7 +188,7 @@ pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i
     let replayed = match replay_checked(sim.clone(), req.seed, req.actions.clone(), req.final_state_hash.clone()).await {
         Ok(r) => r,
         Err(e) => {
-            s.db.insert_advice(run_id, None, 0, false, Some(&e.to_string())).await?;
+            s.db.insert_advice(run_id, None, 0, false, Some(&e.to_string()), None).await?;
             return Err(e);
         }
     };
@@ -218,9 +218,10 @@ pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i
         evaluation_id: None,
     })
     .await?;
-    s.db.insert_advice(run_id, Some(&recording_id), advised_steps, true, None).await?;
+    let transitions_json = serde_json::to_string(&ts).map_err(|e| ApiError::Internal(e.into()))?;
+    let advice_id = s.db.insert_advice(run_id, Some(&recording_id), advised_steps, true, None, Some(&transitions_json)).await?;
     let n = ts.len();
-    s.jobs.push_advice(run_id, ts);
+    s.jobs.push_advice(run_id, advice_id, ts);
     let (accepted_episodes, _) = s.db.advice_counts(run_id).await?;
     Ok((StatusCode::ACCEPTED, Json(AdviceAccepted { recording_id, advised_steps, transitions: n, accepted_episodes })))
 }
@@ -229,6 +230,8 @@ pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i
 pub struct AdviceCounts {
     pub accepted_episodes: u64,
     pub rejected_episodes: u64,
+    /// Accepted episodes the trainer has not taken in yet (it does before its next episode).
+    pub pending_episodes: u64,
 }
 
 #[utoipa::path(get, path = "/api/runs/{id}/advice", params(("id" = i64, Path)), tag = "recordings",
@@ -236,5 +239,6 @@ pub struct AdviceCounts {
 pub async fn advice_counts(State(s): State<AppState>, ApiPath(run_id): ApiPath<i64>) -> ApiResult<Json<AdviceCounts>> {
     find_run(&s, run_id).await?;
     let (accepted_episodes, rejected_episodes) = s.db.advice_counts(run_id).await?;
-    Ok(Json(AdviceCounts { accepted_episodes, rejected_episodes }))
+    let pending_episodes = s.db.advice_pending(run_id).await?;
+    Ok(Json(AdviceCounts { accepted_episodes, rejected_episodes, pending_episodes }))
 }

@@ -7,7 +7,10 @@
 //! committed; only then is it published. Trainer states are checkpointed every
 //! `checkpoint_every` episodes; a restart resumes from the last one and
 //! recomputes the episodes after it, which training's determinism makes
-//! identical to the stored ones.
+//! identical to the stored ones: web advice is stored with the number of
+//! episodes after which the trainer took it in, and a resumed trainer takes it
+//! in again at the same point (advice it never took in comes after the
+//! recomputed episodes).
 
 mod evaluate;
 mod train;
@@ -48,14 +51,21 @@ impl RunEvent {
 #[derive(Clone)]
 pub struct Jobs(Arc<Inner>);
 
+/// An accepted advised episode waiting for the trainer.
+struct QueuedAdvice {
+    /// Its row in the `advice` table.
+    id: i64,
+    transitions: Vec<landing_learn::Transition>,
+}
+
 struct Inner {
     db: Db,
     permits: Arc<Semaphore>,
     /// Cancel flags of queued and running training jobs.
     active: Mutex<HashMap<i64, Arc<AtomicBool>>>,
     channels: Mutex<HashMap<i64, broadcast::Sender<RunEvent>>>,
-    /// Advised transitions from web users, fed to the run before its next episode.
-    advice: Mutex<HashMap<i64, Vec<landing_learn::Transition>>>,
+    /// Advised episodes from web users (advice id, transitions), fed to the run before its next episode.
+    advice: Mutex<HashMap<i64, Vec<QueuedAdvice>>>,
     checkpoint_every: u32,
 }
 
@@ -100,13 +110,13 @@ impl Jobs {
         }
     }
 
-    /// Queues advised transitions for a run's next episode.
-    pub fn push_advice(&self, run_id: i64, transitions: Vec<landing_learn::Transition>) {
+    /// Queues an advised episode (stored as advice `advice_id`) for a run's next episode.
+    pub fn push_advice(&self, run_id: i64, advice_id: i64, transitions: Vec<landing_learn::Transition>) {
         let mut advice = self.0.advice.lock().unwrap_or_else(|p| p.into_inner());
-        advice.entry(run_id).or_default().extend(transitions);
+        advice.entry(run_id).or_default().push(QueuedAdvice { id: advice_id, transitions });
     }
 
-    fn take_advice(&self, run_id: i64) -> Vec<landing_learn::Transition> {
+    fn take_advice(&self, run_id: i64) -> Vec<QueuedAdvice> {
         self.0.advice.lock().unwrap_or_else(|p| p.into_inner()).remove(&run_id).unwrap_or_default()
     }
 

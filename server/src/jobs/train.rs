@@ -1,15 +1,61 @@
 //! Training jobs: the learning library's loop on a blocking thread, each
 //! episode committed before it is published.
 
+use std::collections::{BTreeMap, HashSet};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::Context;
-use landing_db::{CheckpointKind, NewRecording, RunStatus, ValidationFigures};
+use landing_db::{CheckpointKind, NewRecording, RunStatus, StoredAdvice, ValidationFigures};
 use landing_learn::{TrainConfig, Trainer};
 
-use super::{Jobs, RunEvent};
+use super::{Jobs, QueuedAdvice, RunEvent};
 use crate::ids::new_recording_id;
+
+/// Which advised episodes a training job takes in before each episode. Live advice is
+/// taken in sorted by its id, so that a resumed job, which takes stored advice in again
+/// in id order before the episode where it was first taken in, recomputes the same
+/// episodes; advice that was never taken in waits until the stored episodes are
+/// recomputed, as does advice that arrives meanwhile.
+struct AdviceFeed {
+    /// Stored advice by the episodes trained when it was taken in.
+    again: BTreeMap<u32, Vec<QueuedAdvice>>,
+    /// Stored advice never taken in.
+    unfed: Vec<QueuedAdvice>,
+    /// Episodes already stored: recomputed before anything new is taken in.
+    stored_episodes: u32,
+    /// Advice ids loaded or taken in by this job, so none is taken in twice.
+    seen: HashSet<i64>,
+}
+
+impl AdviceFeed {
+    fn load(stored: Vec<StoredAdvice>, stored_episodes: u32) -> anyhow::Result<Self> {
+        let mut feed = AdviceFeed { again: BTreeMap::new(), unfed: Vec::new(), stored_episodes, seen: HashSet::new() };
+        for a in stored {
+            let transitions = serde_json::from_str(&a.transitions_json).with_context(|| format!("stored advice {} cannot be read", a.id))?;
+            feed.seen.insert(a.id);
+            let q = QueuedAdvice { id: a.id, transitions };
+            match a.fed_before_episode {
+                Some(e) => feed.again.entry(e).or_default().push(q),
+                None => feed.unfed.push(q),
+            }
+        }
+        Ok(feed)
+    }
+
+    /// The advice to take in after `done` episodes; `live` drains the job's queue.
+    fn next(&mut self, done: u32, live: impl FnOnce() -> Vec<QueuedAdvice>) -> Vec<QueuedAdvice> {
+        let mut feed = self.again.remove(&done).unwrap_or_default();
+        if done >= self.stored_episodes {
+            feed.append(&mut self.unfed);
+            let seen = &mut self.seen;
+            let mut fresh: Vec<QueuedAdvice> = live().into_iter().filter(|a| seen.insert(a.id)).collect();
+            fresh.sort_by_key(|a| a.id);
+            feed.append(&mut fresh);
+        }
+        feed
+    }
+}
 
 enum Ended {
     Completed,
@@ -73,9 +119,10 @@ impl Jobs {
             },
             None => Trainer::new(cfg, advisor).context("cannot start training")?,
         };
-        if rt.block_on(db.get_run(run_id))?.is_none() {
+        let Some(run) = rt.block_on(db.get_run(run_id))? else {
             return Ok(Ended::Deleted);
-        }
+        };
+        let mut advice = AdviceFeed::load(rt.block_on(db.advice_to_feed(run_id, trainer.episodes_done() as u32))?, run.episodes_done)?;
         rt.block_on(db.set_run_status(run_id, RunStatus::Running, None))?;
         self.publish(run_id, RunEvent::Status { status: RunStatus::Running, error: None });
         let every = self.0.checkpoint_every as usize;
@@ -87,10 +134,14 @@ impl Jobs {
             if cancel.load(Ordering::SeqCst) {
                 return Ok(Ended::Cancelled);
             }
-            let advice = self.take_advice(run_id);
-            if !advice.is_empty() {
-                let coached = trainer.ingest_advised_transitions(&advice);
-                tracing::info!("run {run_id}: ingested {} advised transitions ({coached} coached)", advice.len());
+            let done = trainer.episodes_done() as u32;
+            let feed = advice.next(done, || self.take_advice(run_id));
+            if !feed.is_empty() {
+                let ids: Vec<i64> = feed.iter().map(|a| a.id).collect();
+                let transitions: Vec<landing_learn::Transition> = feed.into_iter().flat_map(|a| a.transitions).collect();
+                let coached = trainer.ingest_advised_transitions(&transitions);
+                rt.block_on(db.set_advice_fed(&ids, done))?;
+                tracing::info!("run {run_id}: ingested {} advised episodes, {} transitions ({coached} coached)", ids.len(), transitions.len());
             }
             let m = trainer.run_episode();
             // Stored as the CLI writes metrics.jsonl (f32 in shortest form).
