@@ -202,3 +202,38 @@ impl Jobs {
         Ok(Ended::Completed)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stored(id: i64, fed: Option<u32>) -> StoredAdvice {
+        StoredAdvice { id, fed_before_episode: fed, transitions_json: "[]".into() }
+    }
+    fn queued(id: i64) -> QueuedAdvice {
+        QueuedAdvice { id, transitions: vec![] }
+    }
+    fn ids(v: Vec<QueuedAdvice>) -> Vec<i64> {
+        v.into_iter().map(|a| a.id).collect()
+    }
+
+    #[test]
+    fn stored_advice_comes_back_where_it_was_fed_and_new_advice_waits_for_the_recomputed_episodes() {
+        // Resumed after 2 episodes with 5 stored: advice 3 was fed after 2 episodes, 4 after 4, 7 never.
+        let mut feed = AdviceFeed::load(vec![stored(3, Some(2)), stored(4, Some(4)), stored(7, None)], 5).unwrap();
+        let live_never = || -> Vec<QueuedAdvice> { panic!("the live queue is not drained while recomputing") };
+        assert_eq!(ids(feed.next(2, live_never)), vec![3]);
+        assert_eq!(ids(feed.next(3, live_never)), Vec::<i64>::new());
+        assert_eq!(ids(feed.next(4, live_never)), vec![4]);
+        // Recomputed: the never-fed one, then live advice by id, without what was loaded already.
+        assert_eq!(ids(feed.next(5, || vec![queued(9), queued(7), queued(8)])), vec![7, 8, 9]);
+        assert_eq!(ids(feed.next(6, || vec![queued(9), queued(10)])), vec![10]);
+    }
+
+    #[test]
+    fn unreadable_stored_advice_is_an_error() {
+        let bad = StoredAdvice { id: 1, fed_before_episode: None, transitions_json: "{".into() };
+        let e = AdviceFeed::load(vec![bad], 0).err().expect("an error");
+        assert!(format!("{e:#}").contains("stored advice 1"), "{e:#}");
+    }
+}
