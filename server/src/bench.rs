@@ -12,7 +12,7 @@ use crate::cli::{BenchArgs, BenchWhat};
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     match args.what {
         BenchWhat::Sim { steps } => bench_sim(steps.max(1000)),
-        BenchWhat::Learn { updates, episodes } => crate::bench_learn::run(updates.max(10), episodes),
+        BenchWhat::Learn { updates, episodes, batch_sizes } => crate::bench_learn::run(updates.max(10), episodes, &batch_sizes),
         BenchWhat::Api { rate, seconds, web_dir } => crate::bench_api::run(rate, seconds, &web_dir),
     }
 }

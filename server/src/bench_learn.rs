@@ -34,15 +34,23 @@ fn updates_per_s(batch: usize, updates: u32) -> anyhow::Result<f64> {
     Ok(updates as f64 / start.elapsed().as_secs_f64())
 }
 
-pub fn run(updates: u32, episodes: usize) -> anyhow::Result<()> {
+/// The JAX TD3 reference of `shared/bench` (fused2 mode, one core of this machine), updates/s.
+const JAX_FUSED2_UPDATES_PER_S: [(usize, f64); 3] = [(16, 1790.0), (32, 1340.0), (256, 460.0)];
+
+pub fn run(updates: u32, episodes: usize, batch_sizes: &[u32]) -> anyhow::Result<()> {
     if cfg!(debug_assertions) {
         eprintln!("warning: debug build; run `cargo run --release -p landing-lab -- bench learn` for real figures");
     }
     println!("landing-lab bench learn: TD3 updates (critics 9-200-150-1 x2, actor 6-150-75-3 every 2nd update, Adam, soft targets), one thread, burn flex");
-    let reference = [(16, 1790.0), (32, 1340.0), (256, 460.0)];
-    for (batch, jax) in reference {
+    for &batch in batch_sizes {
+        let batch = batch as usize;
         let r = updates_per_s(batch, updates)?;
-        println!("  batch {batch:>3}: {r:>7.0} updates/s  (JAX fused2 reference {jax:.0}; aim {:.0}; ratio {:.2})", 1.5 * jax, r / jax);
+        match JAX_FUSED2_UPDATES_PER_S.iter().find(|(b, _)| *b == batch) {
+            Some((_, jax)) => {
+                println!("  batch {batch:>3}: {r:>7.0} updates/s  (JAX fused2 reference {jax:.0}; aim {:.0}; ratio {:.2})", 1.5 * jax, r / jax)
+            }
+            None => println!("  batch {batch:>3}: {r:>7.0} updates/s  (no JAX reference at this batch)"),
+        }
     }
     if episodes > 0 {
         let cfg = TrainConfig { algo: Algo::Lcs, scenario: Scenario::B, episodes, seed: 0, ..TrainConfig::default() };

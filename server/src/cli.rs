@@ -126,6 +126,9 @@ pub enum BenchWhat {
         /// Episodes of the timed `lcs` run on scenario B (0 skips it).
         #[arg(long, default_value_t = 400)]
         episodes: usize,
+        /// Batch sizes to time (each beside its JAX reference where there is one).
+        #[arg(long, value_delimiter = ',', default_values_t = [16, 32, 256], value_parser = clap::value_parser!(u32).range(1..=4096))]
+        batch_sizes: Vec<u32>,
     },
 }
 
