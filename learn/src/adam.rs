@@ -55,14 +55,26 @@ pub trait FusedAdamOps: burn::backend::Backend {
     fn lerp(target: FloatTensor<Self>, online: FloatTensor<Self>, tau: f64) -> FloatTensor<Self>;
 }
 
+/// `t` itself if its buffer holds exactly its elements in order, else a contiguous copy.
+fn owned_contiguous(t: FloatTensor<Flex>) -> FloatTensor<Flex> {
+    let whole = t.is_contiguous() && t.layout().start_offset() == 0 && t.bytes().len() == t.layout().num_elements() * t.dtype().size();
+    if whole {
+        t
+    } else {
+        t.to_contiguous()
+    }
+}
+
 impl FusedAdamOps for Flex {
     fn adam_step(t: AdamTensors<Self>, k: AdamScalars) -> AdamUpdated<Self> {
         assert_eq!(t.param.dtype(), DType::F32, "FusedAdam handles f32 parameters");
         let grad = t.grad.to_contiguous();
         let g = grad.as_slice::<f32>().expect("contiguous f32 gradient");
-        // `to_contiguous` gives a tensor whose buffer is exactly its elements (a view is
-        // copied); `storage_mut` writes in place, copying the buffer first only if shared.
-        let (mut p, mut m, mut v) = (t.param.to_contiguous(), t.moment_1.to_contiguous(), t.moment_2.to_contiguous());
+        // Each tensor moves in as it is when its buffer is exactly its elements (else a
+        // contiguous copy); `storage_mut` then writes in place, copying first only if the
+        // buffer is shared. (flex's `to_contiguous` takes `&self` and hands back a second
+        // handle to the same buffer, which made every step copy every parameter.)
+        let (mut p, mut m, mut v) = (owned_contiguous(t.param), owned_contiguous(t.moment_1), owned_contiguous(t.moment_2));
         let (ps, ms, vs) = (p.storage_mut::<f32>(), m.storage_mut::<f32>(), v.storage_mut::<f32>());
         assert!(ps.len() == g.len() && ms.len() == g.len() && vs.len() == g.len(), "Adam tensors of one shape");
         let (f1, f2) = (1.0 - k.beta_1, 1.0 - k.beta_2);

@@ -196,8 +196,12 @@ impl Learner {
         let g2 = GradientsParams::from_module(&mut grads, &self.critic2);
         let td = to_vec(e1.inner().neg()); // delta = y - Q1(s, a)
         let critic_loss = loss.inner().into_scalar::<f32>();
-        self.critic1 = self.critic1_optim.step(td3.critic1_lr, self.critic1.clone(), g1);
-        self.critic2 = self.critic2_optim.step(td3.critic2_lr, self.critic2.clone(), g2);
+        // Each network moves into its optimizer step (a clone of its target holds the field
+        // meanwhile), so that Adam owns the parameter buffers and writes them in place.
+        let critic1 = std::mem::replace(&mut self.critic1, self.critic1_target.clone());
+        self.critic1 = self.critic1_optim.step(td3.critic1_lr, critic1, g1);
+        let critic2 = std::mem::replace(&mut self.critic2, self.critic2_target.clone());
+        self.critic2 = self.critic2_optim.step(td3.critic2_lr, critic2, g2);
         self.updates_done += 1;
 
         if self.updates_done % td3.policy_delay as u64 == 0 {
@@ -218,7 +222,9 @@ impl Learner {
             }
             let grads = actor_loss.backward();
             let ga = GradientsParams::from_grads(grads, &self.actor);
-            self.actor = self.actor_optim.step(td3.actor_lr, self.actor.clone(), ga);
+            let actor = std::mem::replace(&mut self.actor, self.actor_target.clone());
+            self.actor_infer = self.actor_target.clone(); // it shared the actor's buffers
+            self.actor = self.actor_optim.step(td3.actor_lr, actor, ga);
             self.soft_update_targets();
         }
         UpdateStats { td_errors: td, critic_loss }
@@ -226,9 +232,13 @@ impl Learner {
 
     fn soft_update_targets(&mut self) {
         let tau = self.cfg.td3.tau;
-        self.critic1_target = self.critic1_target.clone().soft_update(&self.critic1, tau);
-        self.critic2_target = self.critic2_target.clone().soft_update(&self.critic2, tau);
-        self.actor_target = self.actor_target.clone().soft_update(&self.actor, tau);
+        // As in `update`: each target moves into its soft update, which then writes it in place.
+        let t = std::mem::replace(&mut self.critic1_target, self.critic1.valid());
+        self.critic1_target = t.soft_update(&self.critic1, tau);
+        let t = std::mem::replace(&mut self.critic2_target, self.critic2.valid());
+        self.critic2_target = t.soft_update(&self.critic2, tau);
+        let t = std::mem::replace(&mut self.actor_target, self.actor.valid());
+        self.actor_target = t.soft_update(&self.actor, tau);
         self.actor_infer = self.actor.valid();
     }
 
