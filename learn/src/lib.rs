@@ -43,6 +43,7 @@ pub mod advisor;
 pub mod agent;
 pub mod config;
 pub mod leaky;
+pub mod linear;
 pub mod nets;
 pub mod policy;
 pub mod replay;

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::adam::lerp;
 use crate::config::ObservationMode;
 use crate::leaky::leaky_relu;
+use crate::linear::linear;
 
 /// Negative slope of the Leaky ReLU of Table I (its usual value; the paper gives none).
 pub const LEAKY_SLOPE: f64 = 0.01;
@@ -74,9 +75,9 @@ impl Actor {
 
     /// `[batch, input_dim]` -> `[batch, 3]` in [-1, 1].
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        let x = leaky_relu(self.fc1.forward(x), LEAKY_SLOPE);
-        let x = leaky_relu(self.fc2.forward(x), LEAKY_SLOPE);
-        tanh(self.out.forward(x))
+        let x = leaky_relu(linear(&self.fc1, x), LEAKY_SLOPE);
+        let x = leaky_relu(linear(&self.fc2, x), LEAKY_SLOPE);
+        tanh(linear(&self.out, x))
     }
 
     /// Shapes of the parameters, for error messages.
@@ -109,9 +110,9 @@ impl Critic {
 
     /// [`forward`](Self::forward) on an input made by [`join`](Self::join).
     pub fn forward_joined(&self, x: Tensor<2>) -> Tensor<2> {
-        let x = leaky_relu(self.fc1.forward(x), LEAKY_SLOPE);
-        let x = leaky_relu(self.fc2.forward(x), LEAKY_SLOPE);
-        self.out.forward(x)
+        let x = leaky_relu(linear(&self.fc1, x), LEAKY_SLOPE);
+        let x = leaky_relu(linear(&self.fc2, x), LEAKY_SLOPE);
+        linear(&self.out, x)
     }
 }
 

@@ -1,0 +1,194 @@
+//! A dense layer, x W + b, whose matrix products write straight into their output.
+//!
+//! burn-flex's matmul allocates every output zeroed, as a byte vector that its buffer type
+//! then copies once more to reach its 64-byte alignment; with Table I's layers at batch 256
+//! that zeroing and copying cost about as much as a sixth of a TD3 update (`perf`, session 5).
+//! This backend extension computes the same products with the same `gemm` call flex makes
+//! (same shapes, strides and parameters, one thread), into an `f32` vector that `gemm`
+//! fills without reading it, and adds the bias in the same pass order as flex's broadcast
+//! add. Its backward pass is burn-autodiff's own linear backward: dx = g W^T and
+//! dW = x^T g with the same transposed views, db = flex's `sum_dim` over the rows. Values
+//! and gradients equal burn's `Linear` bit for bit (tested below).
+
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::autodiff::Autodiff;
+use burn::backend::ops::FloatTensorOps;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{backend_extension, Dispatch, Flex};
+use burn::nn::Linear;
+use burn::tensor::{Bytes, DType, Shape, Tensor};
+use burn_flex::{FlexTensor, Layout};
+
+/// x W + b for a 2-D x.
+#[backend_extension(Flex, Autodiff)]
+pub trait FusedLinear: burn::backend::Backend {
+    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>) -> FloatTensor<Self>;
+}
+
+fn dims2(t: &FlexTensor) -> [usize; 2] {
+    let s = t.layout().shape();
+    assert_eq!(s.num_dims(), 2, "a dense layer takes 2-D tensors");
+    [s[0], s[1]]
+}
+
+/// `lhs [m, k] x rhs [k, n]`, both f32, any strides: flex's `matmul_2d_strided` without
+/// its zeroed, re-aligned output buffer.
+fn matmul(lhs: &FlexTensor, rhs: &FlexTensor) -> FlexTensor {
+    assert!(lhs.dtype() == DType::F32 && rhs.dtype() == DType::F32, "f32 dense layers");
+    let ([m, k], [k_rhs, n]) = (dims2(lhs), dims2(rhs));
+    assert_eq!(k, k_rhs, "matmul: inner dimensions must match");
+    let (ls, rs) = (lhs.layout().strides(), rhs.layout().strides());
+    let (l, r) = (lhs.storage::<f32>(), rhs.storage::<f32>());
+    let (lo, ro) = (lhs.layout().start_offset(), rhs.layout().start_offset());
+    let mut out: Vec<f32> = Vec::with_capacity(m * n);
+    // SAFETY: the pointers and strides describe the operands' views inside their buffers
+    // (as flex passes them); `dst` is an m x n row-major block of `out`'s capacity. With
+    // `read_dst` false, gemm writes every element of `dst` before it reads any (it zeroes
+    // `dst` itself when k = 0), so the vector is fully initialised when its length is set.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            out.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            l.as_ptr().add(lo),
+            ls[1],
+            ls[0],
+            r.as_ptr().add(ro),
+            rs[1],
+            rs[0],
+            0.0f32,
+            1.0f32,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+        out.set_len(m * n);
+    }
+    FlexTensor::new(Bytes::from_elems(out), Layout::contiguous(Shape::new([m, n])), DType::F32)
+}
+
+impl FusedLinear for Flex {
+    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>) -> FloatTensor<Self> {
+        let mut out = matmul(&x, &weight);
+        let n = dims2(&out)[1];
+        let bias = bias.to_contiguous();
+        let b = &bias.storage::<f32>()[bias.layout().start_offset()..][..n];
+        // flex's broadcast add computes `out + bias` element by element; so does this.
+        for row in out.storage_mut::<f32>().chunks_exact_mut(n) {
+            for (o, b) in row.iter_mut().zip(b) {
+                *o += *b;
+            }
+        }
+        out
+    }
+}
+
+#[derive(Debug)]
+struct LinearBackward;
+
+impl Backward<Flex, 3> for LinearBackward {
+    /// The forward's x and W.
+    type State = (FloatTensor<Flex>, FloatTensor<Flex>);
+
+    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let grad = grads.consume::<Flex>(&ops.node);
+        let (x, weight) = ops.state;
+        let [node_x, node_weight, node_bias] = ops.parents;
+        if let Some(node) = node_x {
+            grads.register::<Flex>(node.id, matmul(&grad, &Flex::float_swap_dims(weight, 0, 1)));
+        }
+        if let Some(node) = node_weight {
+            grads.register::<Flex>(node.id, matmul(&Flex::float_swap_dims(x, 0, 1), &grad));
+        }
+        if let Some(node) = node_bias {
+            let d_output = dims2(&grad)[1];
+            let db = Flex::float_reshape(Flex::float_sum_dim(grad, 0), Shape::new([d_output]));
+            grads.register::<Flex>(node.id, db);
+        }
+    }
+}
+
+impl<C: CheckpointStrategy> FusedLinear for Autodiff<Flex, C> {
+    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>) -> FloatTensor<Self> {
+        match LinearBackward.prepare::<C>([x.node(), weight.node(), bias.node()]).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let out = Flex::fused_linear(x.primitive().clone(), weight.primitive().clone(), bias.into_primitive());
+                prep.finish((x.into_primitive(), weight.into_primitive()), out)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_linear(x.into_primitive(), weight.into_primitive(), bias.into_primitive())),
+        }
+    }
+}
+
+/// `layer.forward(x)` for a 2-D x on any of our devices (flex, with or without autodiff).
+pub fn linear(layer: &Linear, x: Tensor<2>) -> Tensor<2> {
+    match &layer.bias {
+        Some(bias) => Tensor::from_dispatch(<Dispatch as FusedLinear>::fused_linear(
+            x.into_dispatch(),
+            layer.weight.val().into_dispatch(),
+            bias.val().into_dispatch(),
+        )),
+        None => layer.forward(x),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::module::Param;
+    use burn::nn::Linear;
+    use burn::tensor::{Device, Tensor, TensorData};
+
+    fn values(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().try_to_vec::<f32>().unwrap()
+    }
+
+    fn layer(d_in: usize, d_out: usize, device: &Device) -> Linear {
+        let w: Vec<f32> = (0..d_in * d_out).map(|i| ((i * 7919 % 211) as f32 - 105.0) / 97.0).collect();
+        let b: Vec<f32> = (0..d_out).map(|i| ((i * 31 % 17) as f32 - 8.0) / 13.0).collect();
+        Linear {
+            weight: Param::from_tensor(Tensor::from_data(TensorData::new(w, [d_in, d_out]), device)),
+            bias: Some(Param::from_tensor(Tensor::<1>::from_data(TensorData::new(b, [d_out]), device))),
+        }
+    }
+
+    /// Values and all three gradients equal burn's `Linear` bit for bit, also for a
+    /// transposed (strided) input and for shapes gemm splits into several blocks.
+    #[test]
+    fn matches_burns_linear_values_and_gradients() {
+        for (rows, d_in, d_out) in [(1, 6, 150), (16, 9, 200), (64, 200, 150), (257, 150, 1), (3, 75, 3)] {
+            let x: Vec<f32> = (0..rows * d_in).map(|i| ((i * 104729 % 401) as f32 - 200.0) / 113.0).collect();
+            let plain = Device::flex();
+            let l = layer(d_in, d_out, &plain);
+            let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, d_in]), &plain);
+            assert_eq!(values(super::linear(&l, xt.clone())), values(l.forward(xt.clone())), "forward {rows}x{d_in}x{d_out}");
+            // A transposed view as input.
+            let xv = Tensor::<2>::from_data(TensorData::new(x.clone(), [d_in, rows]), &plain).transpose();
+            assert_eq!(values(super::linear(&l, xv.clone())), values(l.forward(xv)), "strided forward {rows}x{d_in}x{d_out}");
+
+            let dev = Device::flex().autodiff();
+            let grads_of = |fused: bool| {
+                let l = layer(d_in, d_out, &dev);
+                let x = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, d_in]), &dev).require_grad();
+                let y = if fused { super::linear(&l, x.clone()) } else { l.forward(x.clone()) };
+                let k: Vec<f32> = (0..rows * d_out).map(|i| ((i * 13 % 29) as f32 - 14.0) / 7.0).collect();
+                let loss = (y.clone() * Tensor::<2>::from_data(TensorData::new(k, [rows, d_out]), &dev)).sum();
+                let g = loss.backward();
+                (
+                    values(y.inner()),
+                    values(x.grad(&g).unwrap()),
+                    values(l.weight.val().grad(&g).unwrap()),
+                    l.bias.as_ref().unwrap().val().grad(&g).unwrap().into_data().try_to_vec::<f32>().unwrap(),
+                )
+            };
+            assert_eq!(grads_of(true), grads_of(false), "gradients {rows}x{d_in}x{d_out}");
+        }
+    }
+}
