@@ -266,4 +266,3 @@ impl Db {
         Ok((a as u64, r as u64))
     }
 }
-
