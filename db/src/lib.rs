@@ -18,7 +18,7 @@ use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePo
 
 pub use checkpoints::{CheckpointKind, CheckpointMeta, ValidationFigures};
 pub use evaluations::EvaluationRow;
-pub use recordings::{AdviceRow, NewRecording, RecordingRow, RecordingSummary, StoredAdvice};
+pub use recordings::{NewRecording, RecordingRow, RecordingSummary, StoredAdvice};
 pub use runs::{EpisodeRow, NewRun, RunFilter, RunRow, RunStatus};
 
 #[derive(Debug, thiserror::Error)]

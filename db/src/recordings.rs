@@ -51,18 +51,6 @@ pub struct RecordingSummary {
     pub steps: u32,
 }
 
-#[derive(Clone, Debug, Serialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-pub struct AdviceRow {
-    pub id: i64,
-    pub run_id: i64,
-    pub recording_id: Option<String>,
-    pub advised_steps: u32,
-    pub accepted: bool,
-    pub reason: Option<String>,
-    pub created_at: String,
-}
-
 /// An accepted advised episode as the trainer needs it again after a restart.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StoredAdvice {
