@@ -222,9 +222,8 @@ impl Learner {
             }
             let grads = actor_loss.backward();
             let ga = GradientsParams::from_grads(grads, &self.actor);
-            let actor = std::mem::replace(&mut self.actor, self.actor_target.clone());
-            self.actor_infer = self.actor_target.clone(); // it shared the actor's buffers
-            self.actor = self.actor_optim.step(td3.actor_lr, actor, ga);
+            let actor = self.take_actor();
+            self.actor = self.actor_optim.step(self.cfg.td3.actor_lr, actor, ga);
             self.soft_update_targets();
         }
         UpdateStats { td_errors: td, critic_loss }
@@ -237,9 +236,23 @@ impl Learner {
         self.critic1_target = t.soft_update(&self.critic1, tau);
         let t = std::mem::replace(&mut self.critic2_target, self.critic2.valid());
         self.critic2_target = t.soft_update(&self.critic2, tau);
-        let t = std::mem::replace(&mut self.actor_target, self.actor.valid());
-        self.actor_target = t.soft_update(&self.actor, tau);
+        self.soft_update_actor_target();
+    }
+
+    /// The actor, moved out of its field for an optimizer step: a clone of the target holds
+    /// the field meanwhile, and the inference copy, which shared the actor's buffers, lets
+    /// go of them, so that Adam owns them and writes them in place.
+    fn take_actor(&mut self) -> Actor {
+        self.actor_infer = self.actor_target.clone();
+        std::mem::replace(&mut self.actor, self.actor_target.clone())
+    }
+
+    /// eq. 6 for the actor after its step; the inference copy follows the new actor first,
+    /// so that it no longer shares the target's buffers and the target is written in place.
+    fn soft_update_actor_target(&mut self) {
         self.actor_infer = self.actor.valid();
+        let t = std::mem::replace(&mut self.actor_target, self.actor.valid());
+        self.actor_target = t.soft_update(&self.actor, self.cfg.td3.tau);
     }
 
     /// ACOACH (eq. 14): one supervised actor step towards the advised action at
@@ -254,9 +267,9 @@ impl Learner {
         let diff = self.actor.forward(s) - target;
         let loss = (diff.clone() * diff).sum();
         let grads = GradientsParams::from_grads(loss.backward(), &self.actor);
-        self.actor = self.coach_optim.step(alpha, self.actor.clone(), grads);
-        self.actor_target = self.actor_target.clone().soft_update(&self.actor, self.cfg.td3.tau);
-        self.actor_infer = self.actor.valid();
+        let actor = self.take_actor();
+        self.actor = self.coach_optim.step(alpha, actor, grads);
+        self.soft_update_actor_target();
         alpha
     }
 
