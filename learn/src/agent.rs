@@ -19,6 +19,15 @@
 //! nothing: they do not push the policy towards their action. The positive-TD
 //! transitions also get higher PER priorities (|delta|), so they are replayed more.
 //!
+//! `mctd3.discriminator_mode = "weight"` reads the issue's "transitions with positive
+//! TD error get more weight in the update" instead: no pull, but eq. 5's ascent is a
+//! weighted mean in which positive-TD states weigh `1 + w` and the others 1,
+//!
+//!   L = -sum_i c_i Q1(s_i, pi(s_i)) / sum_i c_i,   c_i = 1 + w [delta_i > 0].
+//!
+//! `mctd3.critic_huber_delta` replaces eq. 4's squared TD error by a Huber loss (same
+//! value and gradient inside delta, gradient capped at 2 delta outside), with PER.
+//!
 //! # ACOACH's update (eq. 14)
 //! Every advised step updates the actor at once (Algorithm 2, line 8) with a
 //! supervised step towards the smoothed advice a~^e, at learning rate
@@ -35,7 +44,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::adam::FusedAdam;
-use crate::config::TrainConfig;
+use crate::config::{DiscriminatorMode, TrainConfig};
 use crate::nets::{features, Actor, Critic, ACTION_DIM};
 use crate::replay::Transition;
 use crate::state::StateError;
@@ -115,6 +124,14 @@ pub(crate) fn to_vec(t: Tensor<2>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().expect("f32 tensor")
 }
 
+/// Huber loss on TD errors `e`, scaled to equal `e^2` inside `delta`: `e^2` for
+/// `|e| <= delta`, `delta (2 |e| - delta)` outside (gradient `2 delta sign(e)`).
+pub(crate) fn huber(e: Tensor<2>, delta: f64) -> Tensor<2> {
+    let abs = e.abs();
+    let inside = abs.clone().clamp_max(delta);
+    inside.clone() * inside.clone() + (abs - inside).mul_scalar(2.0 * delta)
+}
+
 /// burn's Adam, computed one pass per parameter (`adam.rs`).
 fn adam() -> ModuleOptimizer {
     FusedAdam::default().init()
@@ -190,7 +207,11 @@ impl Learner {
         let q2 = self.critic2.forward_joined(sa);
         let e1 = q1.clone() - y_ad.clone();
         let e2 = q2 - y_ad;
-        let loss = (w.clone() * e1.clone() * e1.clone()).mean() + (w * e2.clone() * e2).mean();
+        let huber_delta = self.cfg.mctd3.critic_huber_delta.filter(|_| self.cfg.algo.uses_mctd3());
+        let loss = match huber_delta {
+            None => (w.clone() * e1.clone() * e1.clone()).mean() + (w * e2.clone() * e2).mean(),
+            Some(delta) => (w.clone() * huber(e1.clone(), delta)).mean() + (w * huber(e2, delta)).mean(),
+        };
         let mut grads = loss.backward();
         let g1 = GradientsParams::from_module(&mut grads, &self.critic1);
         let g2 = GradientsParams::from_module(&mut grads, &self.critic2);
@@ -210,16 +231,27 @@ impl Learner {
             // its weight gradients are never computed.
             let pi = self.actor.forward(s.clone());
             let q = self.critic1.clone().no_grad().forward(s, pi.clone());
-            let mut actor_loss = q.clone().mean().neg();
             let weight = discriminator_weight;
-            if self.cfg.algo.uses_mctd3() && weight > 0.0 {
-                let mask: Vec<f32> = td.iter().map(|&x| if x > 0.0 { 1.0 } else { 0.0 }).collect();
-                let mask = tensor2(&mask, n, 1, tdev);
-                let scale = q.clone().inner().abs().mean().into_scalar::<f32>() as f64;
-                let diff = pi - a;
-                let bc = (mask * (diff.clone() * diff).sum_dim(1)).mean();
-                actor_loss = actor_loss + bc.mul_scalar(weight * scale.max(1e-3));
-            }
+            let discriminate = self.cfg.algo.uses_mctd3() && weight > 0.0;
+            let actor_loss = match self.cfg.mctd3.discriminator_mode {
+                DiscriminatorMode::Pull if discriminate => {
+                    let mask: Vec<f32> = td.iter().map(|&x| if x > 0.0 { 1.0 } else { 0.0 }).collect();
+                    let mask = tensor2(&mask, n, 1, tdev);
+                    let scale = q.clone().inner().abs().mean().into_scalar::<f32>() as f64;
+                    let diff = pi - a;
+                    let bc = (mask * (diff.clone() * diff).sum_dim(1)).mean();
+                    q.mean().neg() + bc.mul_scalar(weight * scale.max(1e-3))
+                }
+                DiscriminatorMode::Weight if discriminate => {
+                    // A weighted mean, so the step's size does not grow with the share of
+                    // positive TD errors.
+                    let c: Vec<f32> = td.iter().map(|&x| if x > 0.0 { 1.0 + weight as f32 } else { 1.0 }).collect();
+                    let total: f32 = c.iter().sum();
+                    let c: Vec<f32> = c.iter().map(|x| x * n as f32 / total).collect();
+                    (tensor2(&c, n, 1, tdev) * q).mean().neg()
+                }
+                _ => q.mean().neg(),
+            };
             let grads = actor_loss.backward();
             let ga = GradientsParams::from_grads(grads, &self.actor);
             let actor = self.take_actor();

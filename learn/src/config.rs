@@ -239,6 +239,18 @@ impl Default for Td3Config {
     }
 }
 
+/// How eq. 13's "if delta_t > 0: increase pi(s_t, a_t)" acts on the actor (see `agent.rs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DiscriminatorMode {
+    /// CACLA's reading: pull pi(s_t) towards the replayed a_t on positive-TD transitions.
+    #[default]
+    Pull,
+    /// The positive-TD transitions' states weigh `1 + weight` in the actor's Q ascent
+    /// (eq. 5), the others 1: no pull towards replayed actions.
+    Weight,
+}
+
 /// MCTD3 (V-A).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -258,9 +270,17 @@ pub struct Mctd3Config {
     pub per_beta_start: f64,
     /// Added to |TD error| so no transition gets zero priority.
     pub per_epsilon: f64,
+    /// When set, the critics' loss is a Huber loss on the TD error with this threshold
+    /// (scaled reward units): `e^2` inside, `delta (2 |e| - delta)` outside, so no transition's
+    /// gradient exceeds 2 delta. PER's authors (the paper's
+    /// [11]) trained with DQN's error clipping, which this is; PER replays the largest TD
+    /// errors most, and squared they dominate the critics' steps. Unset = eq. 4's squared error.
+    pub critic_huber_delta: Option<f64>,
     /// Weight of the TD-error discriminator (eq. 13) in the actor loss, relative to
     /// the mean |Q| of the batch (0.4 would be TD3+BC's alpha of 2.5; 2.0 measured better).
     pub discriminator_weight: f64,
+    /// What that weight does: pull (the default) or weigh the actor's update.
+    pub discriminator_mode: DiscriminatorMode,
     /// The discriminator's weight falls linearly to `discriminator_final_weight` over this
     /// many episodes (0: constant). Ours, 200: a pull towards replayed actions steadies early
     /// learning but also caps the policy at the commands it has seen, e.g. below what a
@@ -292,7 +312,9 @@ impl Default for Mctd3Config {
             per_alpha: 0.3,
             per_beta_start: 0.4,
             per_epsilon: 1e-3,
+            critic_huber_delta: None,
             discriminator_weight: 2.0,
+            discriminator_mode: DiscriminatorMode::Pull,
             discriminator_anneal_episodes: 200,
             discriminator_final_weight: 0.0,
         }
@@ -519,6 +541,7 @@ impl TrainConfig {
         if let Some(x) = t.exploration_final_std {
             check_f("td3.exploration_final_std", x, 0.0, 10.0)?;
         }
+
         check_f("td3.target_noise_std", t.target_noise_std, 0.0, 10.0)?;
         check_f("td3.target_noise_clip", t.target_noise_clip, 0.0, 10.0)?;
         check_f("td3.reward_scale", t.reward_scale, 1e-6, 1e3)?;
@@ -535,6 +558,9 @@ impl TrainConfig {
         check_f("mctd3.discriminator_weight", m.discriminator_weight, 0.0, 100.0)?;
         check_u("mctd3.discriminator_anneal_episodes", m.discriminator_anneal_episodes, 0, 1_000_000)?;
         check_f("mctd3.discriminator_final_weight", m.discriminator_final_weight, 0.0, 100.0)?;
+        if let Some(x) = m.critic_huber_delta {
+            check_f("mctd3.critic_huber_delta", x, 1e-6, 1e6)?;
+        }
         let a = &self.acoach;
         check_f("acoach.bias", a.bias, 0.0, 1.0)?;
         check_f("acoach.gain", a.gain, 0.0, 1.0)?;

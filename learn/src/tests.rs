@@ -191,3 +191,57 @@ fn validation_keeps_the_best_policy_across_a_resume() {
     assert!(m.validation_success_rate.is_none() && m.validation_landing_distance_m.is_none());
     assert!(off.best_policy().is_none());
 }
+
+#[test]
+fn the_discriminator_modes_and_the_huber_loss_change_the_update() {
+    use rand::SeedableRng;
+    let mut base = tiny(Algo::Mctd3);
+    base.td3.actor_lr = 1e-2;
+    // Half the transitions reward +50, half -50: TD errors of both signs on a fresh critic.
+    let mut batch = agent::Batch::with_capacity(8, base.observation.input_dim());
+    for i in 0..8 {
+        let k = i as f32;
+        let t = Transition {
+            obs: [0.1 * k, -0.2, 1.0 + 0.1 * k, 0.0, 0.3, -0.5],
+            action: [0.5, -0.5, 0.2 * k - 0.7],
+            reward: if i % 2 == 0 { 50.0 } else { -50.0 },
+            next_obs: [0.1 * k, -0.1, 0.9 + 0.1 * k, 0.0, 0.3, -0.5],
+            ..Transition::default()
+        };
+        batch.push(&base, &t, 1.0);
+    }
+    batch.target_noise = vec![0.0; 8 * 3];
+    // Two updates (the second moves the actor): the critic loss of each, and the actor's action.
+    let update = |cfg: &TrainConfig, weight: f64| {
+        let mut learner = agent::Learner::new(cfg, &mut rand_chacha::ChaCha8Rng::seed_from_u64(5));
+        let losses: Vec<f32> = (0..2).map(|_| learner.update(&batch, weight).critic_loss).collect();
+        (losses, learner.act(&batch.s[..cfg.observation.input_dim()]))
+    };
+    let (plain_losses, plain) = update(&base, 0.0);
+    let (_, pulled) = update(&base, 2.0);
+    let mut weighted_cfg = base.clone();
+    weighted_cfg.mctd3.discriminator_mode = DiscriminatorMode::Weight;
+    let (_, weighted) = update(&weighted_cfg, 2.0);
+    assert!(plain != pulled && plain != weighted && pulled != weighted, "{plain:?} {pulled:?} {weighted:?}");
+    let mut huber = base.clone();
+    huber.mctd3.critic_huber_delta = Some(0.05);
+    let (huber_losses, _) = update(&huber, 0.0);
+    assert!(huber_losses[0] < plain_losses[0] && huber_losses[0] > 0.0, "{huber_losses:?} vs {plain_losses:?}");
+    let mut td3 = huber.clone();
+    td3.algo = Algo::Td3;
+    assert_eq!(update(&td3, 0.0).0, plain_losses, "the Huber loss comes with PER, not with plain TD3");
+
+    huber.mctd3.critic_huber_delta = Some(0.0);
+    assert_eq!(huber.validate().unwrap_err().field, "mctd3.critic_huber_delta");
+    let json = r#"{"mctd3":{"discriminator_mode":"weight","critic_huber_delta":1.5}}"#;
+    let parsed: TrainConfig = serde_json::from_str(json).unwrap();
+    assert_eq!((parsed.mctd3.discriminator_mode, parsed.mctd3.critic_huber_delta), (DiscriminatorMode::Weight, Some(1.5)));
+}
+
+#[test]
+fn the_huber_loss_is_squared_inside_its_threshold_and_linear_outside() {
+    use burn::tensor::{Device, Tensor, TensorData};
+    let e = Tensor::<2>::from_data(TensorData::new(vec![-3.0f32, -0.5, 0.0, 0.5, 2.0], [5, 1]), &Device::flex());
+    let v = crate::agent::to_vec(crate::agent::huber(e, 1.0));
+    assert_eq!(v, vec![5.0, 0.25, 0.0, 0.25, 3.0]);
+}
