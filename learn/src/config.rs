@@ -271,10 +271,15 @@ pub struct Mctd3Config {
     /// Added to |TD error| so no transition gets zero priority.
     pub per_epsilon: f64,
     /// When set, the critics' loss is a Huber loss on the TD error with this threshold
-    /// (scaled reward units): `e^2` inside, `delta (2 |e| - delta)` outside, so no transition's
-    /// gradient exceeds 2 delta. PER's authors (the paper's
-    /// [11]) trained with DQN's error clipping, which this is; PER replays the largest TD
-    /// errors most, and squared they dominate the critics' steps. Unset = eq. 4's squared error.
+    /// (scaled reward units): `e^2` inside, `delta (2 |e| - delta)` outside, so no
+    /// transition's gradient exceeds 2 delta. PER's authors (the paper's [11]) trained with
+    /// DQN's error clipping, which this is; PER replays the largest TD errors most, and
+    /// squared they dominate the critics' steps. Unset = eq. 4's squared error. Ours, 0.3,
+    /// measured (session 7, scenario B, `lcs`, 12 seeds each): with the squared error four
+    /// runs diverged once the discriminator's pull was gone and never landed again; with
+    /// 0.3 every run kept landing, and the best policies' mean test success rose from
+    /// 92.7 % to 97.9 % (81.2 % to 92.8 % at 1.0 m/s), the last policies' from 67.1 % to
+    /// 92.7 %; 1.0 clipped too little (93.5 %). `docs/results/learning.md`, "Session 7".
     pub critic_huber_delta: Option<f64>,
     /// Weight of the TD-error discriminator (eq. 13) in the actor loss, relative to
     /// the mean |Q| of the batch (0.4 would be TD3+BC's alpha of 2.5; 2.0 measured better).
@@ -312,7 +317,7 @@ impl Default for Mctd3Config {
             per_alpha: 0.3,
             per_beta_start: 0.4,
             per_epsilon: 1e-3,
-            critic_huber_delta: None,
+            critic_huber_delta: Some(0.3),
             discriminator_weight: 2.0,
             discriminator_mode: DiscriminatorMode::Pull,
             discriminator_anneal_episodes: 200,

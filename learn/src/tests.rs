@@ -197,6 +197,7 @@ fn the_discriminator_modes_and_the_huber_loss_change_the_update() {
     use rand::SeedableRng;
     let mut base = tiny(Algo::Mctd3);
     base.td3.actor_lr = 1e-2;
+    base.mctd3.critic_huber_delta = None; // eq. 4's squared error
     // Half the transitions reward +50, half -50: TD errors of both signs on a fresh critic.
     let mut batch = agent::Batch::with_capacity(8, base.observation.input_dim());
     for i in 0..8 {
