@@ -546,7 +546,6 @@ impl TrainConfig {
         if let Some(x) = t.exploration_final_std {
             check_f("td3.exploration_final_std", x, 0.0, 10.0)?;
         }
-
         check_f("td3.target_noise_std", t.target_noise_std, 0.0, 10.0)?;
         check_f("td3.target_noise_clip", t.target_noise_clip, 0.0, 10.0)?;
         check_f("td3.reward_scale", t.reward_scale, 1e-6, 1e3)?;
