@@ -276,7 +276,7 @@ pub struct Mctd3Config {
     /// DQN's error clipping, which this is; PER replays the largest TD errors most, and
     /// squared they dominate the critics' steps. Unset = eq. 4's squared error. Ours, 0.3,
     /// measured (session 7, scenario B, `lcs`, 12 seeds each): with the squared error four
-    /// runs diverged once the discriminator's pull was gone and never landed again; with
+    /// runs collapsed once the discriminator's pull was gone and never landed again; with
     /// 0.3 every run kept landing, and the best policies' mean test success rose from
     /// 92.7 % to 97.9 % (81.2 % to 92.8 % at 1.0 m/s), the last policies' from 67.1 % to
     /// 92.7 %; 1.0 clipped too little (93.5 %). `docs/results/learning.md`, "Session 7".
