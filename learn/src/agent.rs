@@ -234,8 +234,7 @@ impl Learner {
             // its weight gradients are never computed.
             let pi = self.actor.forward(s.clone());
             let q = self.critic1.clone().no_grad().forward(s, pi.clone());
-            let weight = discriminator_weight;
-            let discriminate = self.cfg.algo.uses_mctd3() && weight > 0.0;
+            let discriminate = self.cfg.algo.uses_mctd3() && discriminator_weight > 0.0;
             let actor_loss = match self.cfg.mctd3.discriminator_mode {
                 DiscriminatorMode::Pull if discriminate => {
                     let mask: Vec<f32> = td.iter().map(|&x| if x > 0.0 { 1.0 } else { 0.0 }).collect();
@@ -243,12 +242,12 @@ impl Learner {
                     let scale = q.clone().inner().abs().mean().into_scalar::<f32>() as f64;
                     let diff = pi - a;
                     let bc = (mask * (diff.clone() * diff).sum_dim(1)).mean();
-                    q.mean().neg() + bc.mul_scalar(weight * scale.max(1e-3))
+                    q.mean().neg() + bc.mul_scalar(discriminator_weight * scale.max(1e-3))
                 }
                 DiscriminatorMode::Weight if discriminate => {
                     // A weighted mean, so the step's size does not grow with the share of
                     // positive TD errors.
-                    let c: Vec<f32> = td.iter().map(|&x| if x > 0.0 { 1.0 + weight as f32 } else { 1.0 }).collect();
+                    let c: Vec<f32> = td.iter().map(|&x| if x > 0.0 { 1.0 + discriminator_weight as f32 } else { 1.0 }).collect();
                     let total: f32 = c.iter().sum();
                     let c: Vec<f32> = c.iter().map(|x| x * n as f32 / total).collect();
                     (tensor2(&c, n, 1, tdev) * q).mean().neg()
