@@ -188,7 +188,7 @@ mod tests {
         AdviceRequest {
             episode_idx,
             step_idx,
-            observation: Observation { values: [1.0, 0.5, 3.0, 0.0, 0.0, -1.0] },
+            observation: Observation { values: [1.0, 0.5, 3.0, 0.0, 0.0, -1.0], ..Default::default() },
             policy_action: Action::default(),
             previous_executed: Action::default(),
         }

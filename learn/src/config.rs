@@ -146,6 +146,37 @@ impl ObservationMode {
     }
 }
 
+/// The frame the actor's velocity command is expressed in. `World` is the type's default
+/// because a stored config or checkpoint without the field was made in it;
+/// [`TrainConfig::default`] trains in `Platform`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionFrame {
+    /// The world frame (III-2, the paper's): the command is the UAV's velocity.
+    #[default]
+    World,
+    /// Relative to the LP (ours): the command is the UAV's velocity minus the LP's, and the
+    /// observation's `lp_velocity_mps` turns it back into a world command (on the aircraft:
+    /// its own velocity estimate minus the state's relative velocity, or the vision system's
+    /// velocity estimator; exact in simulation). Following a UGV at any constant speed is then
+    /// the same task. Measured (session 8, scenario B, 400 episodes, best policy by
+    /// validation): in the world frame the landing point moved 13-22 cm backwards per m/s of
+    /// UGV speed (a learned feed-forward gain short of 1), in this frame it does not;
+    /// `lcs`, 12 seeds: 97.9 % -> 99.9 % mean test success, 92.8 % -> 99.9 % at 1.0 m/s,
+    /// 6.4 -> 5.9 cm from the LP centre at 0.5 m/s; `td3-acoach`, 6 seeds: 99.0 % -> 99.7 %,
+    /// 4.1 -> 2.7 cm. `docs/results/learning.md`, "Session 8".
+    Platform,
+}
+
+impl ActionFrame {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ActionFrame::World => "world",
+            ActionFrame::Platform => "platform",
+        }
+    }
+}
+
 /// Network sizes (Table I) and TD3 (II-A, Table II, VI-B).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -384,6 +415,13 @@ pub struct TrainConfig {
     pub episodes: usize,
     pub seed: u64,
     pub observation: ObservationMode,
+    /// The frame of the actor's velocity command: `platform` by default (ours; `world` is the
+    /// paper's, see [`ActionFrame`] for the measurements). A stored config without the field
+    /// (runs, trainer states and `config.json` files from before it existed) trained in the
+    /// world frame and reads as `world`; a user's partial config gets the default instead
+    /// ([`TrainConfig::resolve_user_json`]).
+    #[serde(default)]
+    pub action_frame: ActionFrame,
     /// Replaces the scenario's simulator config when set.
     pub sim: Option<SimConfig>,
     pub td3: Td3Config,
@@ -455,6 +493,7 @@ impl Default for TrainConfig {
             episodes: 400,
             seed: 0,
             observation: ObservationMode::default(),
+            action_frame: ActionFrame::Platform,
             sim: None,
             td3: Td3Config::default(),
             mctd3: Mctd3Config::default(),
@@ -479,6 +518,17 @@ impl TrainConfig {
             self.sim = Some(self.scenario.sim_config());
         }
         self
+    }
+
+    /// Prepares a user's partial JSON config (the CLI's `--config`, the API's `POST /api/runs`)
+    /// for deserialisation: an absent `action_frame` takes the default (absent from a stored
+    /// config it means `world`, see the field), then [`Self::resolve_sim_overrides`].
+    pub fn resolve_user_json(value: &mut serde_json::Value, scenario: Option<Scenario>) -> Result<(), ConfigError> {
+        if let Some(obj) = value.as_object_mut() {
+            let frame = serde_json::to_value(TrainConfig::default().action_frame).expect("an ActionFrame serialises");
+            obj.entry("action_frame").or_insert(frame);
+        }
+        Self::resolve_sim_overrides(value, scenario)
     }
 
     /// Lays a partial `sim` object of a JSON config over the scenario's simulator config,
@@ -610,7 +660,7 @@ mod tests {
     }
 
     fn parse_resolved(mut v: serde_json::Value, scenario: Option<Scenario>) -> TrainConfig {
-        TrainConfig::resolve_sim_overrides(&mut v, scenario).unwrap();
+        TrainConfig::resolve_user_json(&mut v, scenario).unwrap();
         serde_json::from_value(v).unwrap()
     }
 

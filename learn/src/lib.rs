@@ -51,7 +51,7 @@ pub mod state;
 pub mod trainer;
 
 pub use advisor::{gaussian, ActionSmoother, AdviceRequest, Advisor, ChannelAdvisor, NoAdvisor, ScriptedAdvisor};
-pub use config::{AcoachConfig, Algo, ConfigError, DiscriminatorMode, Mctd3Config, ObservationMode, Scenario, Td3Config, TrainConfig, ValidationConfig};
+pub use config::{AcoachConfig, ActionFrame, Algo, ConfigError, DiscriminatorMode, Mctd3Config, ObservationMode, Scenario, Td3Config, TrainConfig, ValidationConfig};
 pub use policy::{PolicyController, PolicyHeader};
 pub use replay::Transition;
 pub use trainer::{BestPolicy, EpisodeMetrics, Trainer};

@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::adam::lerp;
-use crate::config::ObservationMode;
+use crate::config::{ActionFrame, ObservationMode};
 use crate::leaky::leaky_relu;
 use crate::linear::linear;
 
@@ -143,23 +143,51 @@ impl Critic {
     }
 }
 
-/// The one place where normalised actions in [-1, 1]^3 meet the simulator's velocity limits.
+/// The one place where normalised actions in [-1, 1]^3 meet the simulator's velocity
+/// commands: the velocity limits scale them, and in [`ActionFrame::Platform`] the LP's
+/// velocity is added and the sum clipped to the limits, as the simulator clips it.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ActionScale {
     pub max_mps: [f32; 3],
+    /// Absent in checkpoints made before the option existed: the world frame.
+    #[serde(default)]
+    pub frame: ActionFrame,
 }
 
 impl ActionScale {
-    pub fn from_limits(l: &ActionLimits) -> Self {
-        Self { max_mps: [l.max_horizontal_mps, l.max_horizontal_mps, l.max_vertical_mps] }
+    pub fn new(l: &ActionLimits, frame: ActionFrame) -> Self {
+        Self { max_mps: [l.max_horizontal_mps, l.max_horizontal_mps, l.max_vertical_mps], frame }
     }
-    pub fn to_action(&self, a: [f32; 3]) -> Action {
-        Action::new(a[0] * self.max_mps[0], a[1] * self.max_mps[1], a[2] * self.max_mps[2])
+    /// The velocity the LP adds to a command seen from `obs`: zero in the world frame.
+    fn offset_mps(&self, obs: &Observation) -> [f32; 3] {
+        match self.frame {
+            ActionFrame::World => [0.0; 3],
+            ActionFrame::Platform => [obs.lp_velocity_mps[0], obs.lp_velocity_mps[1], 0.0],
+        }
     }
-    /// Normalises (and clips) a velocity command.
-    pub fn to_normalised(&self, a: &Action) -> [f32; 3] {
-        let v = [a.vx_mps, a.vy_mps, a.vz_mps];
-        std::array::from_fn(|i| (v[i] / self.max_mps[i]).clamp(-1.0, 1.0))
+    /// The velocity command for normalised action `a` taken on observation `obs`.
+    pub fn to_action(&self, a: [f32; 3], obs: &Observation) -> Action {
+        let o = self.offset_mps(obs);
+        let v: [f32; 3] = std::array::from_fn(|i| (a[i] * self.max_mps[i] + o[i]).clamp(-self.max_mps[i], self.max_mps[i]));
+        Action::new(v[0], v[1], v[2])
+    }
+    /// Normalises (and clips) a velocity command given on observation `obs`.
+    pub fn to_normalised(&self, a: &Action, obs: &Observation) -> [f32; 3] {
+        let o = self.offset_mps(obs);
+        self.delta_to_normalised([a.vx_mps - o[0], a.vy_mps - o[1], a.vz_mps - o[2]])
+    }
+    /// Normalises (and clips) a change of velocity command, e.g. a user's correction.
+    pub fn delta_to_normalised(&self, d_mps: [f32; 3]) -> [f32; 3] {
+        std::array::from_fn(|i| (d_mps[i] / self.max_mps[i]).clamp(-1.0, 1.0))
+    }
+    /// Normalised action `a`, taken on `obs`, as the next step's input sees it (the
+    /// previous action of [`ObservationMode::PreviousAction`]): `a` itself in the world
+    /// frame; in the platform frame the command after the limits' clip, relative to the LP.
+    pub fn executed_normalised(&self, a: [f32; 3], obs: &Observation) -> [f32; 3] {
+        match self.frame {
+            ActionFrame::World => a,
+            ActionFrame::Platform => self.to_normalised(&self.to_action(a, obs), obs),
+        }
     }
 }
 

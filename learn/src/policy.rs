@@ -104,7 +104,8 @@ impl Controller for PolicyController {
     fn act(&mut self, obs: &Observation) -> Action {
         let prev = self.prev;
         let a = self.normalised_action(obs, &prev);
-        self.prev = a;
-        self.header.action_scale.to_action(a)
+        let scale = self.header.action_scale;
+        self.prev = scale.executed_normalised(a, obs);
+        scale.to_action(a, obs)
     }
 }

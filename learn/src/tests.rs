@@ -50,7 +50,7 @@ fn resumed_run_matches_uninterrupted_run() {
         let mut a = PolicyController::from_checkpoint(&straight.policy_checkpoint()).unwrap();
         let mut b = PolicyController::from_checkpoint(&resumed.policy_checkpoint()).unwrap();
         for k in 0..5 {
-            let obs = Observation { values: [0.3 * k as f32, -0.2, 2.0, 0.1, 0.0, -1.0] };
+            let obs = Observation { values: [0.3 * k as f32, -0.2, 2.0, 0.1, 0.0, -1.0], ..Default::default() };
             assert_eq!(a.act(&obs), b.act(&obs));
         }
     }
@@ -98,7 +98,7 @@ fn policy_checkpoint_round_trips_and_bad_ones_are_errors() {
     let ep = run_episode(&mut env, &mut p, 5, false);
     assert!(ep.steps > 0);
     p.reset();
-    let a = p.act(&Observation { values: [0.5, 0.0, 2.0, 0.0, 0.0, -1.0] });
+    let a = p.act(&Observation { values: [0.5, 0.0, 2.0, 0.0, 0.0, -1.0], ..Default::default() });
     assert!(a.vx_mps.abs() <= 2.0 && a.vz_mps.abs() <= 1.0);
 
     // corrupt: every truncation and some flipped bytes
@@ -245,4 +245,52 @@ fn the_huber_loss_is_squared_inside_its_threshold_and_linear_outside() {
     let e = Tensor::<2>::from_data(TensorData::new(vec![-3.0f32, -0.5, 0.0, 0.5, 2.0], [5, 1]), &Device::flex());
     let v = crate::agent::to_vec(crate::agent::huber(e, 1.0));
     assert_eq!(v, vec![5.0, 0.25, 0.0, 0.25, 3.0]);
+}
+
+#[test]
+fn the_platform_frame_adds_the_lp_velocity_and_clips_to_the_limits() {
+    use crate::nets::ActionScale;
+    let limits = landing_sim::config::ActionLimits { max_horizontal_mps: 2.0, max_vertical_mps: 1.0 };
+    let obs = Observation { values: [0.1, 0.0, 2.0, 0.0, 0.0, 0.0], lp_velocity_mps: [0.8, -0.3] };
+    let world = ActionScale::new(&limits, ActionFrame::World);
+    let platform = ActionScale::new(&limits, ActionFrame::Platform);
+    let close = |a: [f32; 3], b: [f32; 3]| (0..3).all(|i| (a[i] - b[i]).abs() < 1e-6);
+    let v = |a: landing_sim::Action| [a.vx_mps, a.vy_mps, a.vz_mps];
+    assert_eq!(v(world.to_action([0.5, -0.25, 0.5], &obs)), [1.0, -0.5, 0.5]);
+    assert!(close(v(platform.to_action([0.5, -0.25, 0.5], &obs)), [1.8, -0.8, 0.5]));
+    // 0.9 * 2 + 0.8 = 2.6 m/s is clipped to 2 as the simulator clips it; the next step sees
+    // what was flown, relative to the LP: (2 - 0.8) / 2.
+    assert_eq!(platform.to_action([0.9, 0.0, 0.0], &obs).vx_mps, 2.0);
+    assert!(close(platform.executed_normalised([0.9, 0.0, 0.0], &obs), [0.6, 0.0, 0.0]));
+    assert_eq!(world.executed_normalised([0.9, 0.0, 0.0], &obs), [0.9, 0.0, 0.0]);
+    let command = landing_sim::Action::new(1.8, -0.8, 0.5);
+    assert!(close(platform.to_normalised(&command, &obs), [0.5, -0.25, 0.5]));
+    assert_eq!(platform.delta_to_normalised([0.4, 0.0, -2.0]), [0.2, 0.0, -1.0], "a correction is not offset");
+
+    // End to end: a run in the platform frame writes a checkpoint whose controller adds the
+    // LP's velocity; checkpoints written before the option existed read as the world frame.
+    let cfg = TrainConfig { action_frame: ActionFrame::Platform, ..tiny(Algo::Td3) };
+    let mut t = Trainer::new(cfg.clone(), Box::new(NoAdvisor)).unwrap();
+    t.run_episode();
+    let mut p = PolicyController::from_checkpoint(&t.policy_checkpoint()).unwrap();
+    assert_eq!(p.header().action_scale.frame, ActionFrame::Platform);
+    let still = Observation { lp_velocity_mps: [0.0, 0.0], ..obs };
+    let (a_moving, a_still) = (p.act(&obs), {
+        p.reset();
+        p.act(&still)
+    });
+    assert!((a_moving.vx_mps - a_still.vx_mps - 0.8).abs() < 1e-6 || a_moving.vx_mps == 2.0, "{a_moving:?} {a_still:?}");
+    assert!((a_moving.vy_mps - a_still.vy_mps + 0.3).abs() < 1e-6, "{a_moving:?} {a_still:?}");
+    let old: ActionScale = serde_json::from_str(r#"{"max_mps":[2.0,2.0,1.0]}"#).unwrap();
+    assert_eq!(old.frame, ActionFrame::World);
+    // The default is the platform frame; a stored config without the field trained in the
+    // world frame; a user's partial config gets the default.
+    assert_eq!(TrainConfig::default().action_frame, ActionFrame::Platform);
+    assert_eq!(serde_json::from_str::<TrainConfig>("{}").unwrap().action_frame, ActionFrame::World);
+    for (json, want) in [("{}", ActionFrame::Platform), (r#"{"action_frame":"world"}"#, ActionFrame::World)] {
+        let mut v: serde_json::Value = serde_json::from_str(json).unwrap();
+        TrainConfig::resolve_user_json(&mut v, None).unwrap();
+        assert_eq!(serde_json::from_value::<TrainConfig>(v).unwrap().action_frame, want, "{json}");
+    }
+    assert!(serde_json::from_str::<TrainConfig>(r#"{"action_frame":"body"}"#).is_err());
 }

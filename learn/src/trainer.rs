@@ -3,7 +3,7 @@
 //! plus saving and resuming everything it holds.
 
 use landing_sim::rng::derive_seed;
-use landing_sim::{LandingEnv, Observation};
+use landing_sim::{Action, LandingEnv, Observation};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -151,7 +151,7 @@ impl Trainer {
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, TRAIN_SEED_SALT, u64::MAX));
         let learner = Learner::new(&cfg, &mut rng);
         let (buffer, mandatory) = new_buffers(&cfg);
-        let scale = ActionScale::from_limits(&env.config().action_limits);
+        let scale = ActionScale::new(&env.config().action_limits, cfg.action_frame);
         Ok(Trainer {
             cfg,
             env,
@@ -274,6 +274,7 @@ impl Trainer {
         let exploration_std = self.cfg.td3.exploration_std_at(episode_idx, self.cfg.episodes);
         let take_off_height_m = self.env.config().start.height_above_lp_m;
         let mut prev = [0.0f32; 3];
+        let mut prev_executed = Action::default();
         let (mut ret, mut advised_steps, mut step_idx) = (0.0f32, 0u32, 0u32);
         let mut actions_mps = Vec::new();
         let last = loop {
@@ -289,19 +290,19 @@ impl Trainer {
                     episode_idx,
                     step_idx,
                     observation: obs,
-                    policy_action: self.scale.to_action(policy),
-                    previous_executed: self.scale.to_action(prev),
+                    policy_action: self.scale.to_action(policy, &obs),
+                    previous_executed: prev_executed,
                 };
                 self.advisor.advise(&req).filter(|a| a.vx_mps.is_finite() && a.vy_mps.is_finite() && a.vz_mps.is_finite())
             } else {
                 None
             };
             let noise = self.normal(self.cfg.acoach.smoother_sigma);
-            let advice = advice.map(|a| self.scale.to_normalised(&a));
+            let advice = advice.map(|a| self.scale.to_normalised(&a, &obs));
             let smoothed = self.smoother.smooth(&self.cfg.acoach, advice, obs.values[2], take_off_height_m, noise);
             // A diverged network (NaN weights) must not take the worker thread down.
             let action = smoothed.unwrap_or(policy).map(|x| if x.is_finite() { x } else { 0.0 });
-            let executed = self.scale.to_action(action);
+            let executed = self.scale.to_action(action, &obs);
             actions_mps.push([executed.vx_mps, executed.vy_mps, executed.vz_mps]);
             let r = self.env.step(executed).expect("the episode is running and the action is finite");
             let done = r.terminated || r.truncated;
@@ -322,7 +323,8 @@ impl Trainer {
             }
             ret += r.reward;
             self.total_steps += 1;
-            prev = action;
+            prev = self.scale.executed_normalised(action, &obs);
+            prev_executed = executed;
             obs = r.observation;
             step_idx += 1;
             if done {
@@ -426,7 +428,7 @@ impl Trainer {
             }
             self.store(t);
             if t.advised {
-                let input = self.input(&Observation { values: t.obs }, &t.prev_action);
+                let input = self.input(&Observation { values: t.obs, ..Default::default() }, &t.prev_action);
                 self.learner.coach_update(&input, t.action, t.policy_action);
                 coached += 1;
             }
@@ -502,7 +504,7 @@ impl Trainer {
         let get = |name: &str| c.get(name).map(<[u8]>::to_vec);
         let learner = Learner::restore(&cfg, &get, meta.updates_done)?;
         let env = LandingEnv::new(cfg.sim_config())?;
-        let scale = ActionScale::from_limits(&env.config().action_limits);
+        let scale = ActionScale::new(&env.config().action_limits, cfg.action_frame);
         let best = match (c.get("best_meta"), c.get("best_policy")) {
             (Ok(m), Ok(p)) => {
                 let mut b: BestPolicy = serde_json::from_slice(m).map_err(|e| LearnError::State(format!("best_meta: {e}")))?;

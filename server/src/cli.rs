@@ -154,6 +154,14 @@ pub enum ObservationArg {
     PreviousAction,
 }
 
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ActionFrameArg {
+    /// Velocity commands in the world frame (the paper's).
+    World,
+    /// Velocity commands relative to the LP.
+    Platform,
+}
+
 #[derive(Args, Debug)]
 pub struct TrainArgs {
     /// Algorithm (default: the config file's, else lcs).
@@ -176,6 +184,8 @@ pub struct TrainArgs {
     pub config: Option<PathBuf>,
     #[arg(long, value_enum)]
     pub observation: Option<ObservationArg>,
+    #[arg(long, value_enum)]
+    pub action_frame: Option<ActionFrameArg>,
     /// Also write the full trainer state (to resume or inspect).
     #[arg(long)]
     pub save_state: bool,

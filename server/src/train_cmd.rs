@@ -5,9 +5,9 @@ use std::io::Write;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use landing_learn::{default_advisor, Algo, ObservationMode, Scenario, TrainConfig, Trainer};
+use landing_learn::{default_advisor, ActionFrame, Algo, ObservationMode, Scenario, TrainConfig, Trainer};
 
-use crate::cli::{AlgoArg, ObservationArg, ScenarioArg, TrainArgs};
+use crate::cli::{ActionFrameArg, AlgoArg, ObservationArg, ScenarioArg, TrainArgs};
 
 /// File names inside `--out`.
 pub const CONFIG_FILE: &str = "config.json";
@@ -29,7 +29,7 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
             let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
             let what = || format!("training config {}", p.display());
             let mut value: serde_json::Value = serde_json::from_str(&text).with_context(what)?;
-            TrainConfig::resolve_sim_overrides(&mut value, scenario).with_context(what)?;
+            TrainConfig::resolve_user_json(&mut value, scenario).with_context(what)?;
             serde_json::from_value(value).with_context(what)?
         }
     };
@@ -54,6 +54,12 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
         cfg.observation = match o {
             ObservationArg::Paper => ObservationMode::Paper,
             ObservationArg::PreviousAction => ObservationMode::PreviousAction,
+        };
+    }
+    if let Some(f) = args.action_frame {
+        cfg.action_frame = match f {
+            ActionFrameArg::World => ActionFrame::World,
+            ActionFrameArg::Platform => ActionFrame::Platform,
         };
     }
     cfg.validate()?;

@@ -372,21 +372,21 @@ impl LiveEpisode {
         let scale = policy.controller.header().action_scale;
         let proposed = policy.controller.normalised_action(&self.observation, &self.prev_normalised);
         let advice = (correction_mps != [0.0; 3]).then(|| {
-            let c = scale.to_normalised(&Action::new(correction_mps[0], correction_mps[1], correction_mps[2]));
+            let c = scale.delta_to_normalised(correction_mps);
             std::array::from_fn(|i| (proposed[i] + c[i]).clamp(-1.0, 1.0))
         });
         let noise = landing_learn::gaussian(&mut self.xi_rng, self.acoach.smoother_sigma);
         let take_off_height_m = self.config.start.height_above_lp_m;
         let smoothed = self.smoother.smooth(&self.acoach, advice, self.observation.values[2], take_off_height_m, noise);
         let normalised = smoothed.unwrap_or(proposed).map(|x| if x.is_finite() { x } else { 0.0 });
-        (scale.to_action(normalised), smoothed.is_some())
+        (scale.to_action(normalised, &self.observation), smoothed.is_some())
     }
 
     fn step(&mut self, action: Action) -> Result<(), String> {
         let result = self.env.step(action).map_err(|e| e.to_string())?;
         self.actions
             .push([action.vx_mps, action.vy_mps, action.vz_mps]);
-        self.observation = result.observation;
+        let commanded_on = std::mem::replace(&mut self.observation, result.observation);
         self.last_reward = result.reward;
         self.return_sum += f64::from(result.reward);
         self.done = result.terminated || result.truncated;
@@ -394,7 +394,7 @@ impl LiveEpisode {
         self.info = result.info;
         if let Some(p) = &self.policy {
             let c = self.info.commanded_velocity_mps;
-            self.prev_normalised = p.controller.header().action_scale.to_normalised(&Action::new(c[0], c[1], c[2]));
+            self.prev_normalised = p.controller.header().action_scale.to_normalised(&Action::new(c[0], c[1], c[2]), &commanded_on);
         }
         if self.info.t_s - self.last_trail_t_s >= TRAIL_SAMPLE_S - 1e-4 || self.done {
             self.last_trail_t_s = self.info.t_s;
@@ -658,11 +658,11 @@ mod tests {
         let (mut obs, mut prev) = (r.initial_observation, [0.0f32; 3]);
         for (i, step) in r.steps.iter().enumerate() {
             let proposed = policy.normalised_action(&obs, &prev);
-            let executed = scale.to_normalised(&Action::new(actions[i][0], actions[i][1], actions[i][2]));
+            let executed = scale.to_normalised(&Action::new(actions[i][0], actions[i][1], actions[i][2]), &obs);
             let same = (0..3).all(|k| (proposed[k] - executed[k]).abs() < 1e-6);
             assert_eq!(same, !advised[i], "step {i}: {proposed:?} vs {executed:?}");
             let c = step.info.commanded_velocity_mps;
-            prev = scale.to_normalised(&Action::new(c[0], c[1], c[2]));
+            prev = scale.to_normalised(&Action::new(c[0], c[1], c[2]), &obs);
             obs = step.observation;
         }
         // The next episode flies the pending checkpoint.

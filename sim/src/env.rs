@@ -20,6 +20,11 @@ use crate::world::{Contacts, SimWorld};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Observation {
     pub values: [f32; 6],
+    /// The LP's own horizontal velocity, world frame, as the vision system's velocity
+    /// estimator gives it (exact with `ExactPerception`). Not part of the 6-D state: a
+    /// controller may use it to express its command relative to the LP.
+    #[serde(default)]
+    pub lp_velocity_mps: [f32; 2],
 }
 
 impl Observation {
@@ -245,6 +250,7 @@ impl LandingEnv {
             dz_m: p.z - self.cfg.ugv.lp_top_z_m(),
             dvx_mps: v.x - vx,
             dvy_mps: v.y - vy,
+            lp_velocity_mps: [vx, vy],
         }
     }
 

@@ -16,6 +16,8 @@ pub struct RelativeState {
     pub dz_m: f32,
     pub dvx_mps: f32,
     pub dvy_mps: f32,
+    /// The LP's own horizontal velocity (world frame).
+    pub lp_velocity_mps: [f32; 2],
 }
 
 impl RelativeState {
@@ -41,6 +43,6 @@ pub struct ExactPerception;
 impl Perception for ExactPerception {
     fn observe(&mut self, t: &RelativeState, reward: &RewardConfig) -> Observation {
         let d_t = reward.warning_indicator(t.horizontal_distance_m());
-        Observation { values: [t.dx_m, t.dy_m, t.dz_m, t.dvx_mps, t.dvy_mps, d_t] }
+        Observation { values: [t.dx_m, t.dy_m, t.dz_m, t.dvx_mps, t.dvy_mps, d_t], lp_velocity_mps: t.lp_velocity_mps }
     }
 }

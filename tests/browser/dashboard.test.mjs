@@ -69,6 +69,7 @@ test('the runs page loads with the launch form pre-filled from the defaults', as
   assert.equal(advanced.td3.batch_size, 64);
   assert.equal(advanced.validation.success_tolerance, 0.025);
   assert.equal(await page.inputValue('#f-episodes'), '400');
+  assert.equal(await page.inputValue('#f-action_frame'), 'platform');
   assert.match(await page.locator('#runs-table').textContent(), /No runs yet/);
   await shot('01-runs-empty');
   assert.deepEqual(pageErrors, []);
@@ -106,6 +107,7 @@ test('a short run launched through the form streams its curve and completes', as
   await page.fill('#f-seed', '1');
   await page.fill('#f-name', 'browser td3');
   await page.fill('#f-tags', 'e2e, td3');
+  await page.selectOption('#f-action_frame', 'world');
   // The scenario's simulator config goes into the advanced JSON's `sim` and is sent along.
   await page.click('.advanced-buttons button:nth-child(2)');
   assert.equal(JSON.parse(await page.inputValue('#f-advanced')).sim.control_hz, 20);
@@ -147,7 +149,9 @@ test('a short run launched through the form streams its curve and completes', as
   assert.deepEqual(run.tags, ['e2e', 'td3']);
   assert.equal(run.config.algo, 'td3');
   assert.equal(run.config.td3.gamma, 0.99);
+  assert.equal(run.config.action_frame, 'world');
   assert.equal(run.config.sim.control_hz, 20);
+  assert.match(await page.locator('.run-meta').textContent(), /action frame world/);
   await page.fill('#smoothing', '5');
   await shot('04-run-completed');
 

@@ -87,6 +87,7 @@ export async function mount(root, { id }) {
         h('span', {}, h('b', {}, 'scenario '), run.scenario.toUpperCase()),
         h('span', {}, h('b', {}, 'seed '), run.seed),
         h('span', {}, h('b', {}, 'observation '), run.config?.observation ?? '—'),
+        h('span', {}, h('b', {}, 'action frame '), run.config?.action_frame ?? 'world'),
         h('span', { id: 'run-progress' }, h('b', {}, 'episodes '), `${run.episodes_done}/${run.episodes_total}`),
         h('span', { class: 'progress inline' }, h('div', { class: `progress-bar status-${run.status}`, style: `width: ${(100 * frac).toFixed(1)}%` })),
         h('span', { id: 'run-advice' }, h('b', {}, 'web advice '), run.accepts_web_advice ? 'yes' : 'no',

@@ -22,6 +22,10 @@ const OBSERVATIONS = [
   ['previous_action', 'previous_action (6-D state + last action)'],
   ['paper', 'paper (6-D state)'],
 ];
+const ACTION_FRAMES = [
+  ['platform', 'platform (velocity command relative to the LP)'],
+  ['world', 'world (the paper: the UAV\'s velocity)'],
+];
 const ADVANCED_SECTIONS = ['td3', 'mctd3', 'acoach', 'validation', 'sim'];
 
 function select(options, value) {
@@ -201,6 +205,7 @@ function buildLaunchForm(onLaunched) {
   const episodes = h('input', { type: 'number', value: 400, step: 1 });
   const seed = h('input', { type: 'number', value: 0, step: 1 });
   const observation = select(OBSERVATIONS, 'previous_action');
+  const actionFrame = select(ACTION_FRAMES, 'platform');
   const tags = h('input', { type: 'text', placeholder: 'comma separated, e.g. sweep-1, baseline' });
   const advice = h('input', { type: 'checkbox' });
   const advanced = h('textarea', { rows: 14, spellcheck: 'false', class: 'code' });
@@ -238,6 +243,7 @@ function buildLaunchForm(onLaunched) {
       algo.value = defaults.algo;
       scenario.value = defaults.scenario;
       observation.value = defaults.observation;
+      actionFrame.value = defaults.action_frame;
       setAdvancedDefaults();
     })
     .catch((e) => {
@@ -257,6 +263,7 @@ function buildLaunchForm(onLaunched) {
       field('seed', 'Seed', seed),
     ),
     field('observation', 'Observation', observation),
+    field('action_frame', 'Action frame', actionFrame),
     field('name', 'Name', name),
     field('tags', 'Tags', tags),
     h('div', { class: 'field checkbox', dataset: { field: 'accepts_web_advice' } }, h('label', {}, advice, ' accepts advice from web users'), h('div', { class: 'field-error', dataset: { errorFor: 'accepts_web_advice' } })),
@@ -277,7 +284,7 @@ function buildLaunchForm(onLaunched) {
     if (/^tags(\[|$)/.test(serverField)) return 'tags';
     if (serverField === 'accepts_web_advice') return 'accepts_web_advice';
     const head = f.split(/[.[]/)[0];
-    if (['algo', 'scenario', 'episodes', 'seed', 'observation'].includes(head) && serverField.startsWith('config.')) return head;
+    if (['algo', 'scenario', 'episodes', 'seed', 'observation', 'action_frame'].includes(head) && serverField.startsWith('config.')) return head;
     if (ADVANCED_SECTIONS.includes(head)) {
       form.querySelector('details.advanced').open = true;
       return 'advanced';
@@ -300,7 +307,7 @@ function buildLaunchForm(onLaunched) {
       }
     }
     const num = (el) => (el.value.trim() === '' ? undefined : Number(el.value));
-    const config = { ...sections, algo: algo.value, scenario: scenario.value, observation: observation.value, episodes: num(episodes), seed: num(seed) };
+    const config = { ...sections, algo: algo.value, scenario: scenario.value, observation: observation.value, action_frame: actionFrame.value, episodes: num(episodes), seed: num(seed) };
     if (config.sim === null) delete config.sim;
     const body = {
       config,

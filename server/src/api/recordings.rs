@@ -147,7 +147,7 @@ fn transitions(r: &Replay, advised: &[bool], policy: &mut PolicyController, scal
     let mut prev = [0.0f32; 3];
     for (i, step) in r.steps.iter().enumerate() {
         let c = step.info.commanded_velocity_mps;
-        let action = scale.to_normalised(&Action::new(c[0], c[1], c[2]));
+        let action = scale.to_normalised(&Action::new(c[0], c[1], c[2]), &obs);
         let policy_action = policy.normalised_action(&obs, &prev);
         out.push(Transition {
             obs: obs.values,
@@ -194,7 +194,7 @@ pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i
     };
     let advised = req.advised.clone();
     let outcome = replayed.outcome.map(|o| o.as_str().to_string());
-    let scale = ActionScale::from_limits(&sim.action_limits);
+    let scale = ActionScale::new(&sim.action_limits, cfg.action_frame);
     let ts = tokio::task::spawn_blocking(move || -> Result<Vec<Transition>, landing_learn::LearnError> {
         let mut policy = PolicyController::from_checkpoint(&checkpoint)?;
         Ok(transitions(&replayed, &advised, &mut policy, &scale))

@@ -35,7 +35,8 @@ pub struct CreateRun {
     pub accepts_web_advice: bool,
     /// The training configuration (landing-learn's TrainConfig): `algo` (td3,
     /// td3-acoach, mctd3, lcs), `scenario` (a, b), `episodes`, `seed`, and optional
-    /// `observation`, `sim`, `td3`, `mctd3`, `acoach` sections. Missing fields take their defaults.
+    /// `observation`, `action_frame` (world, platform), `sim`, `td3`, `mctd3`, `acoach`,
+    /// `validation` sections. Missing fields take their defaults.
     #[schema(value_type = Object)]
     #[serde(default)]
     pub config: serde_json::Value,
@@ -44,8 +45,9 @@ pub struct CreateRun {
 /// Parses and validates a run request into what is stored.
 pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
     let mut config_value = if req.config.is_null() { serde_json::json!({}) } else { req.config };
-    // A partial `sim` object means "the scenario's simulator with these changes".
-    TrainConfig::resolve_sim_overrides(&mut config_value, None).map_err(|e| invalid(format!("config.{}", e.field), e.message))?;
+    // Absent fields are the defaults; a partial `sim` object means "the scenario's simulator
+    // with these changes".
+    TrainConfig::resolve_user_json(&mut config_value, None).map_err(|e| invalid(format!("config.{}", e.field), e.message))?;
     let cfg: TrainConfig = serde_path_to_error::deserialize(config_value).map_err(|e| {
         let path = e.path().to_string();
         invalid(if path == "." { "config".into() } else { format!("config.{path}") }, e.into_inner().to_string())
