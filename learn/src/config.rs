@@ -160,8 +160,9 @@ pub enum ActionFrame {
     /// its own velocity estimate minus the state's relative velocity, or the vision system's
     /// velocity estimator; exact in simulation). Following a UGV at any constant speed is then
     /// the same task. Measured (session 8, scenario B, 400 episodes, best policy by
-    /// validation): in the world frame the landing point moved 13-22 cm backwards per m/s of
-    /// UGV speed (a learned feed-forward gain short of 1), in this frame it does not;
+    /// validation): in the world frame the landing point moved 10-27 cm backwards between a
+    /// UGV at rest and one at 1 m/s (a learned feed-forward gain short of 1), in this frame
+    /// 0.2-3.3 cm on 17 of 18 policies;
     /// `lcs`, 12 seeds: 97.9 % -> 99.9 % mean test success, 92.8 % -> 99.9 % at 1.0 m/s,
     /// 6.4 -> 5.9 cm from the LP centre at 0.5 m/s; `td3-acoach`, 6 seeds: 99.0 % -> 99.7 %,
     /// 4.1 -> 2.7 cm. `docs/results/learning.md`, "Session 8".
@@ -319,11 +320,17 @@ pub struct Mctd3Config {
     pub discriminator_mode: DiscriminatorMode,
     /// The discriminator's weight falls linearly to `discriminator_final_weight` over this
     /// many episodes (0: constant). Ours, 200: a pull towards replayed actions steadies early
-    /// learning but also caps the policy at the commands it has seen, e.g. below what a
-    /// 1.0 m/s UGV needs (session 2: 0 % at 1.0 m/s with a constant weight).
+    /// learning but, with world-frame commands, also caps the policy at the commands it has
+    /// seen, e.g. below what a 1.0 m/s UGV needs (session 2: 0 % at 1.0 m/s with a constant
+    /// weight; sessions 3 and 5: floors of 0.1-0.5 under the weight did the same).
     pub discriminator_anneal_episodes: usize,
-    /// Where the annealed weight ends (0: the pull vanishes). Ours: without any pull,
-    /// TD3's actor can drift away from landing once the weight is gone (session 2).
+    /// Where the annealed weight ends (0: the pull vanishes). Ours, 0.5: without any pull the
+    /// actor can drift away from landing once the weight is gone (session 2; session 8, in the
+    /// platform frame: 5 of 12 `lcs` runs stopped landing for good within 50 episodes of the
+    /// weight reaching 0). With commands relative to the LP a floor no longer caps the fast
+    /// UGV (1.0 m/s is the same task as 0), and 0.5 kept all 12 runs landing: best policies
+    /// 99.9 % -> 100.0 % mean test success, 5.9 -> 4.8 cm at 0.5 m/s; last policies 53.4 % ->
+    /// 100.0 % (`docs/results/learning.md`, "Session 8").
     pub discriminator_final_weight: f64,
 }
 
@@ -352,7 +359,7 @@ impl Default for Mctd3Config {
             discriminator_weight: 2.0,
             discriminator_mode: DiscriminatorMode::Pull,
             discriminator_anneal_episodes: 200,
-            discriminator_final_weight: 0.0,
+            discriminator_final_weight: 0.5,
         }
     }
 }

@@ -156,7 +156,7 @@ fn channel_advice_replaces_actions_and_ingest_feeds_acoach() {
 
 #[test]
 fn the_discriminator_weight_anneals_linearly_to_its_final_weight() {
-    let mut m = Mctd3Config { discriminator_weight: 2.0, discriminator_anneal_episodes: 0, ..Mctd3Config::default() };
+    let mut m = Mctd3Config { discriminator_weight: 2.0, discriminator_anneal_episodes: 0, discriminator_final_weight: 0.0, ..Mctd3Config::default() };
     assert_eq!(m.discriminator_weight_at(7), 2.0, "constant without annealing");
     m.discriminator_anneal_episodes = 4;
     let w: Vec<f64> = (0..6).map(|e| m.discriminator_weight_at(e)).collect();

@@ -58,7 +58,14 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
             let bytes = std::fs::read(path).with_context(|| format!("cannot read policy {}", path.display()))?;
             let mut policy = landing_learn::PolicyController::from_checkpoint(&bytes).with_context(|| format!("policy {}", path.display()))?;
             let h = policy.header();
-            let name = format!("{} (seed {}, {} episodes, {} observation)", h.algo, h.seed, h.episodes, h.net.observation.as_str());
+            let name = format!(
+                "{} (seed {}, {} episodes, {} observation, {} frame)",
+                h.algo,
+                h.seed,
+                h.episodes,
+                h.net.observation.as_str(),
+                h.action_scale.frame.as_str()
+            );
             evaluate(&base, &mut policy, &name, &settings)?
         }
         (None, ControllerKind::Pd) => {

@@ -65,6 +65,7 @@ test('the runs page loads with the launch form pre-filled from the defaults', as
   assert.deepEqual(Object.keys(advanced).sort(), ['acoach', 'mctd3', 'sim', 'td3', 'validation']);
   assert.equal(advanced.validation.every_episodes, 10);
   assert.equal(advanced.mctd3.discriminator_anneal_episodes, 200);
+  assert.equal(advanced.mctd3.discriminator_final_weight, 0.5);
   assert.equal(advanced.mctd3.critic_huber_delta, 0.3);
   assert.equal(advanced.td3.batch_size, 64);
   assert.equal(advanced.validation.success_tolerance, 0.025);
