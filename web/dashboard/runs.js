@@ -23,8 +23,8 @@ const OBSERVATIONS = [
   ['paper', 'paper (6-D state)'],
 ];
 const ACTION_FRAMES = [
-  ['platform', 'platform (velocity command relative to the LP)'],
-  ['world', 'world (the paper: the UAV\'s velocity)'],
+  ['platform', 'platform (command relative to the LP)'],
+  ['world', 'world (the paper)'],
 ];
 const ADVANCED_SECTIONS = ['td3', 'mctd3', 'acoach', 'validation', 'sim'];
 
