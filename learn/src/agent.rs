@@ -99,8 +99,8 @@ impl Batch {
     }
     pub fn push(&mut self, cfg: &TrainConfig, t: &Transition, weight: f32) {
         let mode = cfg.observation;
-        features(mode, &landing_sim::Observation { values: t.obs, ..Default::default() }, &t.prev_action, &mut self.s);
-        features(mode, &landing_sim::Observation { values: t.next_obs, ..Default::default() }, &t.action, &mut self.s2);
+        features(mode, &t.obs, &t.prev_action, &mut self.s);
+        features(mode, &t.next_obs, &t.action, &mut self.s2);
         self.a.extend_from_slice(&t.action);
         self.r.push(t.reward * cfg.td3.reward_scale as f32);
         self.not_done.push(if t.done { 0.0 } else { 1.0 });

@@ -529,7 +529,8 @@ impl TrainConfig {
 
     /// Prepares a user's partial JSON config (the CLI's `--config`, the API's `POST /api/runs`)
     /// for deserialisation: an absent `action_frame` takes the default (absent from a stored
-    /// config it means `world`, see the field), then [`Self::resolve_sim_overrides`].
+    /// config it means `world`, see the field), then lays a partial `sim` object over the
+    /// scenario's simulator (`resolve_sim_overrides`).
     pub fn resolve_user_json(value: &mut serde_json::Value, scenario: Option<Scenario>) -> Result<(), ConfigError> {
         if let Some(obj) = value.as_object_mut() {
             let frame = serde_json::to_value(TrainConfig::default().action_frame).expect("an ActionFrame serialises");
@@ -547,7 +548,7 @@ impl TrainConfig {
     /// scenario's whole; anything else replaces the value. The scenario is `scenario`
     /// here, else the config's own, else the default. A `sim` that is not an object is
     /// left for deserialisation to accept (`null`) or reject.
-    pub fn resolve_sim_overrides(value: &mut serde_json::Value, scenario: Option<Scenario>) -> Result<(), ConfigError> {
+    fn resolve_sim_overrides(value: &mut serde_json::Value, scenario: Option<Scenario>) -> Result<(), ConfigError> {
         let Some(obj) = value.as_object_mut() else { return Ok(()) };
         if !obj.get("sim").is_some_and(serde_json::Value::is_object) {
             return Ok(());

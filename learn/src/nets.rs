@@ -191,10 +191,10 @@ impl ActionScale {
     }
 }
 
-/// The network input for an observation: the 6-D state, plus the previous
-/// executed normalised action in [`ObservationMode::PreviousAction`].
-pub fn features(mode: ObservationMode, obs: &Observation, prev_action: &[f32; 3], out: &mut Vec<f32>) {
-    out.extend_from_slice(&obs.values);
+/// The network input for an observation's 6-D state (`Observation::values`), plus the
+/// previous executed normalised action in [`ObservationMode::PreviousAction`].
+pub fn features(mode: ObservationMode, state: &[f32; 6], prev_action: &[f32; 3], out: &mut Vec<f32>) {
+    out.extend_from_slice(state);
     if mode == ObservationMode::PreviousAction {
         out.extend_from_slice(prev_action);
     }

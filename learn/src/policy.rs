@@ -90,7 +90,7 @@ impl PolicyController {
     /// The normalised action for an observation, without touching the controller's memory.
     pub fn normalised_action(&mut self, obs: &Observation, prev: &[f32; 3]) -> [f32; 3] {
         self.input.clear();
-        features(self.header.net.observation, obs, prev, &mut self.input);
+        features(self.header.net.observation, &obs.values, prev, &mut self.input);
         let x = Tensor::from_data(TensorData::new(self.input.clone(), [1, self.input.len()]), &self.device);
         let v = to_vec(self.actor.forward(x));
         [v[0], v[1], v[2]]

@@ -3,7 +3,7 @@
 //! plus saving and resuming everything it holds.
 
 use landing_sim::rng::derive_seed;
-use landing_sim::{Action, LandingEnv, Observation};
+use landing_sim::{Action, LandingEnv};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -242,9 +242,9 @@ impl Trainer {
         gaussian(&mut self.rng, std)
     }
 
-    fn input(&self, obs: &Observation, prev: &[f32; 3]) -> Vec<f32> {
+    fn input(&self, state: &[f32; 6], prev: &[f32; 3]) -> Vec<f32> {
         let mut v = Vec::with_capacity(self.learner.in_dim());
-        features(self.cfg.observation, obs, prev, &mut v);
+        features(self.cfg.observation, state, prev, &mut v);
         v
     }
 
@@ -278,7 +278,7 @@ impl Trainer {
         let (mut ret, mut advised_steps, mut step_idx) = (0.0f32, 0u32, 0u32);
         let mut actions_mps = Vec::new();
         let last = loop {
-            let input = self.input(&obs, &prev);
+            let input = self.input(&obs.values, &prev);
             let policy: [f32; 3] = if random {
                 std::array::from_fn(|_| self.rng.random_range(-1.0f32..1.0))
             } else {
@@ -428,7 +428,7 @@ impl Trainer {
             }
             self.store(t);
             if t.advised {
-                let input = self.input(&Observation { values: t.obs, ..Default::default() }, &t.prev_action);
+                let input = self.input(&t.obs, &t.prev_action);
                 self.learner.coach_update(&input, t.action, t.policy_action);
                 coached += 1;
             }
