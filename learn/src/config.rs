@@ -230,6 +230,16 @@ pub struct Td3Config {
     pub random_episodes: usize,
     /// Transitions needed in B before updates start.
     pub min_buffer: usize,
+    /// Each transition drawn into a mini-batch is reflected y -> -y
+    /// (`Transition::mirrored_y`) with this probability: 0.5, ours (0 = never, the
+    /// paper's). Scenario B and the test runs are mirror-symmetric, a network is not:
+    /// without reflection each `lcs` policy landed with its own sideways offset of up to
+    /// 5.4 cm. Measured (session 9, scenario B, `lcs`, 16 seeds, best policies): mean
+    /// landing distance at 0.5 m/s 5.3 -> 4.2 cm, success unchanged
+    /// (`docs/results/learning.md`, "Session 9"). Stored configs without the field
+    /// were made without reflection.
+    #[serde(default)]
+    pub mirror_probability: f64,
 }
 
 impl Td3Config {
@@ -267,6 +277,7 @@ impl Default for Td3Config {
             buffer_size: 160_000,
             random_episodes: 0,
             min_buffer: 256,
+            mirror_probability: 0.5,
         }
     }
 }
@@ -527,14 +538,23 @@ impl TrainConfig {
         self
     }
 
+    /// Fields added after configs were first stored, as (JSON pointer of the enclosing
+    /// object, name): absent from a stored config, each means the behaviour from before it
+    /// (a field-level serde default, see the fields); absent from a user's config, the
+    /// current default.
+    const ADDED_FIELDS: [(&'static str, &'static str); 2] = [("", "action_frame"), ("/td3", "mirror_probability")];
+
     /// Prepares a user's partial JSON config (the CLI's `--config`, the API's `POST /api/runs`)
-    /// for deserialisation: an absent `action_frame` takes the default (absent from a stored
-    /// config it means `world`, see the field), then lays a partial `sim` object over the
-    /// scenario's simulator (`resolve_sim_overrides`).
+    /// for deserialisation: each of [`Self::ADDED_FIELDS`] it leaves out takes the default
+    /// (where the enclosing object is absent, the container's default already gives it),
+    /// then a partial `sim` object is laid over the scenario's simulator (`resolve_sim_overrides`).
     pub fn resolve_user_json(value: &mut serde_json::Value, scenario: Option<Scenario>) -> Result<(), ConfigError> {
-        if let Some(obj) = value.as_object_mut() {
-            let frame = serde_json::to_value(TrainConfig::default().action_frame).expect("an ActionFrame serialises");
-            obj.entry("action_frame").or_insert(frame);
+        let defaults = serde_json::to_value(TrainConfig::default()).expect("a TrainConfig serialises");
+        for (parent, name) in Self::ADDED_FIELDS {
+            if let Some(serde_json::Value::Object(obj)) = value.pointer_mut(parent) {
+                let default = defaults.pointer(&format!("{parent}/{name}")).expect("the field is in the defaults");
+                obj.entry(name).or_insert_with(|| default.clone());
+            }
         }
         Self::resolve_sim_overrides(value, scenario)
     }
@@ -610,6 +630,7 @@ impl TrainConfig {
         check_u("td3.buffer_size", t.buffer_size, 1, 10_000_000)?;
         check_u("td3.random_episodes", t.random_episodes, 0, 1_000_000)?;
         check_u("td3.min_buffer", t.min_buffer, 1, t.buffer_size.max(1))?;
+        check_f("td3.mirror_probability", t.mirror_probability, 0.0, 1.0)?;
         let m = &self.mctd3;
         check_u("mctd3.bv_size", m.bv_size, 1, 10_000_000)?;
         check_u("mctd3.bv_copies", m.bv_copies, 0, 1000)?;

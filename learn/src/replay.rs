@@ -29,6 +29,31 @@ pub struct Transition {
 }
 
 impl Transition {
+    /// The same step reflected in the world's x-z plane (y -> -y): the relative position
+    /// and velocity's y (state indices 1 and 4) and every action's y change sign; the
+    /// reward and D_t, which depend only on distances, do not. Scenario B and the test
+    /// runs are symmetric under this reflection (random turn phase, symmetric lateral
+    /// start offset and wind), so the reflected step is as likely as the real one.
+    pub fn mirrored_y(&self) -> Self {
+        let state = |mut s: [f32; 6]| {
+            s[1] = -s[1];
+            s[4] = -s[4];
+            s
+        };
+        let action = |mut a: [f32; 3]| {
+            a[1] = -a[1];
+            a
+        };
+        Transition {
+            obs: state(self.obs),
+            prev_action: action(self.prev_action),
+            action: action(self.action),
+            next_obs: state(self.next_obs),
+            policy_action: action(self.policy_action),
+            ..*self
+        }
+    }
+
     fn write(&self, w: &mut Writer) {
         w.f32s(&self.obs);
         w.f32s(&self.prev_action);
@@ -246,6 +271,26 @@ impl ReplayBuffer {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn mirroring_flips_every_y_and_nothing_else() {
+        let t = Transition {
+            obs: [1.0, 2.0, 3.0, 4.0, 5.0, 0.5],
+            prev_action: [0.1, 0.2, 0.3],
+            action: [0.4, -0.5, 0.6],
+            reward: -1.5,
+            next_obs: [1.1, -2.1, 3.1, 4.1, -5.1, 0.6],
+            done: true,
+            advised: true,
+            policy_action: [0.7, 0.8, -0.9],
+        };
+        let m = t.mirrored_y();
+        assert_eq!(m.obs, [1.0, -2.0, 3.0, 4.0, -5.0, 0.5]);
+        assert_eq!(m.next_obs, [1.1, 2.1, 3.1, 4.1, 5.1, 0.6]);
+        assert_eq!((m.prev_action, m.action, m.policy_action), ([0.1, -0.2, 0.3], [0.4, 0.5, 0.6], [0.7, -0.8, -0.9]));
+        assert_eq!((m.reward, m.done, m.advised), (t.reward, t.done, t.advised));
+        assert_eq!(m.mirrored_y(), t);
+    }
 
     #[test]
     fn sum_tree_finds_prefix_ranges() {

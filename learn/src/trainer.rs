@@ -390,12 +390,20 @@ impl Trainer {
         let drawn = self.buffer.sample(n - n_v, beta, &mut self.rng);
         let drawn_v = self.mandatory.as_ref().filter(|_| n_v > 0).map(|bv| bv.sample(n_v, 1.0, &mut self.rng));
         let mut batch = Batch::with_capacity(n, self.learner.in_dim());
+        let mirror_p = cfg.td3.mirror_probability;
+        let mut push = |batch: &mut Batch, t: &Transition, w: f32| {
+            if mirror_p > 0.0 && self.rng.random_bool(mirror_p) {
+                batch.push(cfg, &t.mirrored_y(), w);
+            } else {
+                batch.push(cfg, t, w);
+            }
+        };
         for (&i, &w) in drawn.indices.iter().zip(&drawn.weights) {
-            batch.push(cfg, self.buffer.get(i), w);
+            push(&mut batch, self.buffer.get(i), w);
         }
         if let (Some(dv), Some(bv)) = (&drawn_v, &self.mandatory) {
             for &i in &dv.indices {
-                batch.push(cfg, bv.get(i), 1.0);
+                push(&mut batch, bv.get(i), 1.0);
             }
         }
         let (std, clip) = (self.cfg.td3.target_noise_std, self.cfg.td3.target_noise_clip as f32);
