@@ -230,16 +230,6 @@ pub struct Td3Config {
     pub random_episodes: usize,
     /// Transitions needed in B before updates start.
     pub min_buffer: usize,
-    /// Each transition drawn into a mini-batch is reflected y -> -y
-    /// (`Transition::mirrored_y`) with this probability: 0.5, ours (0 = never, the
-    /// paper's). Scenario B and the test runs are mirror-symmetric, a network is not:
-    /// without reflection each `lcs` policy landed with its own sideways offset of up to
-    /// 5.4 cm. Measured (session 9, scenario B, `lcs`, 16 seeds, best policies): mean
-    /// landing distance at 0.5 m/s 5.3 -> 4.2 cm, success unchanged
-    /// (`docs/results/learning.md`, "Session 9"). Stored configs without the field
-    /// were made without reflection.
-    #[serde(default)]
-    pub mirror_probability: f64,
 }
 
 impl Td3Config {
@@ -277,7 +267,6 @@ impl Default for Td3Config {
             buffer_size: 160_000,
             random_episodes: 0,
             min_buffer: 256,
-            mirror_probability: 0.5,
         }
     }
 }
@@ -343,6 +332,18 @@ pub struct Mctd3Config {
     /// 99.9 % -> 100.0 % mean test success, 5.9 -> 4.8 cm at 0.5 m/s; last policies 53.4 % ->
     /// 100.0 % (`docs/results/learning.md`, "Session 8").
     pub discriminator_final_weight: f64,
+    /// Each transition drawn into a mini-batch is reflected y -> -y
+    /// (`Transition::mirrored_y`) with this probability (ours, 0.5; 0 = never, the paper's).
+    /// Scenario B and the test runs are mirror-symmetric, the networks are not: without
+    /// reflection each `lcs` policy landed with its own sideways offset (more than 2 cm on 4
+    /// of 12 seeds, up to 5.4 cm). Measured (session 9, scenario B, `lcs`, 28 seeds, best
+    /// policies): mean landing distance at 0.5 m/s 5.1 -> 4.2 cm, closer on 22 of 28 seeds,
+    /// success unchanged; `td3-acoach` with reflection stopped landing on 3 of 12 seeds
+    /// (without: none), so like the Huber loss and the floor it is MCTD3's only
+    /// (`docs/results/learning.md`, "Session 9"). Stored configs without the field were
+    /// made without reflection.
+    #[serde(default)]
+    pub mirror_probability: f64,
 }
 
 impl Mctd3Config {
@@ -371,6 +372,7 @@ impl Default for Mctd3Config {
             discriminator_mode: DiscriminatorMode::Pull,
             discriminator_anneal_episodes: 200,
             discriminator_final_weight: 0.5,
+            mirror_probability: 0.5,
         }
     }
 }
@@ -542,7 +544,7 @@ impl TrainConfig {
     /// object, name): absent from a stored config, each means the behaviour from before it
     /// (a field-level serde default, see the fields); absent from a user's config, the
     /// current default.
-    const ADDED_FIELDS: [(&'static str, &'static str); 2] = [("", "action_frame"), ("/td3", "mirror_probability")];
+    const ADDED_FIELDS: [(&'static str, &'static str); 2] = [("", "action_frame"), ("/mctd3", "mirror_probability")];
 
     /// Prepares a user's partial JSON config (the CLI's `--config`, the API's `POST /api/runs`)
     /// for deserialisation: each of [`Self::ADDED_FIELDS`] it leaves out takes the default
@@ -630,7 +632,6 @@ impl TrainConfig {
         check_u("td3.buffer_size", t.buffer_size, 1, 10_000_000)?;
         check_u("td3.random_episodes", t.random_episodes, 0, 1_000_000)?;
         check_u("td3.min_buffer", t.min_buffer, 1, t.buffer_size.max(1))?;
-        check_f("td3.mirror_probability", t.mirror_probability, 0.0, 1.0)?;
         let m = &self.mctd3;
         check_u("mctd3.bv_size", m.bv_size, 1, 10_000_000)?;
         check_u("mctd3.bv_copies", m.bv_copies, 0, 1000)?;
@@ -641,6 +642,7 @@ impl TrainConfig {
         check_f("mctd3.discriminator_weight", m.discriminator_weight, 0.0, 100.0)?;
         check_u("mctd3.discriminator_anneal_episodes", m.discriminator_anneal_episodes, 0, 1_000_000)?;
         check_f("mctd3.discriminator_final_weight", m.discriminator_final_weight, 0.0, 100.0)?;
+        check_f("mctd3.mirror_probability", m.mirror_probability, 0.0, 1.0)?;
         if let Some(x) = m.critic_huber_delta {
             check_f("mctd3.critic_huber_delta", x, 1e-6, 1e6)?;
         }

@@ -297,29 +297,31 @@ fn the_platform_frame_adds_the_lp_velocity_and_clips_to_the_limits() {
 
 #[test]
 fn mirrored_batches_change_the_updates_and_stay_reproducible() {
-    let run = |p: f64| {
-        let mut cfg = tiny(Algo::Mctd3);
-        cfg.td3.mirror_probability = p;
+    let run_algo = |algo: Algo, p: f64| {
+        let mut cfg = tiny(algo);
+        cfg.mctd3.mirror_probability = p;
         let mut t = Trainer::new(cfg, Box::new(NoAdvisor)).unwrap();
         let episodes: Vec<_> = (0..4).map(|_| t.run_episode()).collect();
         episodes.into_iter().map(|m| (m.mean_critic_loss, m.actions_mps)).collect::<Vec<_>>()
     };
+    let run = |p: f64| run_algo(Algo::Mctd3, p);
     let (plain, mirrored) = (run(0.0), run(0.5));
     assert!(plain.iter().any(|(loss, _)| loss.is_some()), "the tiny run must update");
     assert_ne!(plain, mirrored, "reflected transitions must reach the update");
     assert_eq!(mirrored, run(0.5), "same seed, same run");
+    assert_eq!(run_algo(Algo::Td3Acoach, 0.0), run_algo(Algo::Td3Acoach, 0.5), "MCTD3's only: td3-acoach does not reflect");
     let mut cfg = TrainConfig::default();
-    cfg.td3.mirror_probability = 1.5;
-    assert_eq!(cfg.validate().unwrap_err().field, "td3.mirror_probability");
-    // A stored td3 object without the field trained without reflection; a user's partial
-    // config gets the default, inside a td3 object of its own too.
-    assert_eq!(TrainConfig::default().td3.mirror_probability, 0.5);
-    let stored = r#"{"td3":{"batch_size":32}}"#;
-    assert_eq!(serde_json::from_str::<TrainConfig>(stored).unwrap().td3.mirror_probability, 0.0);
-    for (json, want) in [("{}", 0.5), (stored, 0.5), (r#"{"td3":{"mirror_probability":0.0}}"#, 0.0)] {
+    cfg.mctd3.mirror_probability = 1.5;
+    assert_eq!(cfg.validate().unwrap_err().field, "mctd3.mirror_probability");
+    // A stored mctd3 object without the field trained without reflection; a user's partial
+    // config gets the default, inside an mctd3 object of its own too.
+    assert_eq!(TrainConfig::default().mctd3.mirror_probability, 0.5);
+    let stored = r#"{"mctd3":{"bv_copies":3}}"#;
+    assert_eq!(serde_json::from_str::<TrainConfig>(stored).unwrap().mctd3.mirror_probability, 0.0);
+    for (json, want) in [("{}", 0.5), (stored, 0.5), (r#"{"mctd3":{"mirror_probability":0.0}}"#, 0.0)] {
         let mut v: serde_json::Value = serde_json::from_str(json).unwrap();
         TrainConfig::resolve_user_json(&mut v, None).unwrap();
         let cfg = serde_json::from_value::<TrainConfig>(v).unwrap();
-        assert_eq!((cfg.td3.mirror_probability, cfg.td3.batch_size == 32), (want, json == stored), "{json}");
+        assert_eq!((cfg.mctd3.mirror_probability, cfg.mctd3.bv_copies == 3), (want, json == stored), "{json}");
     }
 }

@@ -68,7 +68,7 @@ test('the runs page loads with the launch form pre-filled from the defaults', as
   assert.equal(advanced.mctd3.discriminator_final_weight, 0.5);
   assert.equal(advanced.mctd3.critic_huber_delta, 0.3);
   assert.equal(advanced.td3.batch_size, 64);
-  assert.equal(advanced.td3.mirror_probability, 0.5);
+  assert.equal(advanced.mctd3.mirror_probability, 0.5);
   assert.equal(advanced.validation.success_tolerance, 0.025);
   assert.equal(await page.inputValue('#f-episodes'), '400');
   assert.equal(await page.inputValue('#f-action_frame'), 'platform');
