@@ -33,7 +33,8 @@ impl Transition {
     /// and velocity's y (state indices 1 and 4) and every action's y change sign; the
     /// reward and D_t, which depend only on distances, do not. Scenario B and the test
     /// runs are symmetric under this reflection (random turn phase, symmetric lateral
-    /// start offset and wind), so the reflected step is as likely as the real one.
+    /// start offset and wind), so the reflected step is as likely as the real one (up to
+    /// the rotors' spin directions, whose yaw torques the attitude controller cancels).
     pub fn mirrored_y(&self) -> Self {
         let state = |mut s: [f32; 6]| {
             s[1] = -s[1];
