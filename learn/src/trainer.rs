@@ -390,6 +390,8 @@ impl Trainer {
         let drawn = self.buffer.sample(n - n_v, beta, &mut self.rng);
         let drawn_v = self.mandatory.as_ref().filter(|_| n_v > 0).map(|bv| bv.sample(n_v, 1.0, &mut self.rng));
         let mut batch = Batch::with_capacity(n, self.learner.in_dim());
+        // MCTD3 reflects drawn transitions (`mctd3.mirror_probability`); PER's priority of the
+        // stored one then takes the reflected copy's TD error.
         let mirror_p = if cfg.algo.uses_mctd3() { cfg.mctd3.mirror_probability } else { 0.0 };
         let mut push = |batch: &mut Batch, t: &Transition, w: f32| {
             if mirror_p > 0.0 && self.rng.random_bool(mirror_p) {
