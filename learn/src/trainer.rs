@@ -4,6 +4,7 @@
 
 use landing_sim::rng::derive_seed;
 use landing_sim::{Action, LandingEnv};
+use rand::distr::Bernoulli;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -391,14 +392,13 @@ impl Trainer {
         let drawn_v = self.mandatory.as_ref().filter(|_| n_v > 0).map(|bv| bv.sample(n_v, 1.0, &mut self.rng));
         let mut batch = Batch::with_capacity(n, self.learner.in_dim());
         // MCTD3 reflects drawn transitions (`mctd3.mirror_probability`); PER's priority of the
-        // stored one then takes the reflected copy's TD error.
-        let mirror_p = if cfg.algo.uses_mctd3() { cfg.mctd3.mirror_probability } else { 0.0 };
-        let mut push = |batch: &mut Batch, t: &Transition, w: f32| {
-            if mirror_p > 0.0 && self.rng.random_bool(mirror_p) {
-                batch.push(cfg, &t.mirrored_y(), w);
-            } else {
-                batch.push(cfg, t, w);
-            }
+        // stored one then takes the reflected copy's TD error. No draw at all without
+        // reflection, so such runs keep their random stream.
+        let mirror = (cfg.algo.uses_mctd3() && cfg.mctd3.mirror_probability > 0.0)
+            .then(|| Bernoulli::new(cfg.mctd3.mirror_probability).expect("validated to [0, 1]"));
+        let mut push = |batch: &mut Batch, t: &Transition, w: f32| match mirror {
+            Some(coin) if self.rng.sample(coin) => batch.push(cfg, &t.mirrored_y(), w),
+            _ => batch.push(cfg, t, w),
         };
         for (&i, &w) in drawn.indices.iter().zip(&drawn.weights) {
             push(&mut batch, self.buffer.get(i), w);

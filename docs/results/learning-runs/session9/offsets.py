@@ -2,6 +2,8 @@
 # |x| and |y| (LP frame, cm; x along the UGV's heading) at 0.5 m/s and the scatter (std per axis)
 # around it, averaged over seeds; needs untrimmed reports (landing points). RUNS=runs by default.
 import json, os, sys
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'session8'))
+from bias import point_stats
 base = os.environ.get('RUNS', 'runs')
 v, seeds = sys.argv[1], [int(s) for s in sys.argv[2].split(',')]
 rows = []
@@ -9,10 +11,7 @@ for s in seeds:
     e = json.load(open(f'{base}/var_{v}_s{s}/eval_best.json'))
     sp = next(x for x in e['speeds'] if abs((x['speed_mps'] or 0) - 0.5) < 1e-6)
     pts = sp['landing_points'].get('points_m') or []
-    n = len(pts)
-    mx, my = sum(p[0] for p in pts) / n, sum(p[1] for p in pts) / n
-    sx = (sum((p[0] - mx) ** 2 for p in pts) / n) ** 0.5
-    sy = (sum((p[1] - my) ** 2 for p in pts) / n) ** 0.5
+    mx, my, sx, sy = point_stats(pts)
     rows.append((abs(mx), abs(my), sx, sy))
 k = len(rows)
 mean = [100 * sum(r[i] for r in rows) / k for i in range(4)]
