@@ -42,7 +42,6 @@ pub mod adam;
 pub mod advisor;
 pub mod agent;
 pub mod config;
-pub mod leaky;
 pub mod linear;
 pub mod nets;
 pub mod policy;

@@ -1,4 +1,5 @@
-//! A dense layer, x W + b, whose matrix products write straight into their output.
+//! A dense layer, x W + b, optionally followed by a Leaky ReLU, as one differentiable
+//! operation whose matrix products write straight into their output.
 //!
 //! burn-flex's matmul allocates every output zeroed, as a byte vector that its buffer type
 //! then copies once more to reach its 64-byte alignment; with Table I's layers at batch 256
@@ -9,6 +10,16 @@
 //! add. Its backward pass is burn-autodiff's own linear backward: dx = g W^T and
 //! dW = x^T g with the same transposed views, db = flex's `sum_dim` over the rows. Values
 //! and gradients equal burn's `Linear` bit for bit (tested below).
+//!
+//! The Leaky ReLU of Table I's hidden layers rides along. burn 0.22's autodiff backend has
+//! none of its own: the backend trait's default lowers it to a comparison, a
+//! multiplication and a `mask_where`, and its backward pass to two more masked ops and a
+//! sum, a fifth of a TD3 update with these small layers (`perf`, session 2). Here the
+//! forward applies flex's Leaky ReLU formula (`v >= 0 ? v : slope v`) in the bias pass,
+//! and the backward scales the incoming gradient where the output is negative (`slope g`,
+//! else `g`) before the products: the values of burn's `Linear` followed by its
+//! `leaky_relu`, bit for bit (tested below), with one pass over the output and one graph
+//! node fewer (session 10; until then a separate operation, `leaky.rs`).
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -22,10 +33,10 @@ use burn::nn::Linear;
 use burn::tensor::{Bytes, DType, Shape, Tensor};
 use burn_flex::{FlexTensor, Layout};
 
-/// x W + b for a 2-D x.
+/// x W + b for a 2-D x, followed by a Leaky ReLU of negative slope `slope` when given.
 #[backend_extension(Flex, Autodiff)]
 pub trait FusedLinear: burn::backend::Backend {
-    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>) -> FloatTensor<Self>;
+    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>, slope: Option<f32>) -> FloatTensor<Self>;
 }
 
 fn dims2(t: &FlexTensor) -> [usize; 2] {
@@ -75,32 +86,88 @@ fn matmul(lhs: &FlexTensor, rhs: &FlexTensor) -> FlexTensor {
     FlexTensor::new(Bytes::from_elems(out), Layout::contiguous(Shape::new([m, n])), DType::F32)
 }
 
+/// `out += bias` row by row, then `v >= 0 ? v : slope v` when a slope is given: flex's
+/// broadcast add and its Leaky ReLU kernel, element by element, in one pass.
+#[inline(always)]
+fn add_bias_activate_portable(out: &mut [f32], bias: &[f32], slope: Option<f32>) {
+    let n = bias.len();
+    for row in out.chunks_exact_mut(n) {
+        match slope {
+            None => {
+                for (o, b) in row.iter_mut().zip(bias) {
+                    *o += *b;
+                }
+            }
+            Some(s) => {
+                for (o, b) in row.iter_mut().zip(bias) {
+                    let v = *o + *b;
+                    *o = if v >= 0.0 { v } else { s * v };
+                }
+            }
+        }
+    }
+}
+
+/// The same loop compiled for AVX-512 (the build targets baseline x86-64).
+///
+/// # Safety
+/// The CPU has AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn add_bias_activate_avx512(out: &mut [f32], bias: &[f32], slope: Option<f32>) {
+    add_bias_activate_portable(out, bias, slope)
+}
+
+fn add_bias_activate(out: &mut [f32], bias: &[f32], slope: Option<f32>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F.
+        return unsafe { add_bias_activate_avx512(out, bias, slope) };
+    }
+    add_bias_activate_portable(out, bias, slope)
+}
+
+/// The Leaky ReLU's backward kernel: `grad` where `output >= 0`, `slope * grad`
+/// elsewhere (the output's sign is the input's, slope > 0).
+fn leaky_relu_grad(output: FloatTensor<Flex>, grad: FloatTensor<Flex>, slope: f32) -> FloatTensor<Flex> {
+    let slope64 = slope as f64;
+    burn_flex::ops::binary::binary_op(
+        output,
+        grad,
+        move |o: f32, g: f32| if o >= 0.0 { g } else { slope * g },
+        move |o: f64, g: f64| if o >= 0.0 { g } else { slope64 * g },
+        None,
+    )
+}
+
 impl FusedLinear for Flex {
-    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>) -> FloatTensor<Self> {
+    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>, slope: Option<f32>) -> FloatTensor<Self> {
         let mut out = matmul(&x, &weight);
         let n = dims2(&out)[1];
         let bias = bias.to_contiguous();
         let b = &bias.storage::<f32>()[bias.layout().start_offset()..][..n];
-        // flex's broadcast add computes `out + bias` element by element; so does this.
-        for row in out.storage_mut::<f32>().chunks_exact_mut(n) {
-            for (o, b) in row.iter_mut().zip(b) {
-                *o += *b;
-            }
-        }
+        add_bias_activate(out.storage_mut::<f32>(), b, slope);
         out
     }
 }
 
 #[derive(Debug)]
-struct LinearBackward;
+struct LinearBackward {
+    slope: Option<f32>,
+}
 
 impl Backward<Flex, 3> for LinearBackward {
-    /// The forward's x and W.
-    type State = (FloatTensor<Flex>, FloatTensor<Flex>);
+    /// The forward's x and W, and its output when a Leaky ReLU followed.
+    type State = (FloatTensor<Flex>, FloatTensor<Flex>, Option<FloatTensor<Flex>>);
 
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let grad = grads.consume::<Flex>(&ops.node);
-        let (x, weight) = ops.state;
+        let (x, weight, output) = ops.state;
+        // Through the activation first: the gradient of x W + b.
+        let grad = match (self.slope, output) {
+            (Some(slope), Some(output)) => leaky_relu_grad(output, grad, slope),
+            _ => grad,
+        };
         let [node_x, node_weight, node_bias] = ops.parents;
         if let Some(node) = node_x {
             grads.register::<Flex>(node.id, matmul(&grad, &Flex::float_swap_dims(weight, 0, 1)));
@@ -117,26 +184,44 @@ impl Backward<Flex, 3> for LinearBackward {
 }
 
 impl<C: CheckpointStrategy> FusedLinear for Autodiff<Flex, C> {
-    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>) -> FloatTensor<Self> {
-        match LinearBackward.prepare::<C>([x.node(), weight.node(), bias.node()]).compute_bound().stateful() {
+    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>, slope: Option<f32>) -> FloatTensor<Self> {
+        match (LinearBackward { slope }).prepare::<C>([x.node(), weight.node(), bias.node()]).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {
-                let out = Flex::fused_linear(x.primitive().clone(), weight.primitive().clone(), bias.into_primitive());
-                prep.finish((x.into_primitive(), weight.into_primitive()), out)
+                let out = Flex::fused_linear(x.primitive().clone(), weight.primitive().clone(), bias.into_primitive(), slope);
+                let output = slope.map(|_| out.clone());
+                prep.finish((x.into_primitive(), weight.into_primitive(), output), out)
             }
-            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_linear(x.into_primitive(), weight.into_primitive(), bias.into_primitive())),
+            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_linear(x.into_primitive(), weight.into_primitive(), bias.into_primitive(), slope)),
         }
     }
 }
 
 /// `layer.forward(x)` for a 2-D x on any of our devices (flex, with or without autodiff).
 pub fn linear(layer: &Linear, x: Tensor<2>) -> Tensor<2> {
+    dense(layer, x, None)
+}
+
+/// `leaky_relu(layer.forward(x), slope)` as one operation (one pass over the output
+/// forward, one node in the autodiff graph), with the values and gradients of the two.
+pub fn linear_leaky_relu(layer: &Linear, x: Tensor<2>, slope: f64) -> Tensor<2> {
+    dense(layer, x, Some(slope as f32))
+}
+
+fn dense(layer: &Linear, x: Tensor<2>, slope: Option<f32>) -> Tensor<2> {
     match &layer.bias {
         Some(bias) => Tensor::from_dispatch(<Dispatch as FusedLinear>::fused_linear(
             x.into_dispatch(),
             layer.weight.val().into_dispatch(),
             bias.val().into_dispatch(),
+            slope,
         )),
-        None => layer.forward(x),
+        None => {
+            let y = layer.forward(x);
+            match slope {
+                Some(s) => burn::tensor::activation::leaky_relu(y, s as f64),
+                None => y,
+            }
+        }
     }
 }
 
@@ -190,5 +275,60 @@ mod tests {
             };
             assert_eq!(grads_of(true), grads_of(false), "gradients {rows}x{d_in}x{d_out}");
         }
+    }
+
+    /// A hidden layer with its Leaky ReLU: values and all three gradients equal burn's
+    /// `Linear` followed by burn's `leaky_relu`, bit for bit, with pre-activations at and
+    /// around zero (both signs of zero) and on both devices.
+    #[test]
+    fn linear_leaky_relu_matches_burns_layer_and_activation() {
+        let slope = crate::nets::LEAKY_SLOPE;
+        for (rows, d_in, d_out) in [(1, 6, 150), (16, 9, 200), (64, 200, 150), (3, 75, 3)] {
+            let x: Vec<f32> = (0..rows * d_in).map(|i| ((i * 104729 % 401) as f32 - 200.0) / 113.0).collect();
+            let plain = Device::flex();
+            let l = layer(d_in, d_out, &plain);
+            let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, d_in]), &plain);
+            let reference = burn::tensor::activation::leaky_relu(l.forward(xt.clone()), slope);
+            assert_eq!(values(super::linear_leaky_relu(&l, xt, slope)), values(reference), "forward {rows}x{d_in}x{d_out}");
+
+            let dev = Device::flex().autodiff();
+            let grads_of = |fused: bool| {
+                let l = layer(d_in, d_out, &dev);
+                let x = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, d_in]), &dev).require_grad();
+                let y = if fused { super::linear_leaky_relu(&l, x.clone(), slope) } else { burn::tensor::activation::leaky_relu(l.forward(x.clone()), slope) };
+                let k: Vec<f32> = (0..rows * d_out).map(|i| ((i * 13 % 29) as f32 - 14.0) / 7.0).collect();
+                let loss = (y.clone() * Tensor::<2>::from_data(TensorData::new(k, [rows, d_out]), &dev)).sum();
+                let g = loss.backward();
+                (
+                    values(y.inner()),
+                    values(x.grad(&g).unwrap()),
+                    values(l.weight.val().grad(&g).unwrap()),
+                    l.bias.as_ref().unwrap().val().grad(&g).unwrap().into_data().try_to_vec::<f32>().unwrap(),
+                )
+            };
+            let (fused, reference) = (grads_of(true), grads_of(false));
+            assert!(fused.0.iter().any(|v| *v < 0.0) && fused.0.iter().any(|v| *v > 0.0), "both branches taken {rows}x{d_in}x{d_out}");
+            assert_eq!(fused, reference, "gradients {rows}x{d_in}x{d_out}");
+        }
+        // Pre-activations exactly at zero, of both signs, and tiny ones: a 1-input layer
+        // with weight 1 and bias 0 passes x through.
+        let xs = [-2.5f32, -1e-3, -0.0, 0.0, 1e-3, 0.7, 3.0, -40.0];
+        let dev = Device::flex().autodiff();
+        let identity = |device: &Device| Linear {
+            weight: Param::from_tensor(Tensor::from_data(TensorData::new(vec![1.0f32], [1, 1]), device)),
+            bias: Some(Param::from_tensor(Tensor::<1>::from_data(TensorData::new(vec![0.0f32], [1]), device))),
+        };
+        let run = |fused: bool| {
+            let l = identity(&dev);
+            let x = Tensor::<2>::from_data(TensorData::new(xs.to_vec(), [8, 1]), &dev).require_grad();
+            let y = if fused { super::linear_leaky_relu(&l, x.clone(), slope) } else { burn::tensor::activation::leaky_relu(l.forward(x.clone()), slope) };
+            let w = Tensor::<2>::from_data(TensorData::new(vec![0.3f32, -1.2, 2.0, 0.5, -0.7, 1.1, 0.9, -3.0], [8, 1]), &dev);
+            let g = (y.clone() * w).sum().backward();
+            (values(y.inner()), values(x.grad(&g).unwrap()))
+        };
+        let (fused, reference) = (run(true), run(false));
+        assert_eq!(fused, reference);
+        assert_eq!(fused.1[0], 0.01 * 0.3);
+        assert_eq!(fused.1[6], 0.9);
     }
 }

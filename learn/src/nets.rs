@@ -14,8 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::adam::lerp;
 use crate::config::{ActionFrame, ObservationMode};
-use crate::leaky::leaky_relu;
-use crate::linear::linear;
+use crate::linear::{linear, linear_leaky_relu};
 
 /// Negative slope of the Leaky ReLU of Table I (its usual value; the paper gives none).
 pub const LEAKY_SLOPE: f64 = 0.01;
@@ -75,8 +74,8 @@ impl Actor {
 
     /// `[batch, input_dim]` -> `[batch, 3]` in [-1, 1].
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        let x = leaky_relu(linear(&self.fc1, x), LEAKY_SLOPE);
-        let x = leaky_relu(linear(&self.fc2, x), LEAKY_SLOPE);
+        let x = linear_leaky_relu(&self.fc1, x, LEAKY_SLOPE);
+        let x = linear_leaky_relu(&self.fc2, x, LEAKY_SLOPE);
         tanh(linear(&self.out, x))
     }
 
@@ -110,8 +109,8 @@ impl Critic {
 
     /// [`forward`](Self::forward) on an input made by [`join`](Self::join).
     pub fn forward_joined(&self, x: Tensor<2>) -> Tensor<2> {
-        let x = leaky_relu(linear(&self.fc1, x), LEAKY_SLOPE);
-        let x = leaky_relu(linear(&self.fc2, x), LEAKY_SLOPE);
+        let x = linear_leaky_relu(&self.fc1, x, LEAKY_SLOPE);
+        let x = linear_leaky_relu(&self.fc2, x, LEAKY_SLOPE);
         linear(&self.out, x)
     }
 }
