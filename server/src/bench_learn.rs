@@ -5,9 +5,15 @@ use std::time::Instant;
 
 use landing_learn::{default_advisor, Algo, NoAdvisor, ObservationMode, Scenario, TrainConfig, Trainer};
 
+/// Blocks the timed updates are split into: the figure is their median, as the JAX
+/// reference reports the median of its runs (this machine is shared; a block that meets a
+/// busy neighbour does not make the figure).
+const BLOCKS: u32 = 5;
+
 /// Updates per second of full TD3 updates (batch sampling and construction
-/// included) at `batch`, after filling B with random-policy episodes.
-fn updates_per_s(batch: usize, updates: u32) -> anyhow::Result<f64> {
+/// included) at `batch`, after filling B with random-policy episodes: the median over
+/// [`BLOCKS`] blocks, and the slowest and fastest block.
+fn updates_per_s(batch: usize, updates: u32) -> anyhow::Result<(f64, f64, f64)> {
     let mut cfg = TrainConfig {
         algo: Algo::Td3,
         scenario: Scenario::B,
@@ -27,11 +33,18 @@ fn updates_per_s(batch: usize, updates: u32) -> anyhow::Result<f64> {
     for _ in 0..20 {
         t.one_update(); // warm-up
     }
-    let start = Instant::now();
-    for _ in 0..updates {
-        t.one_update();
-    }
-    Ok(updates as f64 / start.elapsed().as_secs_f64())
+    let per_block = (updates / BLOCKS).max(1);
+    let mut rates: Vec<f64> = (0..BLOCKS)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..per_block {
+                t.one_update();
+            }
+            per_block as f64 / start.elapsed().as_secs_f64()
+        })
+        .collect();
+    rates.sort_by(f64::total_cmp);
+    Ok((rates[rates.len() / 2], rates[0], rates[rates.len() - 1]))
 }
 
 /// The JAX TD3 reference of `shared/bench` (fused2 mode, one core of this machine), updates/s.
@@ -41,15 +54,16 @@ pub fn run(updates: u32, episodes: usize, batch_sizes: &[u32]) -> anyhow::Result
     if cfg!(debug_assertions) {
         eprintln!("warning: debug build; run `cargo run --release -p landing-lab -- bench learn` for real figures");
     }
-    println!("landing-lab bench learn: TD3 updates (critics 9-200-150-1 x2, actor 6-150-75-3 every 2nd update, Adam, soft targets), one thread, burn flex");
+    println!("landing-lab bench learn: TD3 updates (critics 9-200-150-1 x2, actor 6-150-75-3 every 2nd update, Adam, soft targets), one thread, burn flex; median of {BLOCKS} blocks");
     for &batch in batch_sizes {
         let batch = batch as usize;
-        let r = updates_per_s(batch, updates)?;
+        let (r, slowest, fastest) = updates_per_s(batch, updates)?;
+        let spread = format!("blocks {slowest:.0}-{fastest:.0}");
         match JAX_FUSED2_UPDATES_PER_S.iter().find(|(b, _)| *b == batch) {
             Some((_, jax)) => {
-                println!("  batch {batch:>3}: {r:>7.0} updates/s  (JAX fused2 reference {jax:.0}; aim {:.0}; ratio {:.2})", 1.5 * jax, r / jax)
+                println!("  batch {batch:>3}: {r:>7.0} updates/s  ({spread}; JAX fused2 reference {jax:.0}; aim {:.0}; ratio {:.2})", 1.5 * jax, r / jax)
             }
-            None => println!("  batch {batch:>3}: {r:>7.0} updates/s  (no JAX reference at this batch)"),
+            None => println!("  batch {batch:>3}: {r:>7.0} updates/s  ({spread}; no JAX reference at this batch)"),
         }
     }
     if episodes > 0 {
