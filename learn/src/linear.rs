@@ -17,9 +17,11 @@
 //! sum, a fifth of a TD3 update with these small layers (`perf`, session 2). Here the
 //! forward applies flex's Leaky ReLU formula (`v >= 0 ? v : slope v`) in the bias pass,
 //! and the backward scales the incoming gradient where the output is negative (`slope g`,
-//! else `g`) before the products: the values of burn's `Linear` followed by its
-//! `leaky_relu`, bit for bit (tested below), with one pass over the output and one graph
-//! node fewer (session 10; until then a separate operation, `leaky.rs`).
+//! else `g`) before the products, summing the bias gradient in the same pass: the values of
+//! burn's `Linear` followed by its `leaky_relu`, bit for bit (tested below), with one pass
+//! over the output forward, one backward, and one graph node fewer (session 10; until then
+//! a separate operation, `leaky.rs`). The passes are compiled for AVX-512 too and chosen at
+//! run time (the build targets baseline x86-64).
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -140,6 +142,66 @@ fn leaky_relu_grad(output: FloatTensor<Flex>, grad: FloatTensor<Flex>, slope: f3
     )
 }
 
+/// [`leaky_relu_grad`] and, when `sums` is given, the bias gradient in the same pass:
+/// `sums[c]` adds the new gradient's column c row after row from zero, as flex's
+/// `sum_dim(0)` does. `out`, `output` and `grad` are row-major blocks of `sums.len()`
+/// (or any) columns.
+#[inline(always)]
+fn leaky_grad_rows_portable(out: &mut [f32], output: &[f32], grad: &[f32], slope: f32, sums: Option<&mut [f32]>) {
+    match sums {
+        Some(sums) => {
+            let n = sums.len();
+            for ((out, output), grad) in out.chunks_exact_mut(n).zip(output.chunks_exact(n)).zip(grad.chunks_exact(n)) {
+                for (((d, o), g), s) in out.iter_mut().zip(output).zip(grad).zip(sums.iter_mut()) {
+                    *d = if *o >= 0.0 { *g } else { slope * *g };
+                    *s += *d;
+                }
+            }
+        }
+        None => {
+            for ((d, o), g) in out.iter_mut().zip(output).zip(grad) {
+                *d = if *o >= 0.0 { *g } else { slope * *g };
+            }
+        }
+    }
+}
+
+/// The same loop compiled for AVX-512.
+///
+/// # Safety
+/// The CPU has AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn leaky_grad_rows_avx512(out: &mut [f32], output: &[f32], grad: &[f32], slope: f32, sums: Option<&mut [f32]>) {
+    leaky_grad_rows_portable(out, output, grad, slope, sums)
+}
+
+/// The backward pass through the activation and the bias gradient (when `with_sums`) in
+/// one pass, for contiguous f32 blocks of the same shape; `None` otherwise, and the caller
+/// takes flex's two kernels.
+fn leaky_grad_and_bias_grad(output: &FlexTensor, grad: &FlexTensor, slope: f32, with_sums: bool) -> Option<(FlexTensor, Option<FlexTensor>)> {
+    let plain = |t: &FlexTensor| t.dtype() == DType::F32 && t.is_contiguous();
+    let [m, n] = dims2(grad);
+    if !plain(output) || !plain(grad) || dims2(output) != [m, n] {
+        return None;
+    }
+    let o = &output.storage::<f32>()[output.layout().start_offset()..][..m * n];
+    let g = &grad.storage::<f32>()[grad.layout().start_offset()..][..m * n];
+    let mut out = vec![0.0f32; m * n];
+    let mut sums = with_sums.then(|| vec![0.0f32; n]);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F.
+        unsafe { leaky_grad_rows_avx512(&mut out, o, g, slope, sums.as_deref_mut()) };
+    } else {
+        leaky_grad_rows_portable(&mut out, o, g, slope, sums.as_deref_mut());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    leaky_grad_rows_portable(&mut out, o, g, slope, sums.as_deref_mut());
+    let tensor = |v: Vec<f32>, shape: Shape| FlexTensor::new(Bytes::from_elems(v), Layout::contiguous(shape), DType::F32);
+    Some((tensor(out, Shape::new([m, n])), sums.map(|s| tensor(s, Shape::new([n])))))
+}
+
 impl FusedLinear for Flex {
     fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>, slope: Option<f32>) -> FloatTensor<Self> {
         let mut out = matmul(&x, &weight);
@@ -163,12 +225,16 @@ impl Backward<Flex, 3> for LinearBackward {
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let grad = grads.consume::<Flex>(&ops.node);
         let (x, weight, output) = ops.state;
-        // Through the activation first: the gradient of x W + b.
-        let grad = match (self.slope, output) {
-            (Some(slope), Some(output)) => leaky_relu_grad(output, grad, slope),
-            _ => grad,
-        };
         let [node_x, node_weight, node_bias] = ops.parents;
+        // Through the activation first: the gradient of x W + b (with the bias gradient,
+        // its column sums, in the same pass where possible).
+        let (grad, db) = match (self.slope, output) {
+            (Some(slope), Some(output)) => match leaky_grad_and_bias_grad(&output, &grad, slope, node_bias.is_some()) {
+                Some(fused) => fused,
+                None => (leaky_relu_grad(output, grad, slope), None),
+            },
+            _ => (grad, None),
+        };
         if let Some(node) = node_x {
             grads.register::<Flex>(node.id, matmul(&grad, &Flex::float_swap_dims(weight, 0, 1)));
         }
@@ -176,8 +242,10 @@ impl Backward<Flex, 3> for LinearBackward {
             grads.register::<Flex>(node.id, matmul(&Flex::float_swap_dims(x, 0, 1), &grad));
         }
         if let Some(node) = node_bias {
-            let d_output = dims2(&grad)[1];
-            let db = Flex::float_reshape(Flex::float_sum_dim(grad, 0), Shape::new([d_output]));
+            let db = db.unwrap_or_else(|| {
+                let d_output = dims2(&grad)[1];
+                Flex::float_reshape(Flex::float_sum_dim(grad, 0), Shape::new([d_output]))
+            });
             grads.register::<Flex>(node.id, db);
         }
     }
