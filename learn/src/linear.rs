@@ -312,6 +312,25 @@ mod tests {
         }
     }
 
+    /// On the autodiff device, with `layer(d_in, d_out)` and input `x` of `rows` rows:
+    /// `forward`'s output and the gradients of a fixed weighted sum of it with respect to x,
+    /// W and b.
+    #[allow(clippy::type_complexity)]
+    fn output_and_gradients(x: &[f32], [rows, d_in, d_out]: [usize; 3], forward: impl Fn(&Linear, Tensor<2>) -> Tensor<2>) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
+        let dev = Device::flex().autodiff();
+        let l = layer(d_in, d_out, &dev);
+        let x = Tensor::<2>::from_data(TensorData::new(x.to_vec(), [rows, d_in]), &dev).require_grad();
+        let y = forward(&l, x.clone());
+        let k: Vec<f32> = (0..rows * d_out).map(|i| ((i * 13 % 29) as f32 - 14.0) / 7.0).collect();
+        let g = (y.clone() * Tensor::<2>::from_data(TensorData::new(k, [rows, d_out]), &dev)).sum().backward();
+        (
+            values(y.inner()),
+            values(x.grad(&g).unwrap()),
+            values(l.weight.val().grad(&g).unwrap()),
+            l.bias.as_ref().unwrap().val().grad(&g).unwrap().into_data().try_to_vec::<f32>().unwrap(),
+        )
+    }
+
     /// Values and all three gradients equal burn's `Linear` bit for bit, also for a
     /// transposed (strided) input and for shapes gemm splits into several blocks.
     #[test]
@@ -326,28 +345,14 @@ mod tests {
             let xv = Tensor::<2>::from_data(TensorData::new(x.clone(), [d_in, rows]), &plain).transpose();
             assert_eq!(values(super::linear(&l, xv.clone())), values(l.forward(xv)), "strided forward {rows}x{d_in}x{d_out}");
 
-            let dev = Device::flex().autodiff();
-            let grads_of = |fused: bool| {
-                let l = layer(d_in, d_out, &dev);
-                let x = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, d_in]), &dev).require_grad();
-                let y = if fused { super::linear(&l, x.clone()) } else { l.forward(x.clone()) };
-                let k: Vec<f32> = (0..rows * d_out).map(|i| ((i * 13 % 29) as f32 - 14.0) / 7.0).collect();
-                let loss = (y.clone() * Tensor::<2>::from_data(TensorData::new(k, [rows, d_out]), &dev)).sum();
-                let g = loss.backward();
-                (
-                    values(y.inner()),
-                    values(x.grad(&g).unwrap()),
-                    values(l.weight.val().grad(&g).unwrap()),
-                    l.bias.as_ref().unwrap().val().grad(&g).unwrap().into_data().try_to_vec::<f32>().unwrap(),
-                )
-            };
-            assert_eq!(grads_of(true), grads_of(false), "gradients {rows}x{d_in}x{d_out}");
+            let fused = output_and_gradients(&x, [rows, d_in, d_out], super::linear);
+            assert_eq!(fused, output_and_gradients(&x, [rows, d_in, d_out], |l, x| l.forward(x)), "gradients {rows}x{d_in}x{d_out}");
         }
     }
 
     /// A hidden layer with its Leaky ReLU: values and all three gradients equal burn's
     /// `Linear` followed by burn's `leaky_relu`, bit for bit, with pre-activations at and
-    /// around zero (both signs of zero) and on both devices.
+    /// around zero, on both devices.
     #[test]
     fn linear_leaky_relu_matches_burns_layer_and_activation() {
         let slope = crate::nets::LEAKY_SLOPE;
@@ -359,27 +364,14 @@ mod tests {
             let reference = burn::tensor::activation::leaky_relu(l.forward(xt.clone()), slope);
             assert_eq!(values(super::linear_leaky_relu(&l, xt, slope)), values(reference), "forward {rows}x{d_in}x{d_out}");
 
-            let dev = Device::flex().autodiff();
-            let grads_of = |fused: bool| {
-                let l = layer(d_in, d_out, &dev);
-                let x = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, d_in]), &dev).require_grad();
-                let y = if fused { super::linear_leaky_relu(&l, x.clone(), slope) } else { burn::tensor::activation::leaky_relu(l.forward(x.clone()), slope) };
-                let k: Vec<f32> = (0..rows * d_out).map(|i| ((i * 13 % 29) as f32 - 14.0) / 7.0).collect();
-                let loss = (y.clone() * Tensor::<2>::from_data(TensorData::new(k, [rows, d_out]), &dev)).sum();
-                let g = loss.backward();
-                (
-                    values(y.inner()),
-                    values(x.grad(&g).unwrap()),
-                    values(l.weight.val().grad(&g).unwrap()),
-                    l.bias.as_ref().unwrap().val().grad(&g).unwrap().into_data().try_to_vec::<f32>().unwrap(),
-                )
-            };
-            let (fused, reference) = (grads_of(true), grads_of(false));
+            let shape = [rows, d_in, d_out];
+            let fused = output_and_gradients(&x, shape, |l, x| super::linear_leaky_relu(l, x, slope));
+            let reference = output_and_gradients(&x, shape, |l, x| burn::tensor::activation::leaky_relu(l.forward(x), slope));
             assert!(fused.0.iter().any(|v| *v < 0.0) && fused.0.iter().any(|v| *v > 0.0), "both branches taken {rows}x{d_in}x{d_out}");
             assert_eq!(fused, reference, "gradients {rows}x{d_in}x{d_out}");
         }
-        // Pre-activations exactly at zero, of both signs, and tiny ones: a 1-input layer
-        // with weight 1 and bias 0 passes x through.
+        // Pre-activations exactly at zero and tiny ones of both signs: a 1-input layer with
+        // weight 1 and bias 0 passes x through (the product turns -0 into 0, as gemm does).
         let xs = [-2.5f32, -1e-3, -0.0, 0.0, 1e-3, 0.7, 3.0, -40.0];
         let dev = Device::flex().autodiff();
         let identity = |device: &Device| Linear {
