@@ -176,6 +176,15 @@ unsafe fn leaky_grad_rows_avx512(out: &mut [f32], output: &[f32], grad: &[f32], 
     leaky_grad_rows_portable(out, output, grad, slope, sums)
 }
 
+fn leaky_grad_rows(out: &mut [f32], output: &[f32], grad: &[f32], slope: f32, sums: Option<&mut [f32]>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F.
+        return unsafe { leaky_grad_rows_avx512(out, output, grad, slope, sums) };
+    }
+    leaky_grad_rows_portable(out, output, grad, slope, sums)
+}
+
 /// The backward pass through the activation and the bias gradient (when `with_sums`) in
 /// one pass, for contiguous f32 blocks of the same shape; `None` otherwise, and the caller
 /// takes flex's two kernels.
@@ -189,15 +198,7 @@ fn leaky_grad_and_bias_grad(output: &FlexTensor, grad: &FlexTensor, slope: f32, 
     let g = &grad.storage::<f32>()[grad.layout().start_offset()..][..m * n];
     let mut out = vec![0.0f32; m * n];
     let mut sums = with_sums.then(|| vec![0.0f32; n]);
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F.
-        unsafe { leaky_grad_rows_avx512(&mut out, o, g, slope, sums.as_deref_mut()) };
-    } else {
-        leaky_grad_rows_portable(&mut out, o, g, slope, sums.as_deref_mut());
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    leaky_grad_rows_portable(&mut out, o, g, slope, sums.as_deref_mut());
+    leaky_grad_rows(&mut out, o, g, slope, sums.as_deref_mut());
     let tensor = |v: Vec<f32>, shape: Shape| FlexTensor::new(Bytes::from_elems(v), Layout::contiguous(shape), DType::F32);
     Some((tensor(out, Shape::new([m, n])), sums.map(|s| tensor(s, Shape::new([n])))))
 }
