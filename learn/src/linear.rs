@@ -142,25 +142,27 @@ fn leaky_relu_grad(output: FloatTensor<Flex>, grad: FloatTensor<Flex>, slope: f3
     )
 }
 
-/// [`leaky_relu_grad`] and, when `sums` is given, the bias gradient in the same pass:
-/// `sums[c]` adds the new gradient's column c row after row from zero, as flex's
-/// `sum_dim(0)` does. `out`, `output` and `grad` are row-major blocks of `sums.len()`
-/// (or any) columns.
+/// [`leaky_relu_grad`] in place on `grad` and, when `sums` is given, the bias gradient in
+/// the same pass: `sums[c]` adds the new gradient's column c row after row from zero, as
+/// flex's `sum_dim(0)` does. `grad` and `output` are row-major blocks of `sums.len()` (or
+/// any) columns.
 #[inline(always)]
-fn leaky_grad_rows_portable(out: &mut [f32], output: &[f32], grad: &[f32], slope: f32, sums: Option<&mut [f32]>) {
+fn leaky_grad_rows_portable(grad: &mut [f32], output: &[f32], slope: f32, sums: Option<&mut [f32]>) {
+    // flex's kernel, in place.
+    let scale = |g: &mut f32, o: f32| *g = if o >= 0.0 { *g } else { slope * *g };
     match sums {
         Some(sums) => {
             let n = sums.len();
-            for ((out, output), grad) in out.chunks_exact_mut(n).zip(output.chunks_exact(n)).zip(grad.chunks_exact(n)) {
-                for (((d, o), g), s) in out.iter_mut().zip(output).zip(grad).zip(sums.iter_mut()) {
-                    *d = if *o >= 0.0 { *g } else { slope * *g };
-                    *s += *d;
+            for (grad, output) in grad.chunks_exact_mut(n).zip(output.chunks_exact(n)) {
+                for ((g, o), s) in grad.iter_mut().zip(output).zip(sums.iter_mut()) {
+                    scale(g, *o);
+                    *s += *g;
                 }
             }
         }
         None => {
-            for ((d, o), g) in out.iter_mut().zip(output).zip(grad) {
-                *d = if *o >= 0.0 { *g } else { slope * *g };
+            for (g, o) in grad.iter_mut().zip(output) {
+                scale(g, *o);
             }
         }
     }
@@ -172,35 +174,34 @@ fn leaky_grad_rows_portable(out: &mut [f32], output: &[f32], grad: &[f32], slope
 /// The CPU has AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn leaky_grad_rows_avx512(out: &mut [f32], output: &[f32], grad: &[f32], slope: f32, sums: Option<&mut [f32]>) {
-    leaky_grad_rows_portable(out, output, grad, slope, sums)
+unsafe fn leaky_grad_rows_avx512(grad: &mut [f32], output: &[f32], slope: f32, sums: Option<&mut [f32]>) {
+    leaky_grad_rows_portable(grad, output, slope, sums)
 }
 
-fn leaky_grad_rows(out: &mut [f32], output: &[f32], grad: &[f32], slope: f32, sums: Option<&mut [f32]>) {
+fn leaky_grad_rows(grad: &mut [f32], output: &[f32], slope: f32, sums: Option<&mut [f32]>) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the CPU has AVX-512F.
-        return unsafe { leaky_grad_rows_avx512(out, output, grad, slope, sums) };
+        return unsafe { leaky_grad_rows_avx512(grad, output, slope, sums) };
     }
-    leaky_grad_rows_portable(out, output, grad, slope, sums)
+    leaky_grad_rows_portable(grad, output, slope, sums)
 }
 
-/// The backward pass through the activation and the bias gradient (when `with_sums`) in
-/// one pass, for contiguous f32 blocks of the same shape; `None` otherwise, and the caller
-/// takes flex's two kernels.
-fn leaky_grad_and_bias_grad(output: &FlexTensor, grad: &FlexTensor, slope: f32, with_sums: bool) -> Option<(FlexTensor, Option<FlexTensor>)> {
+/// The backward pass through the activation, written over `grad` (its buffer is the
+/// consumed gradient's own unless shared), and the bias gradient (when `with_sums`) in one
+/// pass, for contiguous f32 blocks of the same shape; otherwise flex's two kernels.
+fn leaky_grad_and_bias_grad(output: FlexTensor, mut grad: FlexTensor, slope: f32, with_sums: bool) -> (FlexTensor, Option<FlexTensor>) {
     let plain = |t: &FlexTensor| t.dtype() == DType::F32 && t.is_contiguous();
-    let [m, n] = dims2(grad);
-    if !plain(output) || !plain(grad) || dims2(output) != [m, n] {
-        return None;
+    let [m, n] = dims2(&grad);
+    if !plain(&output) || !plain(&grad) || dims2(&output) != [m, n] {
+        return (leaky_relu_grad(output, grad, slope), None);
     }
     let o = &output.storage::<f32>()[output.layout().start_offset()..][..m * n];
-    let g = &grad.storage::<f32>()[grad.layout().start_offset()..][..m * n];
-    let mut out = vec![0.0f32; m * n];
+    let start = grad.layout().start_offset();
     let mut sums = with_sums.then(|| vec![0.0f32; n]);
-    leaky_grad_rows(&mut out, o, g, slope, sums.as_deref_mut());
-    let tensor = |v: Vec<f32>, shape: Shape| FlexTensor::new(Bytes::from_elems(v), Layout::contiguous(shape), DType::F32);
-    Some((tensor(out, Shape::new([m, n])), sums.map(|s| tensor(s, Shape::new([n])))))
+    leaky_grad_rows(&mut grad.storage_mut::<f32>()[start..][..m * n], o, slope, sums.as_deref_mut());
+    let db = sums.map(|s| FlexTensor::new(Bytes::from_elems(s), Layout::contiguous(Shape::new([n])), DType::F32));
+    (grad, db)
 }
 
 impl FusedLinear for Flex {
@@ -230,10 +231,7 @@ impl Backward<Flex, 3> for LinearBackward {
         // Through the activation first: the gradient of x W + b (with the bias gradient,
         // its column sums, in the same pass where possible).
         let (grad, db) = match (self.slope, output) {
-            (Some(slope), Some(output)) => match leaky_grad_and_bias_grad(&output, &grad, slope, node_bias.is_some()) {
-                Some(fused) => fused,
-                None => (leaky_relu_grad(output, grad, slope), None),
-            },
+            (Some(slope), Some(output)) => leaky_grad_and_bias_grad(output, grad, slope, node_bias.is_some()),
             _ => (grad, None),
         };
         if let Some(node) = node_x {
