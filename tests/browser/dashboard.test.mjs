@@ -154,6 +154,7 @@ test('a short run launched through the form streams its curve and completes', as
   assert.equal(run.config.action_frame, 'world');
   assert.equal(run.config.sim.control_hz, 20);
   assert.match(await page.locator('.run-meta').textContent(), /action frame world/);
+  assert.equal(await page.locator('#run-reflection').textContent(), 'reflection none (not MCTD3)');
   await page.fill('#smoothing', '5');
   await shot('04-run-completed');
 
@@ -276,5 +277,10 @@ test('the compare page renders two seed groups with bands and a final-success ta
   for (const id of ids) await page.check(`input[data-run-id="${id}"]`);
   await page.click('text=Group checked by algorithm');
   assert.equal(await page.inputValue('#groups-input'), groups);
+
+  // An MCTD3 run's header says how it reflects drawn transitions (the default, 0.5).
+  await page.goto(`${baseUrl}/#/runs/${ids[2]}`);
+  await page.locator('#run-reflection').waitFor();
+  assert.equal(await page.locator('#run-reflection').textContent(), 'reflection p = 0.5');
   assert.deepEqual(pageErrors, []);
 });

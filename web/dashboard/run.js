@@ -11,6 +11,14 @@ const EVAL_POLL_MS = 1000;
 const FINAL = ['completed', 'failed', 'cancelled', 'interrupted'];
 
 /** Every trial of an evaluation as a coloured square linking to its replay, one row per speed. */
+/** MCTD3's reflection of drawn transitions as the run was configured: a configuration
+ * stored before the option existed reads as 0, as the server reads it. */
+function reflectionText(run) {
+  if (!['mctd3', 'lcs'].includes(run.algo)) return 'none (not MCTD3)';
+  const p = run.config?.mctd3?.mirror_probability ?? 0;
+  return p > 0 ? `p = ${p}` : 'off';
+}
+
 async function renderTrialStrips(holder, evaluation) {
   let trials;
   try {
@@ -88,6 +96,7 @@ export async function mount(root, { id }) {
         h('span', {}, h('b', {}, 'seed '), run.seed),
         h('span', {}, h('b', {}, 'observation '), run.config?.observation ?? '—'),
         h('span', {}, h('b', {}, 'action frame '), run.config?.action_frame ?? 'world'),
+        h('span', { id: 'run-reflection', title: 'share of the drawn transitions that MCTD3 mirrors in y (mctd3.mirror_probability)' }, h('b', {}, 'reflection '), reflectionText(run)),
         h('span', { id: 'run-progress' }, h('b', {}, 'episodes '), `${run.episodes_done}/${run.episodes_total}`),
         h('span', { class: 'progress inline' }, h('div', { class: `progress-bar status-${run.status}`, style: `width: ${(100 * frac).toFixed(1)}%` })),
         h('span', { id: 'run-advice' }, h('b', {}, 'web advice '), run.accepts_web_advice ? 'yes' : 'no',
