@@ -131,7 +131,9 @@ impl Db {
 
     /// An evaluation's trial recordings in trial order.
     pub async fn list_evaluation_recordings(&self, evaluation_id: i64) -> DbResult<Vec<RecordingSummary>> {
-        let rows: Vec<(String, String, i64, Option<i64>, Option<String>, i64)> = sqlx::query_as(
+        // id, kind, seed, episode_idx, outcome, number of actions
+        type Row = (String, String, i64, Option<i64>, Option<String>, i64);
+        let rows: Vec<Row> = sqlx::query_as(
             "SELECT id, kind, seed, episode_idx, outcome, json_array_length(actions_json) FROM recordings \
              WHERE evaluation_id = ? ORDER BY episode_idx",
         )

@@ -133,7 +133,7 @@ struct Validation {
 }
 
 /// Salt of validation seeds: neither training's nor the test protocol's.
-pub const VALIDATION_SEED_SALT: u64 = 0x7a1_1d;
+pub const VALIDATION_SEED_SALT: u64 = 0x0007_a11d;
 const _: () = assert!(VALIDATION_SEED_SALT != TRAIN_SEED_SALT && VALIDATION_SEED_SALT != landing_sim::evaluate::EVAL_SEED_SALT);
 
 fn new_buffers(cfg: &TrainConfig) -> (ReplayBuffer, Option<ReplayBuffer>) {
@@ -262,6 +262,7 @@ impl Trainer {
     }
 
     /// Runs one episode plus its updates.
+    #[allow(clippy::manual_is_multiple_of)] // rust-version 1.86 predates usize::is_multiple_of
     pub fn run_episode(&mut self) -> EpisodeMetrics {
         let episode_idx = self.episodes_done;
         let seed = derive_seed(self.cfg.seed, TRAIN_SEED_SALT, episode_idx as u64);

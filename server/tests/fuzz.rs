@@ -77,7 +77,7 @@ fn random_input_never_gets_a_5xx() {
     for i in 0..400 {
         let id = ids[rng.random_range(0..ids.len())];
         let (method, path, b) = match rng.random_range(0..8) {
-            0 | 1 | 2 => ("POST", "/api/runs".to_string(), Some(body(&mut rng))),
+            0..=2 => ("POST", "/api/runs".to_string(), Some(body(&mut rng))),
             3 => ("POST", format!("/api/runs/{id}/evaluations"), Some(body(&mut rng))),
             4 => ("GET", format!("/api/runs?{}", query(&mut rng)), None),
             5 => ("GET", format!("/api/compare?{}", query(&mut rng)), None),

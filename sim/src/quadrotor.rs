@@ -292,10 +292,7 @@ mod tests {
         let c = FlightController::new(&QuadrotorParams::default());
         let p = QuadrotorParams::default();
         let cmd = [14.7f32, 0.1, -0.2, 0.03];
-        let mut f = [0.0f32; 4];
-        for i in 0..4 {
-            f[i] = (0..4).map(|j| c.mixer[i][j] * cmd[j]).sum();
-        }
+        let f: [f32; 4] = std::array::from_fn(|i| (0..4).map(|j| c.mixer[i][j] * cmd[j]).sum());
         let mut back = [0.0f32; 4];
         for ((x, y, s), fi) in p.rotors().iter().zip(f) {
             back[0] += fi;

@@ -152,8 +152,7 @@ fn bad_input_names_the_field() {
     cfg.wind.max_speed_mps = -1.0;
     let err = LandingEnv::new(cfg).err().expect("rejected").to_string();
     assert!(err.contains("wind.max_speed_mps"), "{err}");
-    let mut cfg = SimConfig::default();
-    cfg.control_hz = 30.0; // 200/30 is not whole
+    let cfg = SimConfig { control_hz: 30.0, ..SimConfig::default() }; // 200/30 is not whole
     assert!(LandingEnv::new(cfg).err().unwrap().to_string().contains("control_hz"));
     let err = SimConfig::from_json(r#"{"reward": {"d_in_m": 0.2, "bogus": 1}}"#).unwrap_err().to_string();
     assert!(err.contains("bogus"), "{err}");
