@@ -4,7 +4,7 @@
 
 import { api } from './dashboard/api.js';
 import { RunLink, shareRecording } from './live-run.js';
-import { fmt, resizeCanvas, showHudRows, wireOrbit } from './view-common.js';
+import { buildHud, fmt, resizeCanvas, showHudRows, wireOrbit } from './view-common.js';
 
 // Imported in main(), so a missing build shows a message instead of a blank page.
 let wasm = null;
@@ -432,4 +432,5 @@ async function main() {
   }
 }
 
+buildHud(document.getElementById('hud-rows'), ['t', 't', 's', '0.00']);
 main().catch(showError);

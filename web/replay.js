@@ -3,7 +3,7 @@
 // verifies, and plays it with play/pause, scrubbing and speed. All simulation and
 // drawing happen in wasm (sim-wasm's ReplayView).
 
-import { fmt, resizeCanvas, showHudRows, wireOrbit } from '/view-common.js';
+import { buildHud, fmt, resizeCanvas, showHudRows, wireOrbit } from '/view-common.js';
 
 const MAX_FRAME_DT_S = 0.1;
 
@@ -178,4 +178,5 @@ async function main() {
   requestAnimationFrame(frame);
 }
 
+buildHud(document.getElementById('hud-rows'), ['step', 'step', '', '0']);
 main().catch(showError);

@@ -46,6 +46,49 @@ export function wireOrbit(canvas, getView) {
   );
 }
 
+/** The HUD rows below the clock both pages show: [label, name, unit, separated]; the cells
+ * are `hud-<name>`. D_t is the state's sixth component, the warning indicator of III-4. */
+const HUD_ROWS = [
+  ['dx', 'dx', 'm'],
+  ['dy', 'dy', 'm'],
+  ['dz', 'dz', 'm'],
+  ['dvx', 'dvx', 'm/s'],
+  ['dvy', 'dvy', 'm/s'],
+  [['D', 't'], 'dt', ''],
+  ['reward', 'reward', '', true],
+  ['return', 'return', ''],
+  ['UAV speed', 'uav-speed', 'm/s', true],
+  ['UGV speed', 'ugv-speed', 'm/s'],
+  ['command', 'cmd', 'm/s'],
+  ['wind', 'wind', 'm/s'],
+];
+
+/** Builds the HUD table's rows into `tbody`: the page's clock row `first` ([label, name,
+ * unit, initial text]: the live view's time, the replay's step), then [`HUD_ROWS`]. */
+export function buildHud(tbody, first) {
+  const row = ([label, name, unit, separated], initial = '—') => {
+    const tr = document.createElement('tr');
+    if (separated) tr.className = 'sep';
+    const th = document.createElement('th');
+    if (Array.isArray(label)) {
+      const sub = document.createElement('sub');
+      sub.textContent = label[1];
+      th.append(label[0], sub);
+    } else {
+      th.textContent = label;
+    }
+    const value = document.createElement('td');
+    value.id = `hud-${name}`;
+    value.textContent = initial;
+    const unitCell = document.createElement('td');
+    unitCell.className = 'unit';
+    unitCell.textContent = unit;
+    tr.append(th, value, unitCell);
+    return tr;
+  };
+  tbody.replaceChildren(row(first.slice(0, 3), first[3]), ...HUD_ROWS.map((r) => row(r)));
+}
+
 /** Fills the HUD rows (elements `hud-<name>`) that exist on the page from a HUD record. */
 export function showHudRows(hud) {
   const set = (id, text) => {
