@@ -284,3 +284,24 @@ test('the compare page renders two seed groups with bands and a final-success ta
   assert.equal(await page.locator('#run-reflection').textContent(), 'reflection p = 0.5');
   assert.deepEqual(pageErrors, []);
 });
+
+test('a u64 seed beyond 2^53 goes through the form and comes back digit for digit', async () => {
+  const seed = '18446744073709551557'; // the largest prime below 2^64; as a double it would be 2^64
+  await page.goto(`${baseUrl}/`);
+  await page.locator('#launch-form').waitFor();
+  await page.selectOption('#f-algo', 'td3');
+  await page.selectOption('#f-scenario', 'a');
+  await page.fill('#f-episodes', '1');
+  await page.fill('#f-seed', seed);
+  await page.fill('#f-name', 'big seed');
+  await page.click('#launch-form button[type=submit]');
+  await page.waitForFunction(() => /^#\/runs\/\d+$/.test(window.location.hash));
+  const id = Number((await page.evaluate(() => window.location.hash)).split('/').pop());
+  await waitRunFinal(id);
+  // The stored run, read as text (a double cannot hold it).
+  const text = await (await fetch(`${baseUrl}/api/runs/${id}`)).text();
+  assert.match(text, new RegExp(`"seed":${seed}[,}]`));
+  await page.locator('.run-meta').waitFor();
+  assert.match(await page.locator('.run-meta').textContent(), new RegExp(`seed ${seed}observation`));
+  assert.deepEqual(pageErrors, []);
+});

@@ -11,6 +11,23 @@ export class ApiError extends Error {
   }
 }
 
+/** JSON.parse that keeps integers beyond 2^53 (u64 seeds: a run's, an episode's) as their
+ * exact decimal text instead of the nearest double (the reviver's source text, Chromium 114+). */
+export function parseJson(text) {
+  return JSON.parse(text, (_key, value, context) =>
+    typeof value === 'number' && !Number.isSafeInteger(value) && Number.isInteger(value) && context?.source ? context.source : value);
+}
+
+/** A whole number typed into a form, for a JSON body: a Number while doubles hold it exactly,
+ * beyond 2^53 its own digits (JSON.rawJSON), so a u64 seed arrives as typed; anything else as
+ * `Number` reads it, for the server to refuse with its message. */
+export function exactInteger(text) {
+  const t = text.trim();
+  const n = Number(t);
+  if (/^\d+$/.test(t) && !Number.isSafeInteger(n) && typeof JSON.rawJSON === 'function') return JSON.rawJSON(t.replace(/^0+(?=\d)/, ''));
+  return n;
+}
+
 export function token() {
   return localStorage.getItem(TOKEN_KEY) ?? '';
 }
@@ -32,7 +49,7 @@ async function request(method, path, body) {
   const text = await response.text();
   let data = null;
   try {
-    data = text ? JSON.parse(text) : null;
+    data = text ? parseJson(text) : null;
   } catch {
     data = null;
   }
@@ -87,7 +104,7 @@ export const api = {
 export function runEvents(id, handlers) {
   const source = new EventSource(`/api/runs/${id}/events`);
   for (const [name, fn] of Object.entries(handlers)) {
-    source.addEventListener(name, (event) => fn(JSON.parse(event.data)));
+    source.addEventListener(name, (event) => fn(parseJson(event.data)));
   }
   return source;
 }

@@ -1,7 +1,7 @@
 // One run: its header (status, progress, config), learning curves updating live
 // over SSE, and evaluations with the paper's tables and figures.
 
-import { api, runEvents } from './api.js';
+import { api, exactInteger, runEvents } from './api.js';
 import { lineChart, PALETTE, withAlpha } from './charts.js';
 import { renderReport } from './report.js';
 import { clearErrors, field, showError } from './forms.js';
@@ -361,7 +361,7 @@ export async function mount(root, { id }) {
     const speedList = speeds.value.split(/[\s,;]+/).filter(Boolean).map(Number);
     const body = { speeds_mps: speedList };
     if (trials.value.trim() !== '') body.trials = Number(trials.value);
-    if (evalSeed.value.trim() !== '') body.seed = Number(evalSeed.value);
+    if (evalSeed.value.trim() !== '') body.seed = exactInteger(evalSeed.value);
     if (checkpointSel.value) body.checkpoint_id = Number(checkpointSel.value);
     startButton.disabled = true;
     try {

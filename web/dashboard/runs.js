@@ -1,7 +1,7 @@
 // The runs page: the table of runs (polled every 2 s), its filters, and the
 // launch form covering the whole training configuration.
 
-import { api } from './api.js';
+import { api, exactInteger } from './api.js';
 import { clearErrors, field, showError } from './forms.js';
 import { formatTime, h, pct, statusBadge } from './util.js';
 
@@ -307,7 +307,7 @@ function buildLaunchForm(onLaunched) {
       }
     }
     const num = (el) => (el.value.trim() === '' ? undefined : Number(el.value));
-    const config = { ...sections, algo: algo.value, scenario: scenario.value, observation: observation.value, action_frame: actionFrame.value, episodes: num(episodes), seed: num(seed) };
+    const config = { ...sections, algo: algo.value, scenario: scenario.value, observation: observation.value, action_frame: actionFrame.value, episodes: num(episodes), seed: seed.value.trim() === '' ? undefined : exactInteger(seed.value) };
     if (config.sim === null) delete config.sim;
     const body = {
       config,
