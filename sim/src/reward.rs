@@ -297,6 +297,7 @@ mod tests {
     fn eq10_weights_the_terms() {
         let c = RewardConfig { w_dist: 2.0, w_velo: 3.0, w_land: 0.5, ..cfg() };
         let r = RewardState::default().step(&c, 0.6, 1.0, Terminal::Failed);
+        // w_dist * (-1) + w_velo * (-1) + w_land * (-200)
         assert!(close(r.total, -2.0 - 3.0 + 0.5 * -200.0));
     }
 

@@ -10,7 +10,6 @@ import { download as downloadBlob, formatTime, h, movingAverage, pct, statusBadg
 const EVAL_POLL_MS = 1000;
 const FINAL = ['completed', 'failed', 'cancelled', 'interrupted'];
 
-/** Every trial of an evaluation as a coloured square linking to its replay, one row per speed. */
 /** MCTD3's reflection of drawn transitions as the run was configured: a configuration
  * stored before the option existed reads as 0, as the server reads it. */
 function reflectionText(run) {
@@ -19,6 +18,7 @@ function reflectionText(run) {
   return p > 0 ? `p = ${p}` : 'off';
 }
 
+/** Every trial of an evaluation as a coloured square linking to its replay, one row per speed. */
 async function renderTrialStrips(holder, evaluation) {
   let trials;
   try {
