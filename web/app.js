@@ -2,7 +2,7 @@
 // loop, the controls and the HUD. All simulation and drawing happen in wasm
 // (sim-wasm's LiveView); this file only moves input in and numbers out.
 
-import { api } from './dashboard/api.js';
+import { api, parseJson } from './dashboard/api.js';
 import { RunLink, shareRecording } from './live-run.js';
 import { buildHud, fmt, resizeCanvas, showHudRows, wireOrbit } from './view-common.js';
 
@@ -90,9 +90,20 @@ function clamp(x, lo, hi) {
 }
 
 
+/** A seed as typed (the seed box, the link's `seed`): a u64 as a BigInt, so that a training
+ * episode's 19-digit seed flies exactly that episode; 0 for anything else. */
+function parseSeed(text) {
+  const t = String(text).trim();
+  if (/^\d+$/.test(t)) {
+    const n = BigInt(t);
+    return n < 2n ** 64n ? n : 0n;
+  }
+  const n = Math.floor(Number(t));
+  return Number.isFinite(n) && n >= 0 && Number.isSafeInteger(n) ? BigInt(n) : 0n;
+}
+
 function currentSeed() {
-  const n = Math.floor(Number(elements.seed.value));
-  return Number.isFinite(n) && n >= 0 ? n : 0;
+  return parseSeed(elements.seed.value);
 }
 
 function keyboardCommand() {
@@ -132,11 +143,11 @@ function useRunScenario(run) {
 function resetEpisode(seed) {
   if (state.hud !== null) state.episodeIdx += 1;
   elements.seed.value = String(seed);
-  state.view.reset(BigInt(seed));
+  state.view.reset(seed);
   state.endHandled = false;
   state.autoResetAtMs = null;
   elements.overlay.hidden = true;
-  state.hud = JSON.parse(state.view.hud_json());
+  state.hud = parseJson(state.view.hud_json());
 }
 
 function setPaused(paused) {
@@ -254,11 +265,11 @@ function frame(nowMs) {
       state.view.advance(dtS * speed, elements.pilot.value, cmd.vx, cmd.vy, cmd.vz);
     }
     state.view.render();
-    const hud = JSON.parse(state.view.hud_json());
+    const hud = parseJson(state.view.hud_json());
     state.hud = hud;
     if (hud.done && !state.endHandled) onEpisodeEnd(hud, nowMs);
     if (state.autoResetAtMs !== null && !state.paused && nowMs >= state.autoResetAtMs) {
-      resetEpisode(currentSeed() + 1);
+      resetEpisode((currentSeed() + 1n) % 2n ** 64n);
     }
     updateHud(state.hud);
     state.frames += 1;
@@ -360,7 +371,7 @@ function applyUrlParams() {
   const pilot = params.get('pilot');
   if (pilot && [...elements.pilot.options].some((o) => o.value === pilot && !o.disabled)) elements.pilot.value = pilot;
   const seed = params.get('seed');
-  if (seed !== null && Number.isFinite(Number(seed))) elements.seed.value = String(Math.max(0, Math.floor(Number(seed))));
+  if (seed !== null) elements.seed.value = String(parseSeed(seed));
 }
 
 // What the browser tests (and a curious person in the console) can read.
@@ -391,7 +402,7 @@ window.landingLab = {
     return state.paused;
   },
   speed,
-  episodeLog: () => JSON.parse(state.view.episode_log_json()),
+  episodeLog: () => parseJson(state.view.episode_log_json()),
   get run() {
     const link = state.run;
     return link && { runId: link.run?.id ?? null, policy: link.policy, accepted: link.accepted, lastUpload: link.lastUpload };

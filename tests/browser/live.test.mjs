@@ -204,3 +204,15 @@ test('in-browser simulation speed', async () => {
   console.log(`in-browser sim: ${stepsPerSecond.toFixed(0)} control steps/s (baseline, default config, ${nSteps} steps)`);
   assert.ok(stepsPerSecond > 20, `only ${stepsPerSecond} steps/s`);
 });
+
+test('a u64 seed beyond 2^53 from the link flies exactly that episode', async () => {
+  const seed = '18446744073709551557'; // as a double it would be 2^64, outside u64
+  await page.goto(`${baseUrl}/live.html?scenario=a&seed=${seed}`);
+  await page.waitForFunction(() => window.landingLab?.ready && window.landingLab.frames > 3, null, { timeout: 30_000 });
+  assert.equal(await page.inputValue('#seed'), seed);
+  // The simulator's own account of its seed (JSON text, read digit for digit).
+  assert.equal(await page.evaluate(() => window.landingLab.hud().seed), seed);
+  assert.equal(await page.evaluate(() => window.landingLab.episodeLog().seed), seed);
+  assert.match(await page.locator('#status-line').textContent(), new RegExp(`^seed ${seed} `));
+  assert.deepEqual(pageErrors, []);
+});
