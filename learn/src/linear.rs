@@ -216,23 +216,21 @@ impl FusedLinear for Flex {
 }
 
 #[derive(Debug)]
-struct LinearBackward {
-    slope: Option<f32>,
-}
+struct LinearBackward;
 
 impl Backward<Flex, 3> for LinearBackward {
-    /// The forward's x and W, and its output when a Leaky ReLU followed.
-    type State = (FloatTensor<Flex>, FloatTensor<Flex>, Option<FloatTensor<Flex>>);
+    /// The forward's x and W and, when a Leaky ReLU followed, its output and slope.
+    type State = (FloatTensor<Flex>, FloatTensor<Flex>, Option<(FloatTensor<Flex>, f32)>);
 
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let grad = grads.consume::<Flex>(&ops.node);
-        let (x, weight, output) = ops.state;
+        let (x, weight, activation) = ops.state;
         let [node_x, node_weight, node_bias] = ops.parents;
         // Through the activation first: the gradient of x W + b (with the bias gradient,
         // its column sums, in the same pass where possible).
-        let (grad, db) = match (self.slope, output) {
-            (Some(slope), Some(output)) => leaky_grad_and_bias_grad(output, grad, slope, node_bias.is_some()),
-            _ => (grad, None),
+        let (grad, db) = match activation {
+            Some((output, slope)) => leaky_grad_and_bias_grad(output, grad, slope, node_bias.is_some()),
+            None => (grad, None),
         };
         if let Some(node) = node_x {
             grads.register::<Flex>(node.id, matmul(&grad, &Flex::float_swap_dims(weight, 0, 1)));
@@ -252,11 +250,11 @@ impl Backward<Flex, 3> for LinearBackward {
 
 impl<C: CheckpointStrategy> FusedLinear for Autodiff<Flex, C> {
     fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>, slope: Option<f32>) -> FloatTensor<Self> {
-        match (LinearBackward { slope }).prepare::<C>([x.node(), weight.node(), bias.node()]).compute_bound().stateful() {
+        match LinearBackward.prepare::<C>([x.node(), weight.node(), bias.node()]).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {
                 let out = Flex::fused_linear(x.primitive().clone(), weight.primitive().clone(), bias.into_primitive(), slope);
-                let output = slope.map(|_| out.clone());
-                prep.finish((x.into_primitive(), weight.into_primitive(), output), out)
+                let activation = slope.map(|s| (out.clone(), s));
+                prep.finish((x.into_primitive(), weight.into_primitive(), activation), out)
             }
             OpsKind::UnTracked(prep) => prep.finish(Flex::fused_linear(x.into_primitive(), weight.into_primitive(), bias.into_primitive(), slope)),
         }
