@@ -89,6 +89,8 @@ function clamp(x, lo, hi) {
   return Math.min(hi, Math.max(lo, x));
 }
 
+/** Seeds are u64: one past the largest. */
+const SEED_END = 2n ** 64n;
 
 /** A seed as typed (the seed box, the link's `seed`): a u64 as a BigInt, so that a training
  * episode's 19-digit seed flies exactly that episode; 0 for anything else. */
@@ -96,10 +98,10 @@ function parseSeed(text) {
   const t = String(text).trim();
   if (/^\d+$/.test(t)) {
     const n = BigInt(t);
-    return n < 2n ** 64n ? n : 0n;
+    return n < SEED_END ? n : 0n;
   }
   const n = Math.floor(Number(t));
-  return Number.isFinite(n) && n >= 0 && Number.isSafeInteger(n) ? BigInt(n) : 0n;
+  return Number.isSafeInteger(n) && n >= 0 ? BigInt(n) : 0n;
 }
 
 function currentSeed() {
@@ -269,7 +271,7 @@ function frame(nowMs) {
     state.hud = hud;
     if (hud.done && !state.endHandled) onEpisodeEnd(hud, nowMs);
     if (state.autoResetAtMs !== null && !state.paused && nowMs >= state.autoResetAtMs) {
-      resetEpisode((currentSeed() + 1n) % 2n ** 64n);
+      resetEpisode((currentSeed() + 1n) % SEED_END);
     }
     updateHud(state.hud);
     state.frames += 1;

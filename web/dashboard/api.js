@@ -24,7 +24,7 @@ export function parseJson(text) {
 export function exactInteger(text) {
   const t = text.trim();
   const n = Number(t);
-  if (/^\d+$/.test(t) && !Number.isSafeInteger(n) && typeof JSON.rawJSON === 'function') return JSON.rawJSON(t.replace(/^0+(?=\d)/, ''));
+  if (/^\d+$/.test(t) && !Number.isSafeInteger(n) && typeof JSON.rawJSON === 'function') return JSON.rawJSON(BigInt(t).toString());
   return n;
 }
 
