@@ -1,5 +1,6 @@
-//! `landing-lab bench learn`: TD3 update throughput on one thread and the wall
-//! time of a full training run. Printed, never asserted.
+//! `landing-lab bench learn`: TD3 update throughput on one thread, next to the ceiling
+//! that the update's matrix products set (`bench_roofline`), and the wall time of a full
+//! training run. Printed, never asserted.
 
 use std::time::Instant;
 
@@ -10,10 +11,8 @@ use landing_learn::{default_advisor, Algo, NoAdvisor, ObservationMode, Scenario,
 /// busy neighbour does not make the figure).
 const BLOCKS: u32 = 5;
 
-/// Updates per second of full TD3 updates (batch sampling and construction
-/// included) at `batch`, after filling B with random-policy episodes: the median over
-/// [`BLOCKS`] blocks, and the slowest and fastest block.
-fn updates_per_s(batch: usize, updates: u32) -> anyhow::Result<(f64, f64, f64)> {
+/// The timed learner: TD3 with Table I's networks at `batch`, updating only when told.
+fn bench_config(batch: usize) -> TrainConfig {
     let mut cfg = TrainConfig {
         algo: Algo::Td3,
         scenario: Scenario::B,
@@ -26,6 +25,13 @@ fn updates_per_s(batch: usize, updates: u32) -> anyhow::Result<(f64, f64, f64)> 
     cfg.td3.updates_per_episode = 0;
     cfg.td3.updates_per_step = 0.0;
     cfg.td3.random_episodes = 1000;
+    cfg
+}
+
+/// Updates per second of full TD3 updates (batch sampling and construction
+/// included) under `cfg`, after filling B with random-policy episodes: the median over
+/// [`BLOCKS`] blocks, and the slowest and fastest block.
+fn updates_per_s(cfg: TrainConfig, updates: u32) -> anyhow::Result<(f64, f64, f64)> {
     let mut t = Trainer::new(cfg, Box::new(NoAdvisor))?;
     while t.buffer_len() < 2000 {
         t.run_episode();
@@ -55,9 +61,12 @@ pub fn run(updates: u32, episodes: usize, batch_sizes: &[u32]) -> anyhow::Result
         eprintln!("warning: debug build; run `cargo run --release -p landing-lab -- bench learn` for real figures");
     }
     println!("landing-lab bench learn: TD3 updates (critics 9-200-150-1 x2, actor 6-150-75-3 every 2nd update, Adam, soft targets), one thread, burn flex; median of {BLOCKS} blocks");
+    let peak_gflops = crate::bench_roofline::print_peak();
     for &batch in batch_sizes {
         let batch = batch as usize;
-        let (r, slowest, fastest) = updates_per_s(batch, updates)?;
+        let cfg = bench_config(batch);
+        let alone = crate::bench_roofline::products_alone(&cfg.td3, cfg.observation.input_dim(), batch);
+        let (r, slowest, fastest) = updates_per_s(cfg, updates)?;
         let spread = format!("blocks {slowest:.0}-{fastest:.0}");
         match JAX_FUSED2_UPDATES_PER_S.iter().find(|(b, _)| *b == batch) {
             Some((_, jax)) => {
@@ -65,6 +74,17 @@ pub fn run(updates: u32, episodes: usize, batch_sizes: &[u32]) -> anyhow::Result
             }
             None => println!("  batch {batch:>3}: {r:>7.0} updates/s  ({spread}; no JAX reference at this batch)"),
         }
+        let gflops = |per_s: f64| alone.flop * per_s / 1e9;
+        println!(
+            "             products alone {:.3} ms of {:.1} MFLOP ({:.0} GFLOP/s): at most {:.0} updates/s; measured {:.0} GFLOP/s, {:.0} % of peak, {:.0} % of that ceiling",
+            alone.seconds * 1e3,
+            alone.flop / 1e6,
+            gflops(1.0 / alone.seconds),
+            1.0 / alone.seconds,
+            gflops(r),
+            100.0 * gflops(r) / peak_gflops,
+            100.0 * r * alone.seconds,
+        );
     }
     if episodes > 0 {
         let cfg = TrainConfig { algo: Algo::Lcs, scenario: Scenario::B, episodes, seed: 0, ..TrainConfig::default() };

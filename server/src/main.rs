@@ -7,6 +7,7 @@ mod app;
 mod bench;
 mod bench_api;
 mod bench_learn;
+mod bench_roofline;
 mod cli;
 mod evaluate_cmd;
 mod ids;
