@@ -54,13 +54,27 @@ fn matmul(lhs: &FlexTensor, rhs: &FlexTensor) -> FlexTensor {
     let ([m, k], [k_rhs, n]) = (dims2(lhs), dims2(rhs));
     assert_eq!(k, k_rhs, "matmul: inner dimensions must match");
     let (ls, rs) = (lhs.layout().strides(), rhs.layout().strides());
-    let (l, r) = (lhs.storage::<f32>(), rhs.storage::<f32>());
     let (lo, ro) = (lhs.layout().start_offset(), rhs.layout().start_offset());
-    let mut out: Vec<f32> = Vec::with_capacity(m * n);
-    // SAFETY: the pointers and strides describe the operands' views inside their buffers
-    // (as flex passes them); `dst` is an m x n row-major block of `out`'s capacity. With
-    // `read_dst` false, gemm writes every element of `dst` before it reads any (it zeroes
-    // `dst` itself when k = 0), so the vector is fully initialised when its length is set.
+    let mut out = Vec::new();
+    product_into(&mut out, [m, n, k], &lhs.storage::<f32>()[lo..], [ls[0], ls[1]], &rhs.storage::<f32>()[ro..], [rs[0], rs[1]]);
+    FlexTensor::new(Bytes::from_elems(out), Layout::contiguous(Shape::new([m, n])), DType::F32)
+}
+
+/// `lhs [m, k] x rhs [k, n]` into `out` (cleared, then m x n, row-major): the dense layer's
+/// one `gemm` call (the parameters flex passes, one thread), also what `bench learn` times.
+/// Each operand is given as a slice and the (row, column) strides of its view from the
+/// slice's start; panics if a view does not fit in its slice.
+pub fn product_into(out: &mut Vec<f32>, [m, n, k]: [usize; 3], lhs: &[f32], lhs_strides: [isize; 2], rhs: &[f32], rhs_strides: [isize; 2]) {
+    let fits = |s: &[f32], [rows, cols]: [usize; 2], [rs, cs]: [isize; 2]| {
+        rows == 0 || cols == 0 || (rs >= 0 && cs >= 0 && (rows - 1) * (rs as usize) + (cols - 1) * (cs as usize) < s.len())
+    };
+    assert!(fits(lhs, [m, k], lhs_strides) && fits(rhs, [k, n], rhs_strides), "product_into: an operand's view does not fit its slice");
+    out.clear();
+    out.reserve(m * n);
+    // SAFETY: the views fit their slices (checked above); `dst` is an m x n row-major block
+    // of `out`'s capacity. With `read_dst` false, gemm writes every element of `dst` before
+    // it reads any (it zeroes `dst` itself when k = 0), so the vector is fully initialised
+    // when its length is set.
     unsafe {
         gemm::gemm(
             m,
@@ -70,12 +84,12 @@ fn matmul(lhs: &FlexTensor, rhs: &FlexTensor) -> FlexTensor {
             1,
             n as isize,
             false,
-            l.as_ptr().add(lo),
-            ls[1],
-            ls[0],
-            r.as_ptr().add(ro),
-            rs[1],
-            rs[0],
+            lhs.as_ptr(),
+            lhs_strides[1],
+            lhs_strides[0],
+            rhs.as_ptr(),
+            rhs_strides[1],
+            rhs_strides[0],
             0.0f32,
             1.0f32,
             false,
@@ -85,7 +99,6 @@ fn matmul(lhs: &FlexTensor, rhs: &FlexTensor) -> FlexTensor {
         );
         out.set_len(m * n);
     }
-    FlexTensor::new(Bytes::from_elems(out), Layout::contiguous(Shape::new([m, n])), DType::F32)
 }
 
 /// `out += bias` row by row, then `v >= 0 ? v : slope v` when a slope is given: flex's
@@ -295,6 +308,20 @@ mod tests {
     use burn::module::Param;
     use burn::nn::Linear;
     use burn::tensor::{Device, Tensor, TensorData};
+
+    /// A [2, 3] times B [3, 2] given as its transpose (a row-major [2, 3] read with
+    /// strides (1, 3)), in small integers so that the sums are exact; a view that reaches past
+    /// its slice is refused.
+    #[test]
+    fn product_into_multiplies_strided_views_and_refuses_ones_past_their_slice() {
+        let a = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let b_transposed = [1.0, 0.0, -1.0, 2.0, 1.0, 0.0];
+        let mut out = vec![9.0; 7];
+        super::product_into(&mut out, [2, 2, 3], &a, [3, 1], &b_transposed, [1, 3]);
+        assert_eq!(out, [-2.0, 4.0, -2.0, 13.0]);
+        let short = std::panic::catch_unwind(|| super::product_into(&mut Vec::new(), [2, 2, 3], &a[..5], [3, 1], &b_transposed, [1, 3]));
+        assert!(short.is_err());
+    }
 
     fn values(t: Tensor<2>) -> Vec<f32> {
         t.into_data().try_to_vec::<f32>().unwrap()

@@ -3,14 +3,15 @@
 //!
 //! Nearly all of a TD3 update's arithmetic is in its matrix products (Table I's layers;
 //! the rest is element-wise passes and Adam over some 80k parameters). Timing those
-//! products alone, with the `gemm` calls `landing_learn::linear` makes (same shapes, same
-//! strides, one thread) on hot operands, gives the rate no implementation built on that
-//! library can beat; the FMA peak, measured in the same minute, says how busy the machine
+//! products alone, with the dense layer's own `gemm` call (same shapes, same strides, one
+//! thread) on hot operands, gives the rate no implementation built on that library can
+//! beat; the FMA peak, measured in the same minute, says how busy the machine
 //! is and what fraction of the hardware an update uses. Printed, never asserted.
 
 use std::hint::black_box;
 use std::time::Instant;
 
+use landing_learn::linear::product_into;
 use landing_learn::nets::ACTION_DIM;
 use landing_learn::Td3Config;
 
@@ -75,42 +76,16 @@ fn update_products(td3: &Td3Config, input_dim: usize, batch: usize) -> Vec<Produ
     merged
 }
 
-/// Seconds per call of `p` with `gemm` as `landing_learn::linear` calls it: the best of
-/// three runs of at least 20 ms each.
+/// Seconds per call of `p` with the dense layer's own product
+/// ([`landing_learn::linear::product_into`]): the best of three runs of at least 20 ms each.
 fn seconds_per_product(p: &Product) -> f64 {
     let a: Vec<f32> = (0..p.m * p.k).map(|i| (i % 7) as f32 * 0.1 - 0.3).collect();
     let b: Vec<f32> = (0..p.k * p.n).map(|i| (i % 5) as f32 * 0.1 - 0.2).collect();
-    let mut c = vec![0.0f32; p.m * p.n];
-    // (row stride, column stride) of each operand as seen by the product.
-    let (a_rs, a_cs) = if p.lhs_transposed { (1, p.m as isize) } else { (p.k as isize, 1) };
-    let (b_rs, b_cs) = if p.rhs_transposed { (1, p.k as isize) } else { (p.n as isize, 1) };
-    let mut call = || {
-        // SAFETY: `a`, `b` and `c` hold m x k, k x n and m x n elements, and the strides
-        // above address exactly those blocks (row-major, or the transpose of one).
-        unsafe {
-            gemm::gemm(
-                p.m,
-                p.n,
-                p.k,
-                c.as_mut_ptr(),
-                1,
-                p.n as isize,
-                false,
-                a.as_ptr(),
-                a_cs,
-                a_rs,
-                b.as_ptr(),
-                b_cs,
-                b_rs,
-                0.0f32,
-                1.0f32,
-                false,
-                false,
-                false,
-                gemm::Parallelism::None,
-            )
-        }
-    };
+    let mut c = Vec::with_capacity(p.m * p.n);
+    // (row stride, column stride) of each operand's view: row-major, or the transpose of one.
+    let a_strides = if p.lhs_transposed { [1, p.m as isize] } else { [p.k as isize, 1] };
+    let b_strides = if p.rhs_transposed { [1, p.k as isize] } else { [p.n as isize, 1] };
+    let mut call = || product_into(&mut c, [p.m, p.n, p.k], &a, a_strides, &b, b_strides);
     call();
     let mut best = f64::INFINITY;
     for _ in 0..3 {
