@@ -2,10 +2,10 @@
 //! the matrix products of one TD3 update timed alone.
 //!
 //! Nearly all of a TD3 update's arithmetic is in its matrix products (Table I's layers;
-//! the rest is element-wise passes and Adam over some 80k parameters). Timing those
+//! the rest is element-wise passes and Adam over some 77,000 parameters). Timing those
 //! products alone, with the dense layer's own `gemm` call (same shapes, same strides, one
-//! thread) on hot operands, gives the rate no implementation built on that library can
-//! beat; the FMA peak, measured in the same minute, says how busy the machine
+//! thread) on hot operands, gives the rate that no update making these products with that
+//! library can beat; the FMA peak, measured in the same minute, says how busy the machine
 //! is and what fraction of the hardware an update uses. Printed, never asserted.
 
 use std::hint::black_box;
