@@ -65,7 +65,7 @@ pub fn run(updates: u32, episodes: usize, batch_sizes: &[u32]) -> anyhow::Result
     for &batch in batch_sizes {
         let batch = batch as usize;
         let cfg = bench_config(batch);
-        let alone = crate::bench_roofline::products_alone(&cfg.td3, cfg.observation.input_dim(), batch);
+        let alone = crate::bench_roofline::products_alone(&cfg);
         let (r, slowest, fastest) = updates_per_s(cfg, updates)?;
         let spread = format!("blocks {slowest:.0}-{fastest:.0}");
         match JAX_FUSED2_UPDATES_PER_S.iter().find(|(b, _)| *b == batch) {

@@ -13,11 +13,11 @@ use std::time::Instant;
 
 use landing_learn::linear::product_into;
 use landing_learn::nets::ACTION_DIM;
-use landing_learn::Td3Config;
+use landing_learn::{Td3Config, TrainConfig};
 
 /// One product C[m x n] = A[m x k] B[k x n] as the dense layer computes it, and how
 /// often one update makes it.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Debug)]
 struct Product {
     m: usize,
     n: usize,
@@ -27,6 +27,18 @@ struct Product {
     /// B is the transpose of a row-major [n, k] block (W^T in dx = g W^T).
     rhs_transposed: bool,
     per_update: f64,
+}
+
+impl Product {
+    /// What makes two products the same call: sizes and operand layouts.
+    fn call(&self) -> (usize, usize, usize, bool, bool) {
+        (self.m, self.n, self.k, self.lhs_transposed, self.rhs_transposed)
+    }
+}
+
+/// Floating-point operations of one update's `products` (2 per multiply-add).
+fn flop(products: &[Product]) -> f64 {
+    products.iter().map(|p| 2.0 * (p.m * p.n * p.k) as f64 * p.per_update).sum()
 }
 
 /// Forward products of a network with layer widths `dims` at batch `batch`.
@@ -68,7 +80,7 @@ fn update_products(td3: &Td3Config, input_dim: usize, batch: usize) -> Vec<Produ
     // The same shape and layout may come from several places: time each once.
     let mut merged: Vec<Product> = Vec::new();
     for q in p {
-        match merged.iter_mut().find(|r| (r.m, r.n, r.k, r.lhs_transposed, r.rhs_transposed) == (q.m, q.n, q.k, q.lhs_transposed, q.rhs_transposed)) {
+        match merged.iter_mut().find(|r| r.call() == q.call()) {
             Some(r) => r.per_update += q.per_update,
             None => merged.push(q),
         }
@@ -178,11 +190,12 @@ pub struct ProductsAlone {
     pub seconds: f64,
 }
 
-pub fn products_alone(td3: &Td3Config, input_dim: usize, batch: usize) -> ProductsAlone {
-    let products = update_products(td3, input_dim, batch);
-    let flop = products.iter().map(|p| 2.0 * (p.m * p.n * p.k) as f64 * p.per_update).sum();
+/// The products of one update of the learner `cfg` describes (its networks, observation and
+/// batch size), timed alone.
+pub fn products_alone(cfg: &TrainConfig) -> ProductsAlone {
+    let products = update_products(&cfg.td3, cfg.observation.input_dim(), cfg.td3.batch_size);
     let seconds = products.iter().map(|p| seconds_per_product(p) * p.per_update).sum();
-    ProductsAlone { flop, seconds }
+    ProductsAlone { flop: flop(&products), seconds }
 }
 
 /// Prints the core's FMA peak; returns it in GFLOP/s.
@@ -204,11 +217,10 @@ mod tests {
     fn one_update_has_the_products_worked_out_by_hand() {
         let td3 = Td3Config::default();
         let products = update_products(&td3, 6, 256);
-        let flop: f64 = products.iter().map(|p| 2.0 * (p.m * p.n * p.k) as f64 * p.per_update).sum();
         let per_sample_macs = 12_375.0 + 4.0 * 31_950.0 + 2.0 * (31_950.0 + 30_150.0) + 0.5 * (12_375.0 + 31_950.0 + 31_950.0 + 23_850.0);
-        assert_eq!(flop, 2.0 * 256.0 * per_sample_macs);
+        assert_eq!(flop(&products), 2.0 * 256.0 * per_sample_macs);
         // The critics' middle layer forward: target x2, online x2, the actor step's half.
-        let middle = products.iter().find(|p| (p.m, p.n, p.k, p.lhs_transposed, p.rhs_transposed) == (256, 150, 200, false, false));
+        let middle = products.iter().find(|p| p.call() == (256, 150, 200, false, false));
         assert_eq!(middle.map(|p| p.per_update), Some(4.5));
     }
 }
