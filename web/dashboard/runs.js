@@ -306,8 +306,8 @@ function buildLaunchForm(onLaunched) {
         return;
       }
     }
-    const num = (el) => (el.value.trim() === '' ? undefined : Number(el.value));
-    const config = { ...sections, algo: algo.value, scenario: scenario.value, observation: observation.value, action_frame: actionFrame.value, episodes: num(episodes), seed: seed.value.trim() === '' ? undefined : exactInteger(seed.value) };
+    const integer = (el) => (el.value.trim() === '' ? undefined : exactInteger(el.value));
+    const config = { ...sections, algo: algo.value, scenario: scenario.value, observation: observation.value, action_frame: actionFrame.value, episodes: integer(episodes), seed: integer(seed) };
     if (config.sim === null) delete config.sim;
     const body = {
       config,
