@@ -57,7 +57,9 @@ macro_rules! meta_columns {
 
 type MetaTuple = (i64, i64, i64, String, String, Option<f64>, Option<f64>, i64, String);
 
-fn meta((id, run_id, episode_idx, kind, source, rate, dist, size, created_at): MetaTuple) -> CheckpointMeta {
+fn meta(
+    (id, run_id, episode_idx, kind, source, rate, dist, size, created_at): MetaTuple,
+) -> CheckpointMeta {
     CheckpointMeta {
         id,
         run_id,
@@ -72,7 +74,8 @@ fn meta((id, run_id, episode_idx, kind, source, rate, dist, size, created_at): M
 }
 
 /// A metadata row followed by the checkpoint's bytes.
-type MetaBytesTuple = (i64, i64, i64, String, String, Option<f64>, Option<f64>, i64, String, Vec<u8>);
+type MetaBytesTuple =
+    (i64, i64, i64, String, String, Option<f64>, Option<f64>, i64, String, Vec<u8>);
 
 fn meta_bytes((a, b, c, d, e, f, g, h, i, bytes): MetaBytesTuple) -> (CheckpointMeta, Vec<u8>) {
     (meta((a, b, c, d, e, f, g, h, i)), bytes)
@@ -81,7 +84,13 @@ fn meta_bytes((a, b, c, d, e, f, g, h, i, bytes): MetaBytesTuple) -> (Checkpoint
 impl Db {
     /// Stores a checkpoint. Trainer states older than this one are pruned in the
     /// same transaction (only the latest is needed to resume).
-    pub async fn insert_checkpoint(&self, run_id: i64, episode_idx: u32, kind: CheckpointKind, bytes: &[u8]) -> DbResult<i64> {
+    pub async fn insert_checkpoint(
+        &self,
+        run_id: i64,
+        episode_idx: u32,
+        kind: CheckpointKind,
+        bytes: &[u8],
+    ) -> DbResult<i64> {
         let mut tx = self.pool.begin().await?;
         let id: i64 = sqlx::query_scalar("INSERT INTO checkpoints (run_id, episode_idx, kind, bytes) VALUES (?, ?, ?, ?) RETURNING id")
             .bind(run_id)
@@ -91,11 +100,13 @@ impl Db {
             .fetch_one(&mut *tx)
             .await?;
         if kind == CheckpointKind::TrainerState {
-            sqlx::query("DELETE FROM checkpoints WHERE run_id = ? AND kind = 'trainer_state' AND id <> ?")
-                .bind(run_id)
-                .bind(id)
-                .execute(&mut *tx)
-                .await?;
+            sqlx::query(
+                "DELETE FROM checkpoints WHERE run_id = ? AND kind = 'trainer_state' AND id <> ?",
+            )
+            .bind(run_id)
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
         }
         tx.commit().await?;
         Ok(id)
@@ -103,7 +114,12 @@ impl Db {
 
     /// Stores a new best policy by validation (the earlier ones stay, as policies of
     /// the run that evaluations may refer to).
-    pub async fn insert_validation_policy(&self, run_id: i64, figures: ValidationFigures, bytes: &[u8]) -> DbResult<i64> {
+    pub async fn insert_validation_policy(
+        &self,
+        run_id: i64,
+        figures: ValidationFigures,
+        bytes: &[u8],
+    ) -> DbResult<i64> {
         let id: i64 = sqlx::query_scalar(
             "INSERT INTO checkpoints (run_id, episode_idx, kind, source, validation_success_rate, validation_landing_distance_m, bytes) \
              VALUES (?, ?, 'policy', 'validation', ?, ?, ?) RETURNING id",
@@ -127,8 +143,16 @@ impl Db {
         Ok(row.map(meta))
     }
 
-    pub async fn list_checkpoints(&self, run_id: i64, kind: Option<CheckpointKind>) -> DbResult<Vec<CheckpointMeta>> {
-        let rows: Vec<MetaTuple> = sqlx::query_as(concat!("SELECT ", meta_columns!(), " FROM checkpoints WHERE run_id = ? AND (? IS NULL OR kind = ?) ORDER BY id"))
+    pub async fn list_checkpoints(
+        &self,
+        run_id: i64,
+        kind: Option<CheckpointKind>,
+    ) -> DbResult<Vec<CheckpointMeta>> {
+        let rows: Vec<MetaTuple> = sqlx::query_as(concat!(
+            "SELECT ",
+            meta_columns!(),
+            " FROM checkpoints WHERE run_id = ? AND (? IS NULL OR kind = ?) ORDER BY id"
+        ))
         .bind(run_id)
         .bind(kind.map(|k| k.as_str()))
         .bind(kind.map(|k| k.as_str()))
@@ -138,7 +162,11 @@ impl Db {
     }
 
     /// The latest periodic checkpoint of a kind (a validation policy is never "the latest").
-    pub async fn latest_checkpoint(&self, run_id: i64, kind: CheckpointKind) -> DbResult<Option<(CheckpointMeta, Vec<u8>)>> {
+    pub async fn latest_checkpoint(
+        &self,
+        run_id: i64,
+        kind: CheckpointKind,
+    ) -> DbResult<Option<(CheckpointMeta, Vec<u8>)>> {
         let row: Option<MetaBytesTuple> = sqlx::query_as(concat!("SELECT ", meta_columns!(), ", bytes FROM checkpoints WHERE run_id = ? AND kind = ? AND source = 'periodic' ORDER BY id DESC LIMIT 1"))
         .bind(run_id)
         .bind(kind.as_str())
@@ -148,10 +176,14 @@ impl Db {
     }
 
     pub async fn get_checkpoint(&self, id: i64) -> DbResult<Option<(CheckpointMeta, Vec<u8>)>> {
-        let row: Option<MetaBytesTuple> = sqlx::query_as(concat!("SELECT ", meta_columns!(), ", bytes FROM checkpoints WHERE id = ?"))
-            .bind(id)
-            .fetch_optional(&self.pool)
-            .await?;
+        let row: Option<MetaBytesTuple> = sqlx::query_as(concat!(
+            "SELECT ",
+            meta_columns!(),
+            ", bytes FROM checkpoints WHERE id = ?"
+        ))
+        .bind(id)
+        .fetch_optional(&self.pool)
+        .await?;
         Ok(row.map(meta_bytes))
     }
 }

@@ -21,15 +21,30 @@ pub struct EvaluationRow {
     pub finished_at: Option<String>,
 }
 
-type EvalTuple = (i64, Option<i64>, Option<i64>, String, String, Option<String>, Option<String>, String, Option<String>);
+type EvalTuple = (
+    i64,
+    Option<i64>,
+    Option<i64>,
+    String,
+    String,
+    Option<String>,
+    Option<String>,
+    String,
+    Option<String>,
+);
 
-fn row((id, run_id, checkpoint_id, status, settings, report, error, created_at, finished_at): EvalTuple) -> DbResult<EvaluationRow> {
-    let json = |s: &str, what: &str| serde_json::from_str(s).map_err(|e| DbError::Corrupt(format!("evaluations.{what}: {e}")));
+fn row(
+    (id, run_id, checkpoint_id, status, settings, report, error, created_at, finished_at): EvalTuple,
+) -> DbResult<EvaluationRow> {
+    let json = |s: &str, what: &str| {
+        serde_json::from_str(s).map_err(|e| DbError::Corrupt(format!("evaluations.{what}: {e}")))
+    };
     Ok(EvaluationRow {
         id,
         run_id,
         checkpoint_id,
-        status: RunStatus::parse(&status).ok_or_else(|| DbError::Corrupt(format!("evaluations.status {status}")))?,
+        status: RunStatus::parse(&status)
+            .ok_or_else(|| DbError::Corrupt(format!("evaluations.status {status}")))?,
         settings: json(&settings, "settings_json")?,
         report: report.as_deref().map(|r| json(r, "report_json")).transpose()?,
         error,
@@ -45,7 +60,12 @@ macro_rules! columns {
 }
 
 impl Db {
-    pub async fn insert_evaluation(&self, run_id: Option<i64>, checkpoint_id: Option<i64>, settings_json: &str) -> DbResult<i64> {
+    pub async fn insert_evaluation(
+        &self,
+        run_id: Option<i64>,
+        checkpoint_id: Option<i64>,
+        settings_json: &str,
+    ) -> DbResult<i64> {
         let id = sqlx::query_scalar("INSERT INTO evaluations (run_id, checkpoint_id, status, settings_json) VALUES (?, ?, 'queued', ?) RETURNING id")
             .bind(run_id)
             .bind(checkpoint_id)
@@ -55,7 +75,13 @@ impl Db {
         Ok(id)
     }
 
-    pub async fn set_evaluation_status(&self, id: i64, status: RunStatus, report_json: Option<&str>, error: Option<&str>) -> DbResult<()> {
+    pub async fn set_evaluation_status(
+        &self,
+        id: i64,
+        status: RunStatus,
+        report_json: Option<&str>,
+        error: Option<&str>,
+    ) -> DbResult<()> {
         sqlx::query(
             "UPDATE evaluations SET status = ?2, report_json = coalesce(?3, report_json), error = ?4, \
              finished_at = CASE WHEN ?2 IN ('completed', 'failed', 'cancelled', 'interrupted') THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE NULL END \
@@ -71,13 +97,23 @@ impl Db {
     }
 
     pub async fn get_evaluation(&self, id: i64) -> DbResult<Option<EvaluationRow>> {
-        let r: Option<EvalTuple> = sqlx::query_as(concat!("SELECT ", columns!(), " FROM evaluations WHERE id = ?")).bind(id).fetch_optional(&self.pool).await?;
+        let r: Option<EvalTuple> =
+            sqlx::query_as(concat!("SELECT ", columns!(), " FROM evaluations WHERE id = ?"))
+                .bind(id)
+                .fetch_optional(&self.pool)
+                .await?;
         r.map(row).transpose()
     }
 
     pub async fn list_evaluations(&self, run_id: i64) -> DbResult<Vec<EvaluationRow>> {
-        let rs: Vec<EvalTuple> =
-            sqlx::query_as(concat!("SELECT ", columns!(), " FROM evaluations WHERE run_id = ? ORDER BY id")).bind(run_id).fetch_all(&self.pool).await?;
+        let rs: Vec<EvalTuple> = sqlx::query_as(concat!(
+            "SELECT ",
+            columns!(),
+            " FROM evaluations WHERE run_id = ? ORDER BY id"
+        ))
+        .bind(run_id)
+        .fetch_all(&self.pool)
+        .await?;
         rs.into_iter().map(row).collect()
     }
 

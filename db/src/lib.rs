@@ -14,7 +14,9 @@ use std::path::Path;
 use std::str::FromStr;
 use std::time::Duration;
 
-use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::sqlite::{
+    SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
+};
 
 pub use checkpoints::{CheckpointKind, CheckpointMeta, ValidationFigures};
 pub use evaluations::EvaluationRow;
@@ -48,7 +50,8 @@ impl Db {
     /// Opens (creating if missing) the database file and applies migrations.
     pub async fn open(path: &Path) -> DbResult<Db> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| DbError::Dir { path: dir.display().to_string(), source })?;
+            std::fs::create_dir_all(dir)
+                .map_err(|source| DbError::Dir { path: dir.display().to_string(), source })?;
         }
         let options = SqliteConnectOptions::new()
             .filename(path)
@@ -64,12 +67,14 @@ impl Db {
 
     /// `PRAGMA integrity_check`: "ok" when the file is sound.
     pub async fn integrity_check(&self) -> DbResult<String> {
-        let rows: Vec<(String,)> = sqlx::query_as("PRAGMA integrity_check").fetch_all(&self.pool).await?;
+        let rows: Vec<(String,)> =
+            sqlx::query_as("PRAGMA integrity_check").fetch_all(&self.pool).await?;
         Ok(rows.into_iter().map(|r| r.0).collect::<Vec<_>>().join("; "))
     }
 
     pub async fn sqlite_version(&self) -> DbResult<String> {
-        let (v,): (String,) = sqlx::query_as("SELECT sqlite_version()").fetch_one(&self.pool).await?;
+        let (v,): (String,) =
+            sqlx::query_as("SELECT sqlite_version()").fetch_one(&self.pool).await?;
         Ok(v)
     }
 

@@ -60,7 +60,20 @@ pub struct StoredAdvice {
     pub transitions_json: String,
 }
 
-type RecTuple = (String, Option<i64>, String, i64, String, Option<i64>, String, String, Option<String>, Option<i64>, Option<i64>, String);
+type RecTuple = (
+    String,
+    Option<i64>,
+    String,
+    i64,
+    String,
+    Option<i64>,
+    String,
+    String,
+    Option<String>,
+    Option<i64>,
+    Option<i64>,
+    String,
+);
 
 /// The insert of one recording, as a macro so that queries stay `&'static str` literals.
 macro_rules! insert_recording_sql {
@@ -112,7 +125,12 @@ impl Db {
 
     /// Stores an evaluation's trials and then its report, in one transaction: a
     /// completed evaluation always has all its recordings.
-    pub async fn complete_evaluation(&self, evaluation_id: i64, report_json: &str, trials: &[NewRecording]) -> DbResult<()> {
+    pub async fn complete_evaluation(
+        &self,
+        evaluation_id: i64,
+        report_json: &str,
+        trials: &[NewRecording],
+    ) -> DbResult<()> {
         let mut tx = self.pool.begin().await?;
         for r in trials {
             bind_recording!(sqlx::query(insert_recording_sql!("")), r).execute(&mut *tx).await?;
@@ -130,7 +148,10 @@ impl Db {
     }
 
     /// An evaluation's trial recordings in trial order.
-    pub async fn list_evaluation_recordings(&self, evaluation_id: i64) -> DbResult<Vec<RecordingSummary>> {
+    pub async fn list_evaluation_recordings(
+        &self,
+        evaluation_id: i64,
+    ) -> DbResult<Vec<RecordingSummary>> {
         // id, kind, seed, episode_idx, outcome, number of actions
         type Row = (String, String, i64, Option<i64>, Option<String>, i64);
         let rows: Vec<Row> = sqlx::query_as(
@@ -161,23 +182,40 @@ impl Db {
         .bind(id)
         .fetch_optional(&self.pool)
         .await?;
-        let json = |s: &str, what: &str| serde_json::from_str(s).map_err(|e| DbError::Corrupt(format!("recordings.{what}: {e}")));
-        r.map(|(id, run_id, kind, seed, cfg, ck, actions, hash, outcome, episode_idx, evaluation_id, created_at)| {
-            Ok(RecordingRow {
+        let json = |s: &str, what: &str| {
+            serde_json::from_str(s).map_err(|e| DbError::Corrupt(format!("recordings.{what}: {e}")))
+        };
+        r.map(
+            |(
                 id,
                 run_id,
                 kind,
-                seed: seed as u64,
-                sim_config: json(&cfg, "sim_config_json")?,
-                policy_checkpoint_id: ck,
-                actions: json(&actions, "actions_json")?,
-                final_state_hash: hash,
+                seed,
+                cfg,
+                ck,
+                actions,
+                hash,
                 outcome,
-                episode_idx: episode_idx.map(|i| i as u32),
+                episode_idx,
                 evaluation_id,
                 created_at,
-            })
-        })
+            )| {
+                Ok(RecordingRow {
+                    id,
+                    run_id,
+                    kind,
+                    seed: seed as u64,
+                    sim_config: json(&cfg, "sim_config_json")?,
+                    policy_checkpoint_id: ck,
+                    actions: json(&actions, "actions_json")?,
+                    final_state_hash: hash,
+                    outcome,
+                    episode_idx: episode_idx.map(|i| i as u32),
+                    evaluation_id,
+                    created_at,
+                })
+            },
+        )
         .transpose()
     }
 
@@ -210,7 +248,11 @@ impl Db {
     pub async fn set_advice_fed(&self, ids: &[i64], episodes_done: u32) -> DbResult<()> {
         let mut tx = self.pool.begin().await?;
         for id in ids {
-            sqlx::query("UPDATE advice SET fed_before_episode = ? WHERE id = ?").bind(episodes_done as i64).bind(id).execute(&mut *tx).await?;
+            sqlx::query("UPDATE advice SET fed_before_episode = ? WHERE id = ?")
+                .bind(episodes_done as i64)
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
         }
         tx.commit().await?;
         Ok(())
@@ -219,7 +261,11 @@ impl Db {
     /// The accepted advised episodes of a run that a trainer resumed after `episodes_done`
     /// episodes has not seen: those fed at or after that point, and those never fed (last),
     /// each in the order it was fed or received.
-    pub async fn advice_to_feed(&self, run_id: i64, episodes_done: u32) -> DbResult<Vec<StoredAdvice>> {
+    pub async fn advice_to_feed(
+        &self,
+        run_id: i64,
+        episodes_done: u32,
+    ) -> DbResult<Vec<StoredAdvice>> {
         let rows: Vec<(i64, Option<i64>, String)> = sqlx::query_as(
             "SELECT id, fed_before_episode, transitions_json FROM advice \
              WHERE run_id = ? AND accepted = 1 AND transitions_json IS NOT NULL \
@@ -232,7 +278,11 @@ impl Db {
         .await?;
         Ok(rows
             .into_iter()
-            .map(|(id, fed, transitions_json)| StoredAdvice { id, fed_before_episode: fed.map(|e| e as u32), transitions_json })
+            .map(|(id, fed, transitions_json)| StoredAdvice {
+                id,
+                fed_before_episode: fed.map(|e| e as u32),
+                transitions_json,
+            })
             .collect())
     }
 

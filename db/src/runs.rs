@@ -41,7 +41,13 @@ impl RunStatus {
         })
     }
     pub fn is_final(&self) -> bool {
-        matches!(self, RunStatus::Completed | RunStatus::Failed | RunStatus::Cancelled | RunStatus::Interrupted)
+        matches!(
+            self,
+            RunStatus::Completed
+                | RunStatus::Failed
+                | RunStatus::Cancelled
+                | RunStatus::Interrupted
+        )
     }
 }
 
@@ -123,7 +129,8 @@ fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
     let status: String = row.try_get("status")?;
     let config: String = row.try_get("config_json")?;
     let tags: Option<String> = row.try_get("tags")?;
-    let mut tags: Vec<String> = tags.map(|t| t.split('\u{1f}').map(str::to_string).collect()).unwrap_or_default();
+    let mut tags: Vec<String> =
+        tags.map(|t| t.split('\u{1f}').map(str::to_string).collect()).unwrap_or_default();
     tags.sort();
     Ok(RunRow {
         id: row.try_get("id")?,
@@ -131,8 +138,10 @@ fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
         algo: row.try_get("algo")?,
         scenario: row.try_get("scenario")?,
         seed: row.try_get::<i64, _>("seed")? as u64,
-        config: serde_json::from_str(&config).map_err(|e| DbError::Corrupt(format!("runs.config_json: {e}")))?,
-        status: RunStatus::parse(&status).ok_or_else(|| DbError::Corrupt(format!("runs.status {status}")))?,
+        config: serde_json::from_str(&config)
+            .map_err(|e| DbError::Corrupt(format!("runs.config_json: {e}")))?,
+        status: RunStatus::parse(&status)
+            .ok_or_else(|| DbError::Corrupt(format!("runs.status {status}")))?,
         episodes_total: row.try_get::<i64, _>("episodes_total")? as u32,
         episodes_done: row.try_get::<i64, _>("episodes_done")? as u32,
         accepts_web_advice: row.try_get::<i64, _>("accepts_web_advice")? != 0,
@@ -163,50 +172,75 @@ impl Db {
         .fetch_one(&mut *tx)
         .await?;
         for tag in &run.tags {
-            sqlx::query("INSERT OR IGNORE INTO run_tags (run_id, tag) VALUES (?, ?)").bind(id).bind(tag).execute(&mut *tx).await?;
+            sqlx::query("INSERT OR IGNORE INTO run_tags (run_id, tag) VALUES (?, ?)")
+                .bind(id)
+                .bind(tag)
+                .execute(&mut *tx)
+                .await?;
         }
         tx.commit().await?;
-        self.get_run(id).await?.ok_or_else(|| DbError::Corrupt(format!("run {id} vanished after insert")))
+        self.get_run(id)
+            .await?
+            .ok_or_else(|| DbError::Corrupt(format!("run {id} vanished after insert")))
     }
 
     pub async fn get_run(&self, id: i64) -> DbResult<Option<RunRow>> {
-        let row = sqlx::query(concat!("SELECT ", run_columns!(), " FROM runs WHERE id = ?")).bind(id).fetch_optional(&self.pool).await?;
+        let row = sqlx::query(concat!("SELECT ", run_columns!(), " FROM runs WHERE id = ?"))
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?;
         row.as_ref().map(run_from_row).transpose()
     }
 
     /// Runs matching the filter, newest first, and the total count before paging.
     pub async fn list_runs(&self, f: &RunFilter) -> DbResult<(Vec<RunRow>, u64)> {
         let status = f.status.map(|s| s.as_str());
-        let total: i64 = sqlx::query_scalar(concat!("SELECT count(*) FROM runs WHERE ", run_filter!()))
-            .bind(status)
-            .bind(&f.algo)
-            .bind(&f.scenario)
-            .bind(&f.tag)
-            .fetch_one(&self.pool)
-            .await?;
-        let rows = sqlx::query(concat!("SELECT ", run_columns!(), " FROM runs WHERE ", run_filter!(), " ORDER BY id DESC LIMIT ?5 OFFSET ?6"))
-            .bind(status)
-            .bind(&f.algo)
-            .bind(&f.scenario)
-            .bind(&f.tag)
-            .bind(f.limit as i64)
-            .bind(f.offset as i64)
-            .fetch_all(&self.pool)
-            .await?;
+        let total: i64 =
+            sqlx::query_scalar(concat!("SELECT count(*) FROM runs WHERE ", run_filter!()))
+                .bind(status)
+                .bind(&f.algo)
+                .bind(&f.scenario)
+                .bind(&f.tag)
+                .fetch_one(&self.pool)
+                .await?;
+        let rows = sqlx::query(concat!(
+            "SELECT ",
+            run_columns!(),
+            " FROM runs WHERE ",
+            run_filter!(),
+            " ORDER BY id DESC LIMIT ?5 OFFSET ?6"
+        ))
+        .bind(status)
+        .bind(&f.algo)
+        .bind(&f.scenario)
+        .bind(&f.tag)
+        .bind(f.limit as i64)
+        .bind(f.offset as i64)
+        .fetch_all(&self.pool)
+        .await?;
         let runs = rows.iter().map(run_from_row).collect::<DbResult<Vec<_>>>()?;
         Ok((runs, total as u64))
     }
 
     pub async fn runs_with_status(&self, status: RunStatus) -> DbResult<Vec<RunRow>> {
-        let rows = sqlx::query(concat!("SELECT ", run_columns!(), " FROM runs WHERE status = ? ORDER BY id"))
-            .bind(status.as_str())
-            .fetch_all(&self.pool)
-            .await?;
+        let rows = sqlx::query(concat!(
+            "SELECT ",
+            run_columns!(),
+            " FROM runs WHERE status = ? ORDER BY id"
+        ))
+        .bind(status.as_str())
+        .fetch_all(&self.pool)
+        .await?;
         rows.iter().map(run_from_row).collect()
     }
 
     /// Moves a run to `status`; stamps started_at / finished_at as fitting.
-    pub async fn set_run_status(&self, id: i64, status: RunStatus, error: Option<&str>) -> DbResult<()> {
+    pub async fn set_run_status(
+        &self,
+        id: i64,
+        status: RunStatus,
+        error: Option<&str>,
+    ) -> DbResult<()> {
         sqlx::query(
             "UPDATE runs SET status = ?2, error = ?3, \
                started_at = CASE WHEN ?2 = 'running' AND started_at IS NULL THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE started_at END, \
@@ -243,10 +277,13 @@ impl Db {
         let mut tx = self.pool.begin().await?;
         let mut recording_id = None;
         if let Some(r) = recording {
-            let (id,): (String,) = crate::recordings::bind_new_recording(sqlx::query(crate::recordings::UPSERT_TRAINING_RECORDING), r)
-                .fetch_one(&mut *tx)
-                .await
-                .map(|row: sqlx::sqlite::SqliteRow| (row.get::<String, _>(0),))?;
+            let (id,): (String,) = crate::recordings::bind_new_recording(
+                sqlx::query(crate::recordings::UPSERT_TRAINING_RECORDING),
+                r,
+            )
+            .fetch_one(&mut *tx)
+            .await
+            .map(|row: sqlx::sqlite::SqliteRow| (row.get::<String, _>(0),))?;
             recording_id = Some(id);
         }
         sqlx::query("INSERT OR REPLACE INTO episodes (run_id, episode_idx, episode_return, success, metrics_json) VALUES (?, ?, ?, ?, ?)")
@@ -268,7 +305,12 @@ impl Db {
         Ok(recording_id)
     }
 
-    pub async fn list_episodes(&self, run_id: i64, offset: u32, limit: u32) -> DbResult<Vec<EpisodeRow>> {
+    pub async fn list_episodes(
+        &self,
+        run_id: i64,
+        offset: u32,
+        limit: u32,
+    ) -> DbResult<Vec<EpisodeRow>> {
         let rows: Vec<(i64, f64, i64, String, Option<String>)> = sqlx::query_as(
             "SELECT e.episode_idx, e.episode_return, e.success, e.metrics_json, r.id FROM episodes e \
              LEFT JOIN recordings r ON r.run_id = e.run_id AND r.kind = 'training' AND r.episode_idx = e.episode_idx \
@@ -286,14 +328,18 @@ impl Db {
                     episode_idx: idx as u32,
                     episode_return: ret,
                     success: success != 0,
-                    metrics: serde_json::from_str(&m).map_err(|e| DbError::Corrupt(format!("episodes.metrics_json: {e}")))?,
+                    metrics: serde_json::from_str(&m)
+                        .map_err(|e| DbError::Corrupt(format!("episodes.metrics_json: {e}")))?,
                 })
             })
             .collect()
     }
 
     pub async fn count_episodes(&self, run_id: i64) -> DbResult<u64> {
-        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM episodes WHERE run_id = ?").bind(run_id).fetch_one(&self.pool).await?;
+        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM episodes WHERE run_id = ?")
+            .bind(run_id)
+            .fetch_one(&self.pool)
+            .await?;
         Ok(n as u64)
     }
 }

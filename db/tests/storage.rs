@@ -1,6 +1,9 @@
 //! Storage round trips against a real SQLite file.
 
-use landing_db::{parse_version, CheckpointKind, Db, NewRecording, NewRun, RunFilter, RunStatus, ValidationFigures, MIN_SQLITE_VERSION};
+use landing_db::{
+    parse_version, CheckpointKind, Db, NewRecording, NewRun, RunFilter, RunStatus,
+    ValidationFigures, MIN_SQLITE_VERSION,
+};
 
 fn temp_db_path(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("landing-db-test-{}-{name}", std::process::id()));
@@ -42,11 +45,18 @@ async fn runs_episodes_checkpoints_round_trip() {
     let (all, total) = db.list_runs(&RunFilter { limit: 10, ..Default::default() }).await.unwrap();
     assert_eq!(total, 2);
     assert_eq!(all[0].id, b.id, "newest first");
-    let (only, total) = db.list_runs(&RunFilter { tag: Some("baseline".into()), limit: 10, ..Default::default() }).await.unwrap();
+    let (only, total) = db
+        .list_runs(&RunFilter { tag: Some("baseline".into()), limit: 10, ..Default::default() })
+        .await
+        .unwrap();
     assert_eq!((only.len(), total), (1, 1));
-    let (only, _) = db.list_runs(&RunFilter { algo: Some("lcs".into()), limit: 10, ..Default::default() }).await.unwrap();
+    let (only, _) = db
+        .list_runs(&RunFilter { algo: Some("lcs".into()), limit: 10, ..Default::default() })
+        .await
+        .unwrap();
     assert_eq!(only[0].id, b.id);
-    let (page, total) = db.list_runs(&RunFilter { limit: 1, offset: 1, ..Default::default() }).await.unwrap();
+    let (page, total) =
+        db.list_runs(&RunFilter { limit: 1, offset: 1, ..Default::default() }).await.unwrap();
     assert_eq!((page[0].id, total), (a.id, 2));
 
     db.set_run_status(a.id, RunStatus::Running, None).await.unwrap();
@@ -65,19 +75,33 @@ async fn runs_episodes_checkpoints_round_trip() {
     };
     for i in 0..3 {
         let r = training(i, &format!("train{i}"), "0000");
-        db.insert_episode(a.id, i, i as f64 * 1.5, i == 2, &format!(r#"{{"episode": {i}}}"#), Some(&r)).await.unwrap();
+        db.insert_episode(
+            a.id,
+            i,
+            i as f64 * 1.5,
+            i == 2,
+            &format!(r#"{{"episode": {i}}}"#),
+            Some(&r),
+        )
+        .await
+        .unwrap();
     }
     // Re-storing an episode (a resumed run recomputing it) replaces it and its
     // recording, which keeps its id; the counter does not move back.
     let again = training(1, "other-id", "1111");
-    let kept = db.insert_episode(a.id, 1, 1.5, false, r#"{"episode": 1}"#, Some(&again)).await.unwrap();
+    let kept =
+        db.insert_episode(a.id, 1, 1.5, false, r#"{"episode": 1}"#, Some(&again)).await.unwrap();
     assert_eq!(kept.as_deref(), Some("train1"));
     let rec = db.get_recording("train1").await.unwrap().unwrap();
     assert_eq!((rec.final_state_hash.as_str(), rec.episode_idx), ("1111", Some(1)));
     assert!(db.get_recording("other-id").await.unwrap().is_none());
     let run = db.get_run(a.id).await.unwrap().unwrap();
     assert_eq!(run.episodes_done, 3);
-    assert!((run.recent_success_rate.unwrap() - 1.0 / 3.0).abs() < 1e-9, "{:?}", run.recent_success_rate);
+    assert!(
+        (run.recent_success_rate.unwrap() - 1.0 / 3.0).abs() < 1e-9,
+        "{:?}",
+        run.recent_success_rate
+    );
     assert_eq!(db.get_run(b.id).await.unwrap().unwrap().recent_success_rate, None);
     assert!(run.started_at.is_some());
     let eps = db.list_episodes(a.id, 1, 10).await.unwrap();
@@ -88,34 +112,53 @@ async fn runs_episodes_checkpoints_round_trip() {
     let c1 = db.insert_checkpoint(a.id, 1, CheckpointKind::TrainerState, b"state-1").await.unwrap();
     let c2 = db.insert_checkpoint(a.id, 2, CheckpointKind::TrainerState, b"state-2").await.unwrap();
     db.insert_checkpoint(a.id, 2, CheckpointKind::Policy, b"policy").await.unwrap();
-    let (meta, bytes) = db.latest_checkpoint(a.id, CheckpointKind::TrainerState).await.unwrap().unwrap();
+    let (meta, bytes) =
+        db.latest_checkpoint(a.id, CheckpointKind::TrainerState).await.unwrap().unwrap();
     assert_eq!((meta.id, bytes.as_slice()), (c2, &b"state-2"[..]));
     assert!(db.get_checkpoint(c1).await.unwrap().is_none(), "older trainer states are pruned");
     assert_eq!(db.list_checkpoints(a.id, Some(CheckpointKind::Policy)).await.unwrap().len(), 1);
 
     // validation's best policies: listed with their figures, never "the latest"
     assert!(db.validation_policy(a.id).await.unwrap().is_none());
-    let figures = ValidationFigures { episodes: 1, success_rate: 0.75, landing_distance_m: Some(0.04) };
+    let figures =
+        ValidationFigures { episodes: 1, success_rate: 0.75, landing_distance_m: Some(0.04) };
     db.insert_validation_policy(a.id, figures, b"best-1").await.unwrap();
-    let best = db.insert_validation_policy(a.id, ValidationFigures { episodes: 2, ..figures }, b"best-2").await.unwrap();
-    let (latest, bytes) = db.latest_checkpoint(a.id, CheckpointKind::Policy).await.unwrap().unwrap();
+    let best = db
+        .insert_validation_policy(a.id, ValidationFigures { episodes: 2, ..figures }, b"best-2")
+        .await
+        .unwrap();
+    let (latest, bytes) =
+        db.latest_checkpoint(a.id, CheckpointKind::Policy).await.unwrap().unwrap();
     assert_eq!((latest.source.as_str(), bytes.as_slice()), ("periodic", &b"policy"[..]));
     let current = db.validation_policy(a.id).await.unwrap().unwrap();
     assert_eq!((current.id, current.episode_idx, current.kind.as_str()), (best, 2, "policy"));
-    assert_eq!((current.validation_success_rate, current.validation_landing_distance_m), (Some(0.75), Some(0.04)));
+    assert_eq!(
+        (current.validation_success_rate, current.validation_landing_distance_m),
+        (Some(0.75), Some(0.04))
+    );
     let policies = db.list_checkpoints(a.id, Some(CheckpointKind::Policy)).await.unwrap();
-    assert_eq!(policies.iter().map(|c| c.source.as_str()).collect::<Vec<_>>(), ["periodic", "validation", "validation"]);
+    assert_eq!(
+        policies.iter().map(|c| c.source.as_str()).collect::<Vec<_>>(),
+        ["periodic", "validation", "validation"]
+    );
     assert_eq!(db.get_checkpoint(best).await.unwrap().unwrap().1, b"best-2");
 
     let e = db.insert_evaluation(Some(a.id), None, r#"{"trials": 5}"#).await.unwrap();
     let trials: Vec<NewRecording> = (0..2)
-        .map(|i| NewRecording { kind: "evaluation".into(), evaluation_id: Some(e), ..training(i, &format!("eval{i}"), "2222") })
+        .map(|i| NewRecording {
+            kind: "evaluation".into(),
+            evaluation_id: Some(e),
+            ..training(i, &format!("eval{i}"), "2222")
+        })
         .collect();
     db.complete_evaluation(e, r#"{"mean_success_rate": 0.5}"#, &trials).await.unwrap();
     let ev = db.get_evaluation(e).await.unwrap().unwrap();
     assert_eq!(ev.report.unwrap()["mean_success_rate"], 0.5);
     let listed = db.list_evaluation_recordings(e).await.unwrap();
-    assert_eq!(listed.iter().map(|r| (r.id.as_str(), r.steps)).collect::<Vec<_>>(), [("eval0", 2), ("eval1", 2)]);
+    assert_eq!(
+        listed.iter().map(|r| (r.id.as_str(), r.steps)).collect::<Vec<_>>(),
+        [("eval0", 2), ("eval1", 2)]
+    );
 
     db.insert_recording(&NewRecording {
         id: "abc123".into(),
@@ -145,11 +188,25 @@ async fn runs_episodes_checkpoints_round_trip() {
     assert_eq!(db.advice_pending(a.id).await.unwrap(), 1);
     let feed = |from| {
         let db = db.clone();
-        async move { db.advice_to_feed(a.id, from).await.unwrap().into_iter().map(|s| (s.id, s.fed_before_episode, s.transitions_json)).collect::<Vec<_>>() }
+        async move {
+            db.advice_to_feed(a.id, from)
+                .await
+                .unwrap()
+                .into_iter()
+                .map(|s| (s.id, s.fed_before_episode, s.transitions_json))
+                .collect::<Vec<_>>()
+        }
     };
     // A trainer resumed after 0 episodes takes all in again, in the order they were fed, the unfed one last;
     // resumed after 5, only what was fed at or after 5.
-    assert_eq!(feed(0).await, vec![(second, Some(2), "[2]".into()), (first, Some(7), "[1]".into()), (third, None, "[3]".into())]);
+    assert_eq!(
+        feed(0).await,
+        vec![
+            (second, Some(2), "[2]".into()),
+            (first, Some(7), "[1]".into()),
+            (third, None, "[3]".into())
+        ]
+    );
     assert_eq!(feed(5).await, vec![(first, Some(7), "[1]".into()), (third, None, "[3]".into())]);
 
     // Survives a reopen; delete cascades.

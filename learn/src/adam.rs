@@ -57,7 +57,9 @@ pub trait FusedAdamOps: burn::backend::Backend {
 
 /// `t` itself if its buffer holds exactly its elements in order, else a contiguous copy.
 fn owned_contiguous(t: FloatTensor<Flex>) -> FloatTensor<Flex> {
-    let whole = t.is_contiguous() && t.layout().start_offset() == 0 && t.bytes().len() == t.layout().num_elements() * t.dtype().size();
+    let whole = t.is_contiguous()
+        && t.layout().start_offset() == 0
+        && t.bytes().len() == t.layout().num_elements() * t.dtype().size();
     if whole {
         t
     } else {
@@ -74,9 +76,13 @@ impl FusedAdamOps for Flex {
         // contiguous copy); `storage_mut` then writes in place, copying first only if the
         // buffer is shared. (flex's `to_contiguous` takes `&self` and hands back a second
         // handle to the same buffer, which made every step copy every parameter.)
-        let (mut p, mut m, mut v) = (owned_contiguous(t.param), owned_contiguous(t.moment_1), owned_contiguous(t.moment_2));
+        let (mut p, mut m, mut v) =
+            (owned_contiguous(t.param), owned_contiguous(t.moment_1), owned_contiguous(t.moment_2));
         let (ps, ms, vs) = (p.storage_mut::<f32>(), m.storage_mut::<f32>(), v.storage_mut::<f32>());
-        assert!(ps.len() == g.len() && ms.len() == g.len() && vs.len() == g.len(), "Adam tensors of one shape");
+        assert!(
+            ps.len() == g.len() && ms.len() == g.len() && vs.len() == g.len(),
+            "Adam tensors of one shape"
+        );
         let (f1, f2) = (1.0 - k.beta_1, 1.0 - k.beta_2);
         for i in 0..g.len() {
             let gi = g[i];
@@ -95,13 +101,23 @@ impl FusedAdamOps for Flex {
     fn lerp(target: FloatTensor<Self>, online: FloatTensor<Self>, tau: f64) -> FloatTensor<Self> {
         // burn's mul_scalar casts the f64 scalar to the element type first.
         let (keep, take) = ((1.0 - tau) as f32, tau as f32);
-        burn_flex::ops::binary::binary_op(target, online, move |t: f32, o: f32| t * keep + o * take, move |t: f64, o: f64| t * (1.0 - tau) + o * tau, None)
+        burn_flex::ops::binary::binary_op(
+            target,
+            online,
+            move |t: f32, o: f32| t * keep + o * take,
+            move |t: f64, o: f64| t * (1.0 - tau) + o * tau,
+            None,
+        )
     }
 }
 
 /// `target (1 - tau) + online tau` (eq. 6) in one pass; both on the plain flex device.
 pub fn lerp<const D: usize>(target: Tensor<D>, online: Tensor<D>, tau: f64) -> Tensor<D> {
-    Tensor::from_dispatch(<Dispatch as FusedAdamOps>::lerp(target.into_dispatch(), online.into_dispatch(), tau))
+    Tensor::from_dispatch(<Dispatch as FusedAdamOps>::lerp(
+        target.into_dispatch(),
+        online.into_dispatch(),
+        tau,
+    ))
 }
 
 /// Adam (Kingma & Ba) with burn's defaults and burn's arithmetic, one pass per parameter.
@@ -127,7 +143,13 @@ impl FusedAdam {
 impl Optimizer for FusedAdam {
     type State<const D: usize> = AdamState<D>;
 
-    fn step<const D: usize>(&self, lr: LearningRate, tensor: Tensor<D>, grad: Tensor<D>, state: Option<Self::State<D>>) -> (Tensor<D>, Option<Self::State<D>>) {
+    fn step<const D: usize>(
+        &self,
+        lr: LearningRate,
+        tensor: Tensor<D>,
+        grad: Tensor<D>,
+        state: Option<Self::State<D>>,
+    ) -> (Tensor<D>, Option<Self::State<D>>) {
         // No state yet: zero moments give burn's first step exactly (0 * b + x = x).
         let (time, m, v) = match state {
             Some(s) => (s.momentum.time + 1, s.momentum.moment_1, s.momentum.moment_2),
@@ -142,10 +164,19 @@ impl Optimizer for FusedAdam {
             epsilon_corrected: self.epsilon * bias_correction2_sqrt,
         };
         let out = <Dispatch as FusedAdamOps>::adam_step(
-            AdamTensors { param: tensor.into_dispatch(), grad: grad.into_dispatch(), moment_1: m.into_dispatch(), moment_2: v.into_dispatch() },
+            AdamTensors {
+                param: tensor.into_dispatch(),
+                grad: grad.into_dispatch(),
+                moment_1: m.into_dispatch(),
+                moment_2: v.into_dispatch(),
+            },
             k,
         );
-        let state = AdamState::new(AdaptiveMomentumState::new(time, Tensor::from_dispatch(out.moment_1), Tensor::from_dispatch(out.moment_2)));
+        let state = AdamState::new(AdaptiveMomentumState::new(
+            time,
+            Tensor::from_dispatch(out.moment_1),
+            Tensor::from_dispatch(out.moment_2),
+        ));
         (Tensor::from_dispatch(out.param), Some(state))
     }
 
@@ -173,7 +204,10 @@ mod tests {
     fn equals_burns_adam_and_shares_its_records() {
         let dev = Device::flex().autodiff();
         let start = LinearConfig::new(4, 3).init(&dev);
-        let x = Tensor::<2>::from_data(TensorData::new((0..8).map(|i| i as f32 * 0.37 - 1.1).collect::<Vec<_>>(), [2, 4]), &dev);
+        let x = Tensor::<2>::from_data(
+            TensorData::new((0..8).map(|i| i as f32 * 0.37 - 1.1).collect::<Vec<_>>(), [2, 4]),
+            &dev,
+        );
         let run = |mut optim: burn::optim::ModuleOptimizer, steps: usize| {
             let mut m = start.clone();
             for i in 0..steps {
@@ -196,7 +230,10 @@ mod tests {
         let g = GradientsParams::from_grads((y.clone() * y).sum().backward(), &fused);
         let y2 = fused.forward(x.clone());
         let g2 = GradientsParams::from_grads((y2.clone() * y2).sum().backward(), &fused);
-        assert_eq!(values(&continued.step(1e-2, fused.clone(), g)), values(&resumed.step(1e-2, fused.clone(), g2)));
+        assert_eq!(
+            values(&continued.step(1e-2, fused.clone(), g)),
+            values(&resumed.step(1e-2, fused.clone(), g2))
+        );
     }
 
     #[test]
@@ -205,6 +242,9 @@ mod tests {
         let t = Tensor::<1>::from_data(TensorData::new(vec![1.0f32, -2.0, 4.0], [3]), &dev);
         let o = Tensor::<1>::from_data(TensorData::new(vec![3.0f32, 0.0, 4.0], [3]), &dev);
         let expected = t.clone().mul_scalar(1.0 - 0.25) + o.clone().mul_scalar(0.25);
-        assert_eq!(super::lerp(t, o, 0.25).into_data().try_to_vec::<f32>().unwrap(), expected.into_data().try_to_vec::<f32>().unwrap());
+        assert_eq!(
+            super::lerp(t, o, 0.25).into_data().try_to_vec::<f32>().unwrap(),
+            expected.into_data().try_to_vec::<f32>().unwrap()
+        );
     }
 }

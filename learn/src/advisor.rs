@@ -90,7 +90,8 @@ impl ScriptedAdvisor {
 impl Advisor for ScriptedAdvisor {
     fn begin_episode(&mut self, episode_idx: usize) {
         self.episode_idx = episode_idx;
-        self.rng = ChaCha8Rng::seed_from_u64(derive_seed(self.seed, EXPERT_SEED_SALT, episode_idx as u64));
+        self.rng =
+            ChaCha8Rng::seed_from_u64(derive_seed(self.seed, EXPERT_SEED_SALT, episode_idx as u64));
         self.seen.clear();
         self.pd.reset();
     }
@@ -114,7 +115,11 @@ impl Advisor for ScriptedAdvisor {
             return None;
         }
         let n = self.cfg.expert_noise_mps;
-        Some(Action::new(cmd.vx_mps + self.normal(n), cmd.vy_mps + self.normal(n), cmd.vz_mps + self.normal(n)))
+        Some(Action::new(
+            cmd.vx_mps + self.normal(n),
+            cmd.vy_mps + self.normal(n),
+            cmd.vz_mps + self.normal(n),
+        ))
     }
 }
 
@@ -166,7 +171,14 @@ impl ActionSmoother {
     /// Eq. 15 with a run's ACOACH settings: eta = dz / H clamped to [eta_min, 1], xi =
     /// mu + `noise` (`noise` ~ N(0, sigma^2), drawn by the caller from its own stream).
     /// What the trainer and the browser's live view both apply to advice.
-    pub fn smooth(&mut self, cfg: &AcoachConfig, advice: Option<[f32; 3]>, dz_m: f32, take_off_height_m: f32, noise: f32) -> Option<[f32; 3]> {
+    pub fn smooth(
+        &mut self,
+        cfg: &AcoachConfig,
+        advice: Option<[f32; 3]>,
+        dz_m: f32,
+        take_off_height_m: f32,
+        noise: f32,
+    ) -> Option<[f32; 3]> {
         let eta = (dz_m / take_off_height_m).clamp(cfg.eta_min as f32, 1.0);
         self.step(advice, eta, cfg.smoother_mu as f32 + noise)
     }
@@ -174,7 +186,9 @@ impl ActionSmoother {
     /// Shifts the history on a step; returns the smoothed action when advice came.
     pub fn step(&mut self, advice: Option<[f32; 3]>, eta: f32, xi: f32) -> Option<[f32; 3]> {
         let [h1, h2] = self.history;
-        let out = advice.map(|a| std::array::from_fn(|i| (eta * (a[i] + 0.5 * xi * (h1[i] + h2[i]))).clamp(-1.0, 1.0)));
+        let out = advice.map(|a| {
+            std::array::from_fn(|i| (eta * (a[i] + 0.5 * xi * (h1[i] + h2[i]))).clamp(-1.0, 1.0))
+        });
         self.history = [advice.unwrap_or([0.0; 3]), h1];
         out
     }
@@ -188,7 +202,10 @@ mod tests {
         AdviceRequest {
             episode_idx,
             step_idx,
-            observation: Observation { values: [1.0, 0.5, 3.0, 0.0, 0.0, -1.0], ..Default::default() },
+            observation: Observation {
+                values: [1.0, 0.5, 3.0, 0.0, 0.0, -1.0],
+                ..Default::default()
+            },
             policy_action: Action::default(),
             previous_executed: Action::default(),
         }

@@ -213,7 +213,9 @@ impl Learner {
         let huber_delta = self.cfg.mctd3.critic_huber_delta.filter(|_| self.cfg.algo.uses_mctd3());
         let loss = match huber_delta {
             None => (w.clone() * e1.clone() * e1.clone()).mean() + (w * e2.clone() * e2).mean(),
-            Some(delta) => (w.clone() * huber(e1.clone(), delta)).mean() + (w * huber(e2, delta)).mean(),
+            Some(delta) => {
+                (w.clone() * huber(e1.clone(), delta)).mean() + (w * huber(e2, delta)).mean()
+            }
         };
         let mut grads = loss.backward();
         let g1 = GradientsParams::from_module(&mut grads, &self.critic1);
@@ -237,7 +239,8 @@ impl Learner {
             let discriminate = self.cfg.algo.uses_mctd3() && discriminator_weight > 0.0;
             let actor_loss = match self.cfg.mctd3.discriminator_mode {
                 DiscriminatorMode::Pull if discriminate => {
-                    let mask: Vec<f32> = td.iter().map(|&x| if x > 0.0 { 1.0 } else { 0.0 }).collect();
+                    let mask: Vec<f32> =
+                        td.iter().map(|&x| if x > 0.0 { 1.0 } else { 0.0 }).collect();
                     let mask = tensor2(&mask, n, 1, tdev);
                     let scale = q.clone().inner().abs().mean().into_scalar::<f32>() as f64;
                     let diff = pi - a;
@@ -247,7 +250,10 @@ impl Learner {
                 DiscriminatorMode::Weight if discriminate => {
                     // A weighted mean, so the step's size does not grow with the share of
                     // positive TD errors.
-                    let c: Vec<f32> = td.iter().map(|&x| if x > 0.0 { 1.0 + discriminator_weight as f32 } else { 1.0 }).collect();
+                    let c: Vec<f32> = td
+                        .iter()
+                        .map(|&x| if x > 0.0 { 1.0 + discriminator_weight as f32 } else { 1.0 })
+                        .collect();
                     let total: f32 = c.iter().sum();
                     let c: Vec<f32> = c.iter().map(|x| x * n as f32 / total).collect();
                     (tensor2(&c, n, 1, tdev) * q).mean().neg()
@@ -293,7 +299,12 @@ impl Learner {
     /// alpha = gain |A_e| + bias; returns alpha.
     pub fn coach_update(&mut self, input: &[f32], advised: [f32; 3], policy: [f32; 3]) -> f64 {
         let ac = &self.cfg.acoach;
-        let a_e = advised.iter().zip(&policy).map(|(x, y)| ((x - y) * (x - y)) as f64).sum::<f64>().sqrt();
+        let a_e = advised
+            .iter()
+            .zip(&policy)
+            .map(|(x, y)| ((x - y) * (x - y)) as f64)
+            .sum::<f64>()
+            .sqrt();
         let alpha = ac.gain * a_e + ac.bias;
         let tdev = &self.train_device;
         let s = tensor2(input, 1, input.len(), tdev);
@@ -329,7 +340,9 @@ impl Learner {
     }
 
     pub(crate) fn sections(&self) -> Result<Vec<(&'static str, Vec<u8>)>, LearnError> {
-        let optim = |o: &ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(|e| LearnError::Record(e.to_string()));
+        let optim = |o: &ModuleOptimizer| {
+            o.into_bytes().map(|b| b.to_vec()).map_err(|e| LearnError::Record(e.to_string()))
+        };
         let data = [
             module_bytes(self.actor.valid()),
             module_bytes(self.critic1.valid()),
@@ -346,7 +359,11 @@ impl Learner {
     }
 
     /// Rebuilds the learner from saved sections (the network shapes come from `cfg`).
-    pub(crate) fn restore(cfg: &TrainConfig, get: &dyn Fn(&str) -> Result<Vec<u8>, StateError>, updates_done: u64) -> Result<Self, LearnError> {
+    pub(crate) fn restore(
+        cfg: &TrainConfig,
+        get: &dyn Fn(&str) -> Result<Vec<u8>, StateError>,
+        updates_done: u64,
+    ) -> Result<Self, LearnError> {
         let mut dummy = ChaCha8Rng::seed_from_u64(0);
         let mut l = Learner::new(cfg, &mut dummy);
         let train = l.train_device.clone();
@@ -357,7 +374,9 @@ impl Learner {
         l.critic1_target = load_module(l.critic1_target, &get("critic1_target")?)?;
         l.critic2_target = load_module(l.critic2_target, &get("critic2_target")?)?;
         let optim = |name: &str| -> Result<ModuleOptimizer, LearnError> {
-            adam().from_bytes(burn::tensor::Bytes::from_bytes_vec(get(name)?)).map_err(|e| LearnError::Record(format!("{name}: {e}")))
+            adam()
+                .from_bytes(burn::tensor::Bytes::from_bytes_vec(get(name)?))
+                .map_err(|e| LearnError::Record(format!("{name}: {e}")))
         };
         l.actor_optim = optim("optim_actor")?;
         l.critic1_optim = optim("optim_critic1")?;
@@ -374,6 +393,7 @@ pub(crate) fn module_bytes<M: Module>(m: M) -> Vec<u8> {
 }
 
 pub(crate) fn load_module<M: Module>(m: M, bytes: &[u8]) -> Result<M, LearnError> {
-    let record = ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes.to_vec())).map_err(|e| LearnError::Record(e.to_string()))?;
+    let record = ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes.to_vec()))
+        .map_err(|e| LearnError::Record(e.to_string()))?;
     m.try_load_record(record).map_err(|e| LearnError::Record(e.to_string()))
 }

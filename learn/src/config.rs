@@ -80,7 +80,9 @@ impl Algo {
         }
     }
     pub fn parse(text: &str) -> Option<Self> {
-        [Algo::Td3, Algo::Td3Acoach, Algo::Mctd3, Algo::Lcs].into_iter().find(|a| a.as_str() == text)
+        [Algo::Td3, Algo::Td3Acoach, Algo::Mctd3, Algo::Lcs]
+            .into_iter()
+            .find(|a| a.as_str() == text)
     }
 }
 
@@ -353,8 +355,10 @@ impl Mctd3Config {
         if self.discriminator_anneal_episodes == 0 {
             return self.discriminator_weight;
         }
-        let remaining = (1.0 - episodes_done as f64 / self.discriminator_anneal_episodes as f64).max(0.0);
-        self.discriminator_final_weight + (self.discriminator_weight - self.discriminator_final_weight) * remaining
+        let remaining =
+            (1.0 - episodes_done as f64 / self.discriminator_anneal_episodes as f64).max(0.0);
+        self.discriminator_final_weight
+            + (self.discriminator_weight - self.discriminator_final_weight) * remaining
     }
 }
 
@@ -482,7 +486,13 @@ impl Default for ValidationConfig {
     fn default() -> Self {
         // Every 10 episodes with 20 trials per speed: with 10 trials, the choice was noisy
         // (session 2: a "best" of 67.5 % in validation that tested at 68 %).
-        Self { every_episodes: 10, trials_per_speed: 20, speeds_mps: vec![0.0, 0.2, 0.5, 1.0], rollback_drop: 0.0, success_tolerance: 0.025 }
+        Self {
+            every_episodes: 10,
+            trials_per_speed: 20,
+            speeds_mps: vec![0.0, 0.2, 0.5, 1.0],
+            rollback_drop: 0.0,
+            success_tolerance: 0.025,
+        }
     }
 }
 
@@ -490,7 +500,9 @@ impl Default for ValidationConfig {
 /// `kind` tag), other values replace.
 fn merge_json(base: &mut serde_json::Value, overrides: serde_json::Value) {
     match (base, overrides) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(o)) if o.get("kind").is_none_or(|k| b.get("kind") == Some(k)) => {
+        (serde_json::Value::Object(b), serde_json::Value::Object(o))
+            if o.get("kind").is_none_or(|k| b.get("kind") == Some(k)) =>
+        {
             for (k, v) in o {
                 match b.get_mut(&k) {
                     Some(slot) => merge_json(slot, v),
@@ -544,17 +556,24 @@ impl TrainConfig {
     /// object, name): absent from a stored config, each means the behaviour from before it
     /// (a field-level serde default, see the fields); absent from a user's config, the
     /// current default.
-    const ADDED_FIELDS: [(&'static str, &'static str); 2] = [("", "action_frame"), ("/mctd3", "mirror_probability")];
+    const ADDED_FIELDS: [(&'static str, &'static str); 2] =
+        [("", "action_frame"), ("/mctd3", "mirror_probability")];
 
     /// Prepares a user's partial JSON config (the CLI's `--config`, the API's `POST /api/runs`)
     /// for deserialisation: each of [`Self::ADDED_FIELDS`] it leaves out takes the default
     /// (where the enclosing object is absent, the container's default already gives it),
     /// then a partial `sim` object is laid over the scenario's simulator (`resolve_sim_overrides`).
-    pub fn resolve_user_json(value: &mut serde_json::Value, scenario: Option<Scenario>) -> Result<(), ConfigError> {
-        let defaults = serde_json::to_value(TrainConfig::default()).expect("a TrainConfig serialises");
+    pub fn resolve_user_json(
+        value: &mut serde_json::Value,
+        scenario: Option<Scenario>,
+    ) -> Result<(), ConfigError> {
+        let defaults =
+            serde_json::to_value(TrainConfig::default()).expect("a TrainConfig serialises");
         for (parent, name) in Self::ADDED_FIELDS {
             if let Some(serde_json::Value::Object(obj)) = value.pointer_mut(parent) {
-                let default = defaults.pointer(&format!("{parent}/{name}")).expect("the field is in the defaults");
+                let default = defaults
+                    .pointer(&format!("{parent}/{name}"))
+                    .expect("the field is in the defaults");
                 obj.entry(name).or_insert_with(|| default.clone());
             }
         }
@@ -570,14 +589,18 @@ impl TrainConfig {
     /// scenario's whole; anything else replaces the value. The scenario is `scenario`
     /// here, else the config's own, else the default. A `sim` that is not an object is
     /// left for deserialisation to accept (`null`) or reject.
-    fn resolve_sim_overrides(value: &mut serde_json::Value, scenario: Option<Scenario>) -> Result<(), ConfigError> {
+    fn resolve_sim_overrides(
+        value: &mut serde_json::Value,
+        scenario: Option<Scenario>,
+    ) -> Result<(), ConfigError> {
         let Some(obj) = value.as_object_mut() else { return Ok(()) };
         if !obj.get("sim").is_some_and(serde_json::Value::is_object) {
             return Ok(());
         }
         let scenario = match (scenario, obj.get("scenario")) {
             (Some(s), _) => s,
-            (None, Some(v)) => serde_json::from_value(v.clone()).map_err(|e| ConfigError::new("scenario", e.to_string()))?,
+            (None, Some(v)) => serde_json::from_value(v.clone())
+                .map_err(|e| ConfigError::new("scenario", e.to_string()))?,
             (None, None) => Scenario::default(),
         };
         let mut base = serde_json::to_value(scenario.sim_config()).expect("a SimConfig serialises");
@@ -600,7 +623,10 @@ impl TrainConfig {
         }
         for (i, x) in v.speeds_mps.iter().enumerate() {
             if !x.is_finite() || !(0.0..=5.0).contains(x) {
-                return Err(ConfigError::new(format!("validation.speeds_mps[{i}]"), format!("must be within [0, 5] m/s, got {x}")));
+                return Err(ConfigError::new(
+                    format!("validation.speeds_mps[{i}]"),
+                    format!("must be within [0, 5] m/s, got {x}"),
+                ));
             }
         }
         if let Some(sim) = &self.sim {
@@ -640,7 +666,12 @@ impl TrainConfig {
         check_f("mctd3.per_beta_start", m.per_beta_start, 0.0, 1.0)?;
         check_f("mctd3.per_epsilon", m.per_epsilon, 1e-12, 10.0)?;
         check_f("mctd3.discriminator_weight", m.discriminator_weight, 0.0, 100.0)?;
-        check_u("mctd3.discriminator_anneal_episodes", m.discriminator_anneal_episodes, 0, 1_000_000)?;
+        check_u(
+            "mctd3.discriminator_anneal_episodes",
+            m.discriminator_anneal_episodes,
+            0,
+            1_000_000,
+        )?;
         check_f("mctd3.discriminator_final_weight", m.discriminator_final_weight, 0.0, 100.0)?;
         check_f("mctd3.mirror_probability", m.mirror_probability, 0.0, 1.0)?;
         if let Some(x) = m.critic_huber_delta {
@@ -698,27 +729,59 @@ mod tests {
     #[test]
     fn a_partial_sim_object_changes_only_what_it_names_on_the_scenario() {
         use landing_sim::trajectory::TrajectorySpec;
-        let cfg = parse_resolved(serde_json::json!({"sim": {"reward": {"landed_gain": 3.0}}}), None);
+        let cfg =
+            parse_resolved(serde_json::json!({"sim": {"reward": {"landed_gain": 3.0}}}), None);
         let mut want = Scenario::B.sim_config();
         want.reward.landed_gain = 3.0;
         assert_eq!(cfg.sim_config(), want);
-        assert_eq!(Scenario::B.sim_config(), SimConfig { reward: landing_sim::reward::RewardConfig { landed_gain: TRAINING_LANDED_GAIN, ..Default::default() }, ..SimConfig::scenario_b() });
+        assert_eq!(
+            Scenario::B.sim_config(),
+            SimConfig {
+                reward: landing_sim::reward::RewardConfig {
+                    landed_gain: TRAINING_LANDED_GAIN,
+                    ..Default::default()
+                },
+                ..SimConfig::scenario_b()
+            }
+        );
         // the scenario named in the config, or the one given on top of it
-        let cfg = parse_resolved(serde_json::json!({"scenario": "a", "sim": {"time_limit_s": 5.0}}), None);
+        let cfg = parse_resolved(
+            serde_json::json!({"scenario": "a", "sim": {"time_limit_s": 5.0}}),
+            None,
+        );
         assert_eq!(cfg.sim_config(), SimConfig { time_limit_s: 5.0, ..Scenario::A.sim_config() });
-        let cfg = parse_resolved(serde_json::json!({"scenario": "b", "sim": {"time_limit_s": 5.0}}), Some(Scenario::A));
+        let cfg = parse_resolved(
+            serde_json::json!({"scenario": "b", "sim": {"time_limit_s": 5.0}}),
+            Some(Scenario::A),
+        );
         assert_eq!(cfg.sim_config(), SimConfig { time_limit_s: 5.0, ..Scenario::A.sim_config() });
         // inside the trajectory: one field of scenario B's, or another kind altogether
-        let cfg = parse_resolved(serde_json::json!({"sim": {"trajectory": {"speed_max_mps": 1.1}}}), None);
-        let TrajectorySpec::ScenarioB(b) = cfg.sim_config().trajectory else { panic!("not scenario B") };
-        let TrajectorySpec::ScenarioB(b0) = SimConfig::scenario_b().trajectory else { unreachable!() };
-        assert_eq!((b.speed_max_mps, b.speed_min_mps, b.redraw_period_s), (1.1, b0.speed_min_mps, b0.redraw_period_s));
-        let cfg = parse_resolved(serde_json::json!({"sim": {"trajectory": {"kind": "straight", "speed_mps": 0.7}}}), None);
+        let cfg = parse_resolved(
+            serde_json::json!({"sim": {"trajectory": {"speed_max_mps": 1.1}}}),
+            None,
+        );
+        let TrajectorySpec::ScenarioB(b) = cfg.sim_config().trajectory else {
+            panic!("not scenario B")
+        };
+        let TrajectorySpec::ScenarioB(b0) = SimConfig::scenario_b().trajectory else {
+            unreachable!()
+        };
+        assert_eq!(
+            (b.speed_max_mps, b.speed_min_mps, b.redraw_period_s),
+            (1.1, b0.speed_min_mps, b0.redraw_period_s)
+        );
+        let cfg = parse_resolved(
+            serde_json::json!({"sim": {"trajectory": {"kind": "straight", "speed_mps": 0.7}}}),
+            None,
+        );
         assert_eq!(cfg.sim_config().trajectory, TrajectorySpec::Straight { speed_mps: 0.7 });
         // no sim object: the scenario's config, untouched
         assert_eq!(parse_resolved(serde_json::json!({"sim": null}), None).sim, None);
         let mut bad = serde_json::json!({"scenario": "c", "sim": {}});
-        assert_eq!(TrainConfig::resolve_sim_overrides(&mut bad, None).unwrap_err().field, "scenario");
+        assert_eq!(
+            TrainConfig::resolve_sim_overrides(&mut bad, None).unwrap_err().field,
+            "scenario"
+        );
     }
 
     #[test]
@@ -730,7 +793,10 @@ mod tests {
         assert!((t.exploration_std_at(200, 400) - 0.125).abs() < 1e-12);
         assert!((t.exploration_std_at(400, 400) - 0.05).abs() < 1e-12);
         t.exploration_final_std = Some(-1.0);
-        assert_eq!(TrainConfig { td3: t, ..TrainConfig::default() }.validate().unwrap_err().field, "td3.exploration_final_std");
+        assert_eq!(
+            TrainConfig { td3: t, ..TrainConfig::default() }.validate().unwrap_err().field,
+            "td3.exploration_final_std"
+        );
     }
 
     #[test]

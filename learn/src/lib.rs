@@ -49,8 +49,13 @@ pub mod replay;
 pub mod state;
 pub mod trainer;
 
-pub use advisor::{gaussian, ActionSmoother, AdviceRequest, Advisor, ChannelAdvisor, NoAdvisor, ScriptedAdvisor};
-pub use config::{AcoachConfig, ActionFrame, Algo, ConfigError, DiscriminatorMode, Mctd3Config, ObservationMode, Scenario, Td3Config, TrainConfig, ValidationConfig};
+pub use advisor::{
+    gaussian, ActionSmoother, AdviceRequest, Advisor, ChannelAdvisor, NoAdvisor, ScriptedAdvisor,
+};
+pub use config::{
+    AcoachConfig, ActionFrame, Algo, ConfigError, DiscriminatorMode, Mctd3Config, ObservationMode,
+    Scenario, Td3Config, TrainConfig, ValidationConfig,
+};
 pub use policy::{PolicyController, PolicyHeader};
 pub use replay::Transition;
 pub use trainer::{BestPolicy, EpisodeMetrics, Trainer};
@@ -77,7 +82,11 @@ pub enum LearnError {
 pub fn default_advisor(cfg: &TrainConfig) -> Box<dyn Advisor + Send> {
     if cfg.algo.uses_acoach() {
         let dt = 1.0 / cfg.sim_config().control_hz;
-        Box::new(ScriptedAdvisor::new(&cfg.acoach, landing_sim::rng::derive_seed(cfg.seed, 0xad_71ce, 0), dt))
+        Box::new(ScriptedAdvisor::new(
+            &cfg.acoach,
+            landing_sim::rng::derive_seed(cfg.seed, 0xad_71ce, 0),
+            dt,
+        ))
     } else {
         Box::new(NoAdvisor)
     }

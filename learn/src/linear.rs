@@ -38,7 +38,12 @@ use burn_flex::{FlexTensor, Layout};
 /// x W + b for a 2-D x, followed by a Leaky ReLU of negative slope `slope` when given.
 #[backend_extension(Flex, Autodiff)]
 pub trait FusedLinear: burn::backend::Backend {
-    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>, slope: Option<f32>) -> FloatTensor<Self>;
+    fn fused_linear(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        slope: Option<f32>,
+    ) -> FloatTensor<Self>;
 }
 
 fn dims2(t: &FlexTensor) -> [usize; 2] {
@@ -56,7 +61,14 @@ fn matmul(lhs: &FlexTensor, rhs: &FlexTensor) -> FlexTensor {
     let (ls, rs) = (lhs.layout().strides(), rhs.layout().strides());
     let (lo, ro) = (lhs.layout().start_offset(), rhs.layout().start_offset());
     let mut out = Vec::new();
-    product_into(&mut out, [m, n, k], &lhs.storage::<f32>()[lo..], [ls[0], ls[1]], &rhs.storage::<f32>()[ro..], [rs[0], rs[1]]);
+    product_into(
+        &mut out,
+        [m, n, k],
+        &lhs.storage::<f32>()[lo..],
+        [ls[0], ls[1]],
+        &rhs.storage::<f32>()[ro..],
+        [rs[0], rs[1]],
+    );
     FlexTensor::new(Bytes::from_elems(out), Layout::contiguous(Shape::new([m, n])), DType::F32)
 }
 
@@ -64,11 +76,25 @@ fn matmul(lhs: &FlexTensor, rhs: &FlexTensor) -> FlexTensor {
 /// one `gemm` call (the parameters flex passes, one thread), also what `bench learn` times.
 /// Each operand is given as a slice and the (row, column) strides of its view from the
 /// slice's start; panics if a view does not fit in its slice.
-pub fn product_into(out: &mut Vec<f32>, [m, n, k]: [usize; 3], lhs: &[f32], lhs_strides: [isize; 2], rhs: &[f32], rhs_strides: [isize; 2]) {
+pub fn product_into(
+    out: &mut Vec<f32>,
+    [m, n, k]: [usize; 3],
+    lhs: &[f32],
+    lhs_strides: [isize; 2],
+    rhs: &[f32],
+    rhs_strides: [isize; 2],
+) {
     let fits = |s: &[f32], [rows, cols]: [usize; 2], [rs, cs]: [isize; 2]| {
-        rows == 0 || cols == 0 || (rs >= 0 && cs >= 0 && (rows - 1) * (rs as usize) + (cols - 1) * (cs as usize) < s.len())
+        rows == 0
+            || cols == 0
+            || (rs >= 0
+                && cs >= 0
+                && (rows - 1) * (rs as usize) + (cols - 1) * (cs as usize) < s.len())
     };
-    assert!(fits(lhs, [m, k], lhs_strides) && fits(rhs, [k, n], rhs_strides), "product_into: an operand's view does not fit its slice");
+    assert!(
+        fits(lhs, [m, k], lhs_strides) && fits(rhs, [k, n], rhs_strides),
+        "product_into: an operand's view does not fit its slice"
+    );
     out.clear();
     out.reserve(m * n);
     // SAFETY: the views fit their slices (checked above); `dst` is an m x n row-major block
@@ -144,7 +170,11 @@ fn add_bias_activate(out: &mut [f32], bias: &[f32], slope: Option<f32>) {
 
 /// The Leaky ReLU's backward kernel: `grad` where `output >= 0`, `slope * grad`
 /// elsewhere (the output's sign is the input's, slope > 0).
-fn leaky_relu_grad(output: FloatTensor<Flex>, grad: FloatTensor<Flex>, slope: f32) -> FloatTensor<Flex> {
+fn leaky_relu_grad(
+    output: FloatTensor<Flex>,
+    grad: FloatTensor<Flex>,
+    slope: f32,
+) -> FloatTensor<Flex> {
     let slope64 = slope as f64;
     burn_flex::ops::binary::binary_op(
         output,
@@ -160,7 +190,12 @@ fn leaky_relu_grad(output: FloatTensor<Flex>, grad: FloatTensor<Flex>, slope: f3
 /// flex's `sum_dim(0)` does. `grad` and `output` are row-major blocks of `sums.len()` (or
 /// any) columns.
 #[inline(always)]
-fn leaky_grad_rows_portable(grad: &mut [f32], output: &[f32], slope: f32, sums: Option<&mut [f32]>) {
+fn leaky_grad_rows_portable(
+    grad: &mut [f32],
+    output: &[f32],
+    slope: f32,
+    sums: Option<&mut [f32]>,
+) {
     // flex's kernel, in place.
     let scale = |g: &mut f32, o: f32| *g = if o >= 0.0 { *g } else { slope * *g };
     match sums {
@@ -187,7 +222,12 @@ fn leaky_grad_rows_portable(grad: &mut [f32], output: &[f32], slope: f32, sums: 
 /// The CPU has AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn leaky_grad_rows_avx512(grad: &mut [f32], output: &[f32], slope: f32, sums: Option<&mut [f32]>) {
+unsafe fn leaky_grad_rows_avx512(
+    grad: &mut [f32],
+    output: &[f32],
+    slope: f32,
+    sums: Option<&mut [f32]>,
+) {
     leaky_grad_rows_portable(grad, output, slope, sums)
 }
 
@@ -203,7 +243,12 @@ fn leaky_grad_rows(grad: &mut [f32], output: &[f32], slope: f32, sums: Option<&m
 /// The backward pass through the activation, written over `grad` (its buffer is the
 /// consumed gradient's own unless shared), and the bias gradient (when `with_sums`) in one
 /// pass, for contiguous f32 blocks of the same shape; otherwise flex's two kernels.
-fn leaky_grad_and_bias_grad(output: FlexTensor, mut grad: FlexTensor, slope: f32, with_sums: bool) -> (FlexTensor, Option<FlexTensor>) {
+fn leaky_grad_and_bias_grad(
+    output: FlexTensor,
+    mut grad: FlexTensor,
+    slope: f32,
+    with_sums: bool,
+) -> (FlexTensor, Option<FlexTensor>) {
     let plain = |t: &FlexTensor| t.dtype() == DType::F32 && t.is_contiguous();
     let [m, n] = dims2(&grad);
     if !plain(&output) || !plain(&grad) || dims2(&output) != [m, n] {
@@ -212,13 +257,25 @@ fn leaky_grad_and_bias_grad(output: FlexTensor, mut grad: FlexTensor, slope: f32
     let o = &output.storage::<f32>()[output.layout().start_offset()..][..m * n];
     let start = grad.layout().start_offset();
     let mut sums = with_sums.then(|| vec![0.0f32; n]);
-    leaky_grad_rows(&mut grad.storage_mut::<f32>()[start..][..m * n], o, slope, sums.as_deref_mut());
-    let db = sums.map(|s| FlexTensor::new(Bytes::from_elems(s), Layout::contiguous(Shape::new([n])), DType::F32));
+    leaky_grad_rows(
+        &mut grad.storage_mut::<f32>()[start..][..m * n],
+        o,
+        slope,
+        sums.as_deref_mut(),
+    );
+    let db = sums.map(|s| {
+        FlexTensor::new(Bytes::from_elems(s), Layout::contiguous(Shape::new([n])), DType::F32)
+    });
     (grad, db)
 }
 
 impl FusedLinear for Flex {
-    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>, slope: Option<f32>) -> FloatTensor<Self> {
+    fn fused_linear(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        slope: Option<f32>,
+    ) -> FloatTensor<Self> {
         let mut out = matmul(&x, &weight);
         let n = dims2(&out)[1];
         let bias = bias.to_contiguous();
@@ -235,14 +292,21 @@ impl Backward<Flex, 3> for LinearBackward {
     /// The forward's x and W and, when a Leaky ReLU followed, its output and slope.
     type State = (FloatTensor<Flex>, FloatTensor<Flex>, Option<(FloatTensor<Flex>, f32)>);
 
-    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+    fn backward(
+        self,
+        ops: Ops<Self::State, 3>,
+        grads: &mut Gradients,
+        _checkpointer: &mut Checkpointer,
+    ) {
         let grad = grads.consume::<Flex>(&ops.node);
         let (x, weight, activation) = ops.state;
         let [node_x, node_weight, node_bias] = ops.parents;
         // Through the activation first: the gradient of x W + b (with the bias gradient,
         // its column sums, in the same pass where possible).
         let (grad, db) = match activation {
-            Some((output, slope)) => leaky_grad_and_bias_grad(output, grad, slope, node_bias.is_some()),
+            Some((output, slope)) => {
+                leaky_grad_and_bias_grad(output, grad, slope, node_bias.is_some())
+            }
             None => (grad, None),
         };
         if let Some(node) = node_x {
@@ -262,14 +326,33 @@ impl Backward<Flex, 3> for LinearBackward {
 }
 
 impl<C: CheckpointStrategy> FusedLinear for Autodiff<Flex, C> {
-    fn fused_linear(x: FloatTensor<Self>, weight: FloatTensor<Self>, bias: FloatTensor<Self>, slope: Option<f32>) -> FloatTensor<Self> {
-        match LinearBackward.prepare::<C>([x.node(), weight.node(), bias.node()]).compute_bound().stateful() {
+    fn fused_linear(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        slope: Option<f32>,
+    ) -> FloatTensor<Self> {
+        match LinearBackward
+            .prepare::<C>([x.node(), weight.node(), bias.node()])
+            .compute_bound()
+            .stateful()
+        {
             OpsKind::Tracked(prep) => {
-                let out = Flex::fused_linear(x.primitive().clone(), weight.primitive().clone(), bias.into_primitive(), slope);
+                let out = Flex::fused_linear(
+                    x.primitive().clone(),
+                    weight.primitive().clone(),
+                    bias.into_primitive(),
+                    slope,
+                );
                 let activation = slope.map(|s| (out.clone(), s));
                 prep.finish((x.into_primitive(), weight.into_primitive(), activation), out)
             }
-            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_linear(x.into_primitive(), weight.into_primitive(), bias.into_primitive(), slope)),
+            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_linear(
+                x.into_primitive(),
+                weight.into_primitive(),
+                bias.into_primitive(),
+                slope,
+            )),
         }
     }
 }
@@ -319,7 +402,9 @@ mod tests {
         let mut out = vec![9.0; 7];
         super::product_into(&mut out, [2, 2, 3], &a, [3, 1], &b_transposed, [1, 3]);
         assert_eq!(out, [-2.0, 4.0, -2.0, 13.0]);
-        let short = std::panic::catch_unwind(|| super::product_into(&mut Vec::new(), [2, 2, 3], &a[..5], [3, 1], &b_transposed, [1, 3]));
+        let short = std::panic::catch_unwind(|| {
+            super::product_into(&mut Vec::new(), [2, 2, 3], &a[..5], [3, 1], &b_transposed, [1, 3])
+        });
         assert!(short.is_err());
     }
 
@@ -328,11 +413,18 @@ mod tests {
     }
 
     fn layer(d_in: usize, d_out: usize, device: &Device) -> Linear {
-        let w: Vec<f32> = (0..d_in * d_out).map(|i| ((i * 7919 % 211) as f32 - 105.0) / 97.0).collect();
+        let w: Vec<f32> =
+            (0..d_in * d_out).map(|i| ((i * 7919 % 211) as f32 - 105.0) / 97.0).collect();
         let b: Vec<f32> = (0..d_out).map(|i| ((i * 31 % 17) as f32 - 8.0) / 13.0).collect();
         Linear {
-            weight: Param::from_tensor(Tensor::from_data(TensorData::new(w, [d_in, d_out]), device)),
-            bias: Some(Param::from_tensor(Tensor::<1>::from_data(TensorData::new(b, [d_out]), device))),
+            weight: Param::from_tensor(Tensor::from_data(
+                TensorData::new(w, [d_in, d_out]),
+                device,
+            )),
+            bias: Some(Param::from_tensor(Tensor::<1>::from_data(
+                TensorData::new(b, [d_out]),
+                device,
+            ))),
         }
     }
 
@@ -340,18 +432,33 @@ mod tests {
     /// `forward`'s output and the gradients of a fixed weighted sum of it with respect to x,
     /// W and b.
     #[allow(clippy::type_complexity)]
-    fn output_and_gradients(x: &[f32], [rows, d_in, d_out]: [usize; 3], forward: impl Fn(&Linear, Tensor<2>) -> Tensor<2>) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
+    fn output_and_gradients(
+        x: &[f32],
+        [rows, d_in, d_out]: [usize; 3],
+        forward: impl Fn(&Linear, Tensor<2>) -> Tensor<2>,
+    ) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
         let dev = Device::flex().autodiff();
         let l = layer(d_in, d_out, &dev);
-        let x = Tensor::<2>::from_data(TensorData::new(x.to_vec(), [rows, d_in]), &dev).require_grad();
+        let x =
+            Tensor::<2>::from_data(TensorData::new(x.to_vec(), [rows, d_in]), &dev).require_grad();
         let y = forward(&l, x.clone());
         let k: Vec<f32> = (0..rows * d_out).map(|i| ((i * 13 % 29) as f32 - 14.0) / 7.0).collect();
-        let g = (y.clone() * Tensor::<2>::from_data(TensorData::new(k, [rows, d_out]), &dev)).sum().backward();
+        let g = (y.clone() * Tensor::<2>::from_data(TensorData::new(k, [rows, d_out]), &dev))
+            .sum()
+            .backward();
         (
             values(y.inner()),
             values(x.grad(&g).unwrap()),
             values(l.weight.val().grad(&g).unwrap()),
-            l.bias.as_ref().unwrap().val().grad(&g).unwrap().into_data().try_to_vec::<f32>().unwrap(),
+            l.bias
+                .as_ref()
+                .unwrap()
+                .val()
+                .grad(&g)
+                .unwrap()
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap(),
         )
     }
 
@@ -359,18 +466,34 @@ mod tests {
     /// transposed (strided) input and for shapes gemm splits into several blocks.
     #[test]
     fn matches_burns_linear_values_and_gradients() {
-        for (rows, d_in, d_out) in [(1, 6, 150), (16, 9, 200), (64, 200, 150), (257, 150, 1), (3, 75, 3)] {
-            let x: Vec<f32> = (0..rows * d_in).map(|i| ((i * 104729 % 401) as f32 - 200.0) / 113.0).collect();
+        for (rows, d_in, d_out) in
+            [(1, 6, 150), (16, 9, 200), (64, 200, 150), (257, 150, 1), (3, 75, 3)]
+        {
+            let x: Vec<f32> =
+                (0..rows * d_in).map(|i| ((i * 104729 % 401) as f32 - 200.0) / 113.0).collect();
             let plain = Device::flex();
             let l = layer(d_in, d_out, &plain);
             let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, d_in]), &plain);
-            assert_eq!(values(super::linear(&l, xt.clone())), values(l.forward(xt.clone())), "forward {rows}x{d_in}x{d_out}");
+            assert_eq!(
+                values(super::linear(&l, xt.clone())),
+                values(l.forward(xt.clone())),
+                "forward {rows}x{d_in}x{d_out}"
+            );
             // A transposed view as input.
-            let xv = Tensor::<2>::from_data(TensorData::new(x.clone(), [d_in, rows]), &plain).transpose();
-            assert_eq!(values(super::linear(&l, xv.clone())), values(l.forward(xv)), "strided forward {rows}x{d_in}x{d_out}");
+            let xv = Tensor::<2>::from_data(TensorData::new(x.clone(), [d_in, rows]), &plain)
+                .transpose();
+            assert_eq!(
+                values(super::linear(&l, xv.clone())),
+                values(l.forward(xv)),
+                "strided forward {rows}x{d_in}x{d_out}"
+            );
 
             let fused = output_and_gradients(&x, [rows, d_in, d_out], super::linear);
-            assert_eq!(fused, output_and_gradients(&x, [rows, d_in, d_out], |l, x| l.forward(x)), "gradients {rows}x{d_in}x{d_out}");
+            assert_eq!(
+                fused,
+                output_and_gradients(&x, [rows, d_in, d_out], |l, x| l.forward(x)),
+                "gradients {rows}x{d_in}x{d_out}"
+            );
         }
     }
 
@@ -381,17 +504,28 @@ mod tests {
     fn linear_leaky_relu_matches_burns_layer_and_activation() {
         let slope = crate::nets::LEAKY_SLOPE;
         for (rows, d_in, d_out) in [(1, 6, 150), (16, 9, 200), (64, 200, 150), (3, 75, 3)] {
-            let x: Vec<f32> = (0..rows * d_in).map(|i| ((i * 104729 % 401) as f32 - 200.0) / 113.0).collect();
+            let x: Vec<f32> =
+                (0..rows * d_in).map(|i| ((i * 104729 % 401) as f32 - 200.0) / 113.0).collect();
             let plain = Device::flex();
             let l = layer(d_in, d_out, &plain);
             let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [rows, d_in]), &plain);
             let reference = burn::tensor::activation::leaky_relu(l.forward(xt.clone()), slope);
-            assert_eq!(values(super::linear_leaky_relu(&l, xt, slope)), values(reference), "forward {rows}x{d_in}x{d_out}");
+            assert_eq!(
+                values(super::linear_leaky_relu(&l, xt, slope)),
+                values(reference),
+                "forward {rows}x{d_in}x{d_out}"
+            );
 
             let shape = [rows, d_in, d_out];
-            let fused = output_and_gradients(&x, shape, |l, x| super::linear_leaky_relu(l, x, slope));
-            let reference = output_and_gradients(&x, shape, |l, x| burn::tensor::activation::leaky_relu(l.forward(x), slope));
-            assert!(fused.0.iter().any(|v| *v < 0.0) && fused.0.iter().any(|v| *v > 0.0), "both branches taken {rows}x{d_in}x{d_out}");
+            let fused =
+                output_and_gradients(&x, shape, |l, x| super::linear_leaky_relu(l, x, slope));
+            let reference = output_and_gradients(&x, shape, |l, x| {
+                burn::tensor::activation::leaky_relu(l.forward(x), slope)
+            });
+            assert!(
+                fused.0.iter().any(|v| *v < 0.0) && fused.0.iter().any(|v| *v > 0.0),
+                "both branches taken {rows}x{d_in}x{d_out}"
+            );
             assert_eq!(fused, reference, "gradients {rows}x{d_in}x{d_out}");
         }
         // Pre-activations exactly at zero and tiny ones of both signs: a 1-input layer with
@@ -399,14 +533,28 @@ mod tests {
         let xs = [-2.5f32, -1e-3, -0.0, 0.0, 1e-3, 0.7, 3.0, -40.0];
         let dev = Device::flex().autodiff();
         let identity = |device: &Device| Linear {
-            weight: Param::from_tensor(Tensor::from_data(TensorData::new(vec![1.0f32], [1, 1]), device)),
-            bias: Some(Param::from_tensor(Tensor::<1>::from_data(TensorData::new(vec![0.0f32], [1]), device))),
+            weight: Param::from_tensor(Tensor::from_data(
+                TensorData::new(vec![1.0f32], [1, 1]),
+                device,
+            )),
+            bias: Some(Param::from_tensor(Tensor::<1>::from_data(
+                TensorData::new(vec![0.0f32], [1]),
+                device,
+            ))),
         };
         let run = |fused: bool| {
             let l = identity(&dev);
-            let x = Tensor::<2>::from_data(TensorData::new(xs.to_vec(), [8, 1]), &dev).require_grad();
-            let y = if fused { super::linear_leaky_relu(&l, x.clone(), slope) } else { burn::tensor::activation::leaky_relu(l.forward(x.clone()), slope) };
-            let w = Tensor::<2>::from_data(TensorData::new(vec![0.3f32, -1.2, 2.0, 0.5, -0.7, 1.1, 0.9, -3.0], [8, 1]), &dev);
+            let x =
+                Tensor::<2>::from_data(TensorData::new(xs.to_vec(), [8, 1]), &dev).require_grad();
+            let y = if fused {
+                super::linear_leaky_relu(&l, x.clone(), slope)
+            } else {
+                burn::tensor::activation::leaky_relu(l.forward(x.clone()), slope)
+            };
+            let w = Tensor::<2>::from_data(
+                TensorData::new(vec![0.3f32, -1.2, 2.0, 0.5, -0.7, 1.1, 0.9, -3.0], [8, 1]),
+                &dev,
+            );
             let g = (y.clone() * w).sum().backward();
             (values(y.inner()), values(x.grad(&g).unwrap()))
         };

@@ -52,7 +52,13 @@ impl NetSpec {
 
 /// A dense layer with PyTorch's default initialisation, U(-1/sqrt(fan_in), 1/sqrt(fan_in)),
 /// drawn from our own seeded stream so a run is reproducible without burn's global RNG.
-fn dense(rng: &mut ChaCha8Rng, d_in: usize, d_out: usize, bound: Option<f32>, device: &Device) -> Linear {
+fn dense(
+    rng: &mut ChaCha8Rng,
+    d_in: usize,
+    d_out: usize,
+    bound: Option<f32>,
+    device: &Device,
+) -> Linear {
     let k = bound.unwrap_or(1.0 / (d_in as f32).sqrt());
     let w: Vec<f32> = (0..d_in * d_out).map(|_| rng.random_range(-k..k)).collect();
     let b: Vec<f32> = (0..d_out).map(|_| rng.random_range(-k..k)).collect();
@@ -63,7 +69,12 @@ fn dense(rng: &mut ChaCha8Rng, d_in: usize, d_out: usize, bound: Option<f32>, de
 }
 
 impl Actor {
-    pub fn new(rng: &mut ChaCha8Rng, input_dim: usize, hidden: [usize; 2], device: &Device) -> Self {
+    pub fn new(
+        rng: &mut ChaCha8Rng,
+        input_dim: usize,
+        hidden: [usize; 2],
+        device: &Device,
+    ) -> Self {
         Actor {
             fc1: dense(rng, input_dim, hidden[0], None, device),
             fc2: dense(rng, hidden[0], hidden[1], None, device),
@@ -88,7 +99,12 @@ impl Actor {
 }
 
 impl Critic {
-    pub fn new(rng: &mut ChaCha8Rng, input_dim: usize, hidden: [usize; 2], device: &Device) -> Self {
+    pub fn new(
+        rng: &mut ChaCha8Rng,
+        input_dim: usize,
+        hidden: [usize; 2],
+        device: &Device,
+    ) -> Self {
         Critic {
             fc1: dense(rng, input_dim + ACTION_DIM, hidden[0], None, device),
             fc2: dense(rng, hidden[0], hidden[1], None, device),
@@ -132,13 +148,21 @@ fn soft_linear(target: Linear, online: &Linear, tau: f64) -> Linear {
 
 impl Actor {
     pub fn soft_update(self, online: &Actor, tau: f64) -> Actor {
-        Actor { fc1: soft_linear(self.fc1, &online.fc1, tau), fc2: soft_linear(self.fc2, &online.fc2, tau), out: soft_linear(self.out, &online.out, tau) }
+        Actor {
+            fc1: soft_linear(self.fc1, &online.fc1, tau),
+            fc2: soft_linear(self.fc2, &online.fc2, tau),
+            out: soft_linear(self.out, &online.out, tau),
+        }
     }
 }
 
 impl Critic {
     pub fn soft_update(self, online: &Critic, tau: f64) -> Critic {
-        Critic { fc1: soft_linear(self.fc1, &online.fc1, tau), fc2: soft_linear(self.fc2, &online.fc2, tau), out: soft_linear(self.out, &online.out, tau) }
+        Critic {
+            fc1: soft_linear(self.fc1, &online.fc1, tau),
+            fc2: soft_linear(self.fc2, &online.fc2, tau),
+            out: soft_linear(self.out, &online.out, tau),
+        }
     }
 }
 
@@ -167,7 +191,9 @@ impl ActionScale {
     /// The velocity command for normalised action `a` taken on observation `obs`.
     pub fn to_action(&self, a: [f32; 3], obs: &Observation) -> Action {
         let o = self.offset_mps(obs);
-        let v: [f32; 3] = std::array::from_fn(|i| (a[i] * self.max_mps[i] + o[i]).clamp(-self.max_mps[i], self.max_mps[i]));
+        let v: [f32; 3] = std::array::from_fn(|i| {
+            (a[i] * self.max_mps[i] + o[i]).clamp(-self.max_mps[i], self.max_mps[i])
+        });
         Action::new(v[0], v[1], v[2])
     }
     /// Normalises (and clips) a velocity command given on observation `obs`.
@@ -192,7 +218,12 @@ impl ActionScale {
 
 /// The network input for an observation's 6-D state (`Observation::values`), plus the
 /// previous executed normalised action in [`ObservationMode::PreviousAction`].
-pub fn features(mode: ObservationMode, state: &[f32; 6], prev_action: &[f32; 3], out: &mut Vec<f32>) {
+pub fn features(
+    mode: ObservationMode,
+    state: &[f32; 6],
+    prev_action: &[f32; 3],
+    out: &mut Vec<f32>,
+) {
     out.extend_from_slice(state);
     if mode == ObservationMode::PreviousAction {
         out.extend_from_slice(prev_action);

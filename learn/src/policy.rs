@@ -29,7 +29,11 @@ pub struct PolicyHeader {
     pub episodes: usize,
 }
 
-pub(crate) fn write_checkpoint(cfg: &TrainConfig, scale: &ActionScale, actor_burnpack: &[u8]) -> Vec<u8> {
+pub(crate) fn write_checkpoint(
+    cfg: &TrainConfig,
+    scale: &ActionScale,
+    actor_burnpack: &[u8],
+) -> Vec<u8> {
     let header = PolicyHeader {
         format_version: 1,
         net: NetSpec { observation: cfg.observation, actor_hidden: cfg.td3.actor_hidden },
@@ -57,9 +61,13 @@ impl PolicyController {
     /// network, is an error.
     pub fn from_checkpoint(bytes: &[u8]) -> Result<PolicyController, LearnError> {
         let c = Container::parse(bytes, POLICY_MAGIC, "Landing Lab policy checkpoint")?;
-        let header: PolicyHeader = serde_json::from_slice(c.get("header")?).map_err(|e| LearnError::Checkpoint(format!("header: {e}")))?;
+        let header: PolicyHeader = serde_json::from_slice(c.get("header")?)
+            .map_err(|e| LearnError::Checkpoint(format!("header: {e}")))?;
         if header.format_version != 1 {
-            return Err(LearnError::Checkpoint(format!("format version {} is not supported", header.format_version)));
+            return Err(LearnError::Checkpoint(format!(
+                "format version {} is not supported",
+                header.format_version
+            )));
         }
         let h = header.net.actor_hidden;
         if h.iter().any(|&x| x == 0 || x > 4096) {
@@ -77,7 +85,13 @@ impl PolicyController {
                 header.net.input_dim()
             ))
         })?;
-        Ok(PolicyController { input: Vec::with_capacity(header.net.input_dim()), header, actor, device, prev: [0.0; 3] })
+        Ok(PolicyController {
+            input: Vec::with_capacity(header.net.input_dim()),
+            header,
+            actor,
+            device,
+            prev: [0.0; 3],
+        })
     }
 
     pub fn header(&self) -> &PolicyHeader {
@@ -91,7 +105,10 @@ impl PolicyController {
     pub fn normalised_action(&mut self, obs: &Observation, prev: &[f32; 3]) -> [f32; 3] {
         self.input.clear();
         features(self.header.net.observation, &obs.values, prev, &mut self.input);
-        let x = Tensor::from_data(TensorData::new(self.input.clone(), [1, self.input.len()]), &self.device);
+        let x = Tensor::from_data(
+            TensorData::new(self.input.clone(), [1, self.input.len()]),
+            &self.device,
+        );
         let v = to_vec(self.actor.forward(x));
         [v[0], v[1], v[2]]
     }

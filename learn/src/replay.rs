@@ -151,7 +151,10 @@ impl ReplayBuffer {
         Self { capacity, items: Vec::new(), next: 0, per: None }
     }
     pub fn prioritized(capacity: usize, alpha: f64, epsilon: f64) -> Self {
-        Self { per: Some(Per { alpha, epsilon, tree: SumTree::new(capacity), max_priority: 1.0 }), ..Self::uniform(capacity) }
+        Self {
+            per: Some(Per { alpha, epsilon, tree: SumTree::new(capacity), max_priority: 1.0 }),
+            ..Self::uniform(capacity)
+        }
     }
     pub fn len(&self) -> usize {
         self.items.len()
@@ -288,7 +291,10 @@ mod tests {
         let m = t.mirrored_y();
         assert_eq!(m.obs, [1.0, -2.0, 3.0, 4.0, -5.0, 0.5]);
         assert_eq!(m.next_obs, [1.1, 2.1, 3.1, 4.1, 5.1, 0.6]);
-        assert_eq!((m.prev_action, m.action, m.policy_action), ([0.1, -0.2, 0.3], [0.4, 0.5, 0.6], [0.7, -0.8, -0.9]));
+        assert_eq!(
+            (m.prev_action, m.action, m.policy_action),
+            ([0.1, -0.2, 0.3], [0.4, 0.5, 0.6], [0.7, -0.8, -0.9])
+        );
         assert_eq!((m.reward, m.done, m.advised), (t.reward, t.done, t.advised));
         assert_eq!(m.mirrored_y(), t);
     }

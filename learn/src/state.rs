@@ -113,7 +113,9 @@ pub fn write_container(magic: &[u8; 8], sections: &[(&str, &[u8])]) -> Vec<u8> {
 /// FNV-1a over the whole container: flipped or lost bytes are caught before any
 /// section is interpreted.
 fn checksum(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+    bytes
+        .iter()
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
 impl<'a> Container<'a> {
@@ -126,7 +128,9 @@ impl<'a> Container<'a> {
         }
         let (body, tail) = bytes.split_at(bytes.len() - 8);
         if checksum(body) != u64::from_le_bytes(tail.try_into().expect("8 bytes")) {
-            return Err(StateError::Corrupt(format!("{what}: checksum mismatch (truncated or damaged)")));
+            return Err(StateError::Corrupt(format!(
+                "{what}: checksum mismatch (truncated or damaged)"
+            )));
         }
         let mut r = Reader::new(&body[8..]);
         let n = r.u64()? as usize;
@@ -135,13 +139,18 @@ impl<'a> Container<'a> {
         }
         let mut sections = Vec::with_capacity(n);
         for _ in 0..n {
-            let name = String::from_utf8(r.bytes()?.to_vec()).map_err(|_| StateError::Corrupt("section name".into()))?;
+            let name = String::from_utf8(r.bytes()?.to_vec())
+                .map_err(|_| StateError::Corrupt("section name".into()))?;
             let data = r.bytes()?;
             sections.push((name, data));
         }
         Ok(Self { sections })
     }
     pub fn get(&self, name: &str) -> Result<&'a [u8], StateError> {
-        self.sections.iter().find(|(n, _)| n == name).map(|(_, d)| *d).ok_or_else(|| StateError::MissingSection(name.into()))
+        self.sections
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, d)| *d)
+            .ok_or_else(|| StateError::MissingSection(name.into()))
     }
 }

@@ -39,7 +39,8 @@ fn resumed_run_matches_uninterrupted_run() {
         }
 
         let mut first = Trainer::new(cfg.clone(), default_advisor(&cfg)).unwrap();
-        let mut resumed_metrics: Vec<EpisodeMetrics> = (0..2).map(|_| first.run_episode()).collect();
+        let mut resumed_metrics: Vec<EpisodeMetrics> =
+            (0..2).map(|_| first.run_episode()).collect();
         let bytes = first.save_state();
         drop(first);
         let mut resumed = Trainer::resume(cfg.clone(), default_advisor(&cfg), &bytes).unwrap();
@@ -50,7 +51,10 @@ fn resumed_run_matches_uninterrupted_run() {
         let mut a = PolicyController::from_checkpoint(&straight.policy_checkpoint()).unwrap();
         let mut b = PolicyController::from_checkpoint(&resumed.policy_checkpoint()).unwrap();
         for k in 0..5 {
-            let obs = Observation { values: [0.3 * k as f32, -0.2, 2.0, 0.1, 0.0, -1.0], ..Default::default() };
+            let obs = Observation {
+                values: [0.3 * k as f32, -0.2, 2.0, 0.1, 0.0, -1.0],
+                ..Default::default()
+            };
             assert_eq!(a.act(&obs), b.act(&obs));
         }
     }
@@ -63,8 +67,13 @@ fn every_training_episode_replays_from_its_seed_and_actions() {
     for _ in 0..3 {
         let m = trainer.run_episode();
         assert_eq!(m.actions_mps.len() as u32, m.steps);
-        let r = landing_sim::replay::replay_verified(&cfg.sim_config(), m.seed, &m.actions_mps, &m.final_state_hash)
-            .unwrap_or_else(|e| panic!("episode {}: {e}", m.episode_idx));
+        let r = landing_sim::replay::replay_verified(
+            &cfg.sim_config(),
+            m.seed,
+            &m.actions_mps,
+            &m.final_state_hash,
+        )
+        .unwrap_or_else(|e| panic!("episode {}: {e}", m.episode_idx));
         assert_eq!(r.outcome.map(|o| o.as_str().to_string()), Some(m.outcome.clone()));
         // Not in metrics.jsonl: the line stays one small record.
         assert!(!serde_json::to_string(&m).unwrap().contains("actions_mps"));
@@ -78,7 +87,10 @@ fn resume_rejects_other_configs_and_corrupt_states() {
     t.run_episode();
     let bytes = t.save_state();
     let other = TrainConfig { seed: 12, ..cfg.clone() };
-    assert!(matches!(Trainer::resume(other, Box::new(NoAdvisor), &bytes), Err(LearnError::State(_))));
+    assert!(matches!(
+        Trainer::resume(other, Box::new(NoAdvisor), &bytes),
+        Err(LearnError::State(_))
+    ));
     assert!(Trainer::resume(cfg.clone(), Box::new(NoAdvisor), &bytes[..bytes.len() / 2]).is_err());
     assert!(Trainer::resume(cfg.clone(), Box::new(NoAdvisor), b"garbage").is_err());
     // more episodes is allowed
@@ -94,7 +106,8 @@ fn policy_checkpoint_round_trips_and_bad_ones_are_errors() {
     let bytes = t.policy_checkpoint();
     let mut p = PolicyController::from_checkpoint(&bytes).unwrap();
     assert_eq!(p.header().net.actor_hidden, [16, 8]);
-    let mut env = LandingEnv::new(SimConfig { time_limit_s: 2.0, ..SimConfig::test_speed(0.5) }).unwrap();
+    let mut env =
+        LandingEnv::new(SimConfig { time_limit_s: 2.0, ..SimConfig::test_speed(0.5) }).unwrap();
     let ep = run_episode(&mut env, &mut p, 5, false);
     assert!(ep.steps > 0);
     p.reset();
@@ -156,14 +169,22 @@ fn channel_advice_replaces_actions_and_ingest_feeds_acoach() {
 
 #[test]
 fn the_discriminator_weight_anneals_linearly_to_its_final_weight() {
-    let mut m = Mctd3Config { discriminator_weight: 2.0, discriminator_anneal_episodes: 0, discriminator_final_weight: 0.0, ..Mctd3Config::default() };
+    let mut m = Mctd3Config {
+        discriminator_weight: 2.0,
+        discriminator_anneal_episodes: 0,
+        discriminator_final_weight: 0.0,
+        ..Mctd3Config::default()
+    };
     assert_eq!(m.discriminator_weight_at(7), 2.0, "constant without annealing");
     m.discriminator_anneal_episodes = 4;
     let w: Vec<f64> = (0..6).map(|e| m.discriminator_weight_at(e)).collect();
     assert_eq!(w, [2.0, 1.5, 1.0, 0.5, 0.0, 0.0]);
     m.discriminator_final_weight = 0.4;
     let w: Vec<f64> = (0..6).map(|e| m.discriminator_weight_at(e)).collect();
-    assert!(w.iter().zip([2.0, 1.6, 1.2, 0.8, 0.4, 0.4]).all(|(a, b)| (a - b).abs() < 1e-12), "{w:?}");
+    assert!(
+        w.iter().zip([2.0, 1.6, 1.2, 0.8, 0.4, 0.4]).all(|(a, b)| (a - b).abs() < 1e-12),
+        "{w:?}"
+    );
     m.discriminator_anneal_episodes = 0;
     assert_eq!(m.discriminator_weight_at(100), 2.0);
 }
@@ -171,7 +192,12 @@ fn the_discriminator_weight_anneals_linearly_to_its_final_weight() {
 #[test]
 fn validation_keeps_the_best_policy_across_a_resume() {
     let mut cfg = tiny(Algo::Lcs);
-    cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 2, speeds_mps: vec![0.0, 0.5], ..ValidationConfig::default() };
+    cfg.validation = ValidationConfig {
+        every_episodes: 1,
+        trials_per_speed: 2,
+        speeds_mps: vec![0.0, 0.5],
+        ..ValidationConfig::default()
+    };
     let mut t = Trainer::new(cfg.clone(), default_advisor(&cfg)).unwrap();
     let first: Vec<EpisodeMetrics> = (0..2).map(|_| t.run_episode()).collect();
     assert!(first.iter().all(|m| m.validation_success_rate.is_some()));
@@ -179,7 +205,11 @@ fn validation_keeps_the_best_policy_across_a_resume() {
     assert!(best.episodes == 1 || best.episodes == 2);
     let rates: Vec<f64> = first.iter().map(|m| m.validation_success_rate.unwrap()).collect();
     assert_eq!(best.mean_success_rate, rates.iter().cloned().fold(f64::MIN, f64::max));
-    assert_eq!(first[best.episodes - 1].validation_landing_distance_m, best.mean_landing_distance_m, "the episode's metrics carry its validation's distance");
+    assert_eq!(
+        first[best.episodes - 1].validation_landing_distance_m,
+        best.mean_landing_distance_m,
+        "the episode's metrics carry its validation's distance"
+    );
     PolicyController::from_checkpoint(&best.checkpoint).unwrap();
     let resumed = Trainer::resume(cfg.clone(), default_advisor(&cfg), &t.save_state()).unwrap();
     assert_eq!(resumed.best_policy(), Some(&best));
@@ -198,7 +228,7 @@ fn the_discriminator_modes_and_the_huber_loss_change_the_update() {
     let mut base = tiny(Algo::Mctd3);
     base.td3.actor_lr = 1e-2;
     base.mctd3.critic_huber_delta = None; // eq. 4's squared error
-    // Half the transitions reward +50, half -50: TD errors of both signs on a fresh critic.
+                                          // Half the transitions reward +50, half -50: TD errors of both signs on a fresh critic.
     let mut batch = agent::Batch::with_capacity(8, base.observation.input_dim());
     for i in 0..8 {
         let k = i as f32;
@@ -223,26 +253,42 @@ fn the_discriminator_modes_and_the_huber_loss_change_the_update() {
     let mut weighted_cfg = base.clone();
     weighted_cfg.mctd3.discriminator_mode = DiscriminatorMode::Weight;
     let (_, weighted) = update(&weighted_cfg, 2.0);
-    assert!(plain != pulled && plain != weighted && pulled != weighted, "{plain:?} {pulled:?} {weighted:?}");
+    assert!(
+        plain != pulled && plain != weighted && pulled != weighted,
+        "{plain:?} {pulled:?} {weighted:?}"
+    );
     let mut huber = base.clone();
     huber.mctd3.critic_huber_delta = Some(0.05);
     let (huber_losses, _) = update(&huber, 0.0);
-    assert!(huber_losses[0] < plain_losses[0] && huber_losses[0] > 0.0, "{huber_losses:?} vs {plain_losses:?}");
+    assert!(
+        huber_losses[0] < plain_losses[0] && huber_losses[0] > 0.0,
+        "{huber_losses:?} vs {plain_losses:?}"
+    );
     let mut td3 = huber.clone();
     td3.algo = Algo::Td3;
-    assert_eq!(update(&td3, 0.0).0, plain_losses, "the Huber loss comes with PER, not with plain TD3");
+    assert_eq!(
+        update(&td3, 0.0).0,
+        plain_losses,
+        "the Huber loss comes with PER, not with plain TD3"
+    );
 
     huber.mctd3.critic_huber_delta = Some(0.0);
     assert_eq!(huber.validate().unwrap_err().field, "mctd3.critic_huber_delta");
     let json = r#"{"mctd3":{"discriminator_mode":"weight","critic_huber_delta":1.5}}"#;
     let parsed: TrainConfig = serde_json::from_str(json).unwrap();
-    assert_eq!((parsed.mctd3.discriminator_mode, parsed.mctd3.critic_huber_delta), (DiscriminatorMode::Weight, Some(1.5)));
+    assert_eq!(
+        (parsed.mctd3.discriminator_mode, parsed.mctd3.critic_huber_delta),
+        (DiscriminatorMode::Weight, Some(1.5))
+    );
 }
 
 #[test]
 fn the_huber_loss_is_squared_inside_its_threshold_and_linear_outside() {
     use burn::tensor::{Device, Tensor, TensorData};
-    let e = Tensor::<2>::from_data(TensorData::new(vec![-3.0f32, -0.5, 0.0, 0.5, 2.0], [5, 1]), &Device::flex());
+    let e = Tensor::<2>::from_data(
+        TensorData::new(vec![-3.0f32, -0.5, 0.0, 0.5, 2.0], [5, 1]),
+        &Device::flex(),
+    );
     let v = crate::agent::to_vec(crate::agent::huber(e, 1.0));
     assert_eq!(v, vec![5.0, 0.25, 0.0, 0.25, 3.0]);
 }
@@ -250,7 +296,8 @@ fn the_huber_loss_is_squared_inside_its_threshold_and_linear_outside() {
 #[test]
 fn the_platform_frame_adds_the_lp_velocity_and_clips_to_the_limits() {
     use crate::nets::ActionScale;
-    let limits = landing_sim::config::ActionLimits { max_horizontal_mps: 2.0, max_vertical_mps: 1.0 };
+    let limits =
+        landing_sim::config::ActionLimits { max_horizontal_mps: 2.0, max_vertical_mps: 1.0 };
     let obs = Observation { values: [0.1, 0.0, 2.0, 0.0, 0.0, 0.0], lp_velocity_mps: [0.8, -0.3] };
     let world = ActionScale::new(&limits, ActionFrame::World);
     let platform = ActionScale::new(&limits, ActionFrame::Platform);
@@ -265,7 +312,11 @@ fn the_platform_frame_adds_the_lp_velocity_and_clips_to_the_limits() {
     assert_eq!(world.executed_normalised([0.9, 0.0, 0.0], &obs), [0.9, 0.0, 0.0]);
     let command = landing_sim::Action::new(1.8, -0.8, 0.5);
     assert!(close(platform.to_normalised(&command, &obs), [0.5, -0.25, 0.5]));
-    assert_eq!(platform.delta_to_normalised([0.4, 0.0, -2.0]), [0.2, 0.0, -1.0], "a correction is not offset");
+    assert_eq!(
+        platform.delta_to_normalised([0.4, 0.0, -2.0]),
+        [0.2, 0.0, -1.0],
+        "a correction is not offset"
+    );
 
     // End to end: a run in the platform frame writes a checkpoint whose controller adds the
     // LP's velocity; checkpoints written before the option existed read as the world frame.
@@ -279,7 +330,10 @@ fn the_platform_frame_adds_the_lp_velocity_and_clips_to_the_limits() {
         p.reset();
         p.act(&still)
     });
-    assert!((a_moving.vx_mps - a_still.vx_mps - 0.8).abs() < 1e-6 || a_moving.vx_mps == 2.0, "{a_moving:?} {a_still:?}");
+    assert!(
+        (a_moving.vx_mps - a_still.vx_mps - 0.8).abs() < 1e-6 || a_moving.vx_mps == 2.0,
+        "{a_moving:?} {a_still:?}"
+    );
     assert!((a_moving.vy_mps - a_still.vy_mps + 0.3).abs() < 1e-6, "{a_moving:?} {a_still:?}");
     let old: ActionScale = serde_json::from_str(r#"{"max_mps":[2.0,2.0,1.0]}"#).unwrap();
     assert_eq!(old.frame, ActionFrame::World);
@@ -287,7 +341,9 @@ fn the_platform_frame_adds_the_lp_velocity_and_clips_to_the_limits() {
     // world frame; a user's partial config gets the default.
     assert_eq!(TrainConfig::default().action_frame, ActionFrame::Platform);
     assert_eq!(serde_json::from_str::<TrainConfig>("{}").unwrap().action_frame, ActionFrame::World);
-    for (json, want) in [("{}", ActionFrame::Platform), (r#"{"action_frame":"world"}"#, ActionFrame::World)] {
+    for (json, want) in
+        [("{}", ActionFrame::Platform), (r#"{"action_frame":"world"}"#, ActionFrame::World)]
+    {
         let mut v: serde_json::Value = serde_json::from_str(json).unwrap();
         TrainConfig::resolve_user_json(&mut v, None).unwrap();
         assert_eq!(serde_json::from_value::<TrainConfig>(v).unwrap().action_frame, want, "{json}");
@@ -309,7 +365,11 @@ fn mirrored_batches_change_the_updates_and_stay_reproducible() {
     assert!(plain.iter().any(|(loss, _)| loss.is_some()), "the tiny run must update");
     assert_ne!(plain, mirrored, "reflected transitions must reach the update");
     assert_eq!(mirrored, run(0.5), "same seed, same run");
-    assert_eq!(run_algo(Algo::Td3Acoach, 0.0), run_algo(Algo::Td3Acoach, 0.5), "MCTD3's only: td3-acoach does not reflect");
+    assert_eq!(
+        run_algo(Algo::Td3Acoach, 0.0),
+        run_algo(Algo::Td3Acoach, 0.5),
+        "MCTD3's only: td3-acoach does not reflect"
+    );
     let mut cfg = TrainConfig::default();
     cfg.mctd3.mirror_probability = 1.5;
     assert_eq!(cfg.validate().unwrap_err().field, "mctd3.mirror_probability");
@@ -318,10 +378,16 @@ fn mirrored_batches_change_the_updates_and_stay_reproducible() {
     assert_eq!(TrainConfig::default().mctd3.mirror_probability, 0.5);
     let stored = r#"{"mctd3":{"bv_copies":3}}"#;
     assert_eq!(serde_json::from_str::<TrainConfig>(stored).unwrap().mctd3.mirror_probability, 0.0);
-    for (json, want) in [("{}", 0.5), (stored, 0.5), (r#"{"mctd3":{"mirror_probability":0.0}}"#, 0.0)] {
+    for (json, want) in
+        [("{}", 0.5), (stored, 0.5), (r#"{"mctd3":{"mirror_probability":0.0}}"#, 0.0)]
+    {
         let mut v: serde_json::Value = serde_json::from_str(json).unwrap();
         TrainConfig::resolve_user_json(&mut v, None).unwrap();
         let cfg = serde_json::from_value::<TrainConfig>(v).unwrap();
-        assert_eq!((cfg.mctd3.mirror_probability, cfg.mctd3.bv_copies == 3), (want, json == stored), "{json}");
+        assert_eq!(
+            (cfg.mctd3.mirror_probability, cfg.mctd3.bv_copies == 3),
+            (want, json == stored),
+            "{json}"
+        );
     }
 }

@@ -134,12 +134,18 @@ struct Validation {
 
 /// Salt of validation seeds: neither training's nor the test protocol's.
 pub const VALIDATION_SEED_SALT: u64 = 0x0007_a11d;
-const _: () = assert!(VALIDATION_SEED_SALT != TRAIN_SEED_SALT && VALIDATION_SEED_SALT != landing_sim::evaluate::EVAL_SEED_SALT);
+const _: () = assert!(
+    VALIDATION_SEED_SALT != TRAIN_SEED_SALT
+        && VALIDATION_SEED_SALT != landing_sim::evaluate::EVAL_SEED_SALT
+);
 
 fn new_buffers(cfg: &TrainConfig) -> (ReplayBuffer, Option<ReplayBuffer>) {
     if cfg.algo.uses_mctd3() {
         let m = &cfg.mctd3;
-        (ReplayBuffer::prioritized(cfg.td3.buffer_size, m.per_alpha, m.per_epsilon), Some(ReplayBuffer::uniform(m.bv_size)))
+        (
+            ReplayBuffer::prioritized(cfg.td3.buffer_size, m.per_alpha, m.per_epsilon),
+            Some(ReplayBuffer::uniform(m.bv_size)),
+        )
     } else {
         (ReplayBuffer::uniform(cfg.td3.buffer_size), None)
     }
@@ -190,34 +196,51 @@ impl Trainer {
             seed: derive_seed(self.cfg.seed, VALIDATION_SEED_SALT, 0),
         };
         let checkpoint = self.policy_checkpoint();
-        let mut policy = PolicyController::from_checkpoint(&checkpoint).expect("a checkpoint just written loads");
-        let report = landing_sim::evaluate::evaluate(&landing_sim::SimConfig::default(), &mut policy, "validation", &settings)
-            .expect("the default config is valid");
-        let landed: Vec<(f64, u32)> =
-            report.speeds.iter().filter_map(|r| r.mean_landing_distance_m.map(|d| (d, r.successes))).collect();
+        let mut policy = PolicyController::from_checkpoint(&checkpoint)
+            .expect("a checkpoint just written loads");
+        let report = landing_sim::evaluate::evaluate(
+            &landing_sim::SimConfig::default(),
+            &mut policy,
+            "validation",
+            &settings,
+        )
+        .expect("the default config is valid");
+        let landed: Vec<(f64, u32)> = report
+            .speeds
+            .iter()
+            .filter_map(|r| r.mean_landing_distance_m.map(|d| (d, r.successes)))
+            .collect();
         let n: u32 = landed.iter().map(|x| x.1).sum();
         let candidate = BestPolicy {
             episodes: self.episodes_done,
             mean_success_rate: report.mean_success_rate,
-            mean_landing_distance_m: (n > 0).then(|| landed.iter().map(|(d, k)| d * f64::from(*k)).sum::<f64>() / f64::from(n)),
+            mean_landing_distance_m: (n > 0)
+                .then(|| landed.iter().map(|(d, k)| d * f64::from(*k)).sum::<f64>() / f64::from(n)),
             checkpoint,
         };
         let landing_distance_m = candidate.mean_landing_distance_m;
         let drop = self.cfg.validation.rollback_drop;
         let mut rolled_back = false;
-        self.highest_validation_success = self.highest_validation_success.max(candidate.mean_success_rate);
-        let (highest, tolerance) = (self.highest_validation_success, self.cfg.validation.success_tolerance);
+        self.highest_validation_success =
+            self.highest_validation_success.max(candidate.mean_success_rate);
+        let (highest, tolerance) =
+            (self.highest_validation_success, self.cfg.validation.success_tolerance);
         if self.best.as_ref().is_none_or(|b| candidate.replaces(b, highest, tolerance)) {
             self.best = Some(candidate);
             if drop > 0.0 {
-                self.best_learner = Some(self.learner.sections().expect("in-memory optimizer records"));
+                self.best_learner =
+                    Some(self.learner.sections().expect("in-memory optimizer records"));
             }
         } else if let (Some(best), Some(saved)) = (&self.best, &self.best_learner) {
             if drop > 0.0 && report.mean_success_rate < best.mean_success_rate - drop {
-                let get = |name: &str| {
-                    saved.iter().find(|(n, _)| *n == name).map(|(_, d)| d.clone()).ok_or_else(|| crate::state::StateError::MissingSection(name.to_string()))
-                };
-                self.learner = Learner::restore(&self.cfg, &get, self.learner.updates_done).expect("sections this learner wrote load");
+                let get =
+                    |name: &str| {
+                        saved.iter().find(|(n, _)| *n == name).map(|(_, d)| d.clone()).ok_or_else(
+                            || crate::state::StateError::MissingSection(name.to_string()),
+                        )
+                    };
+                self.learner = Learner::restore(&self.cfg, &get, self.learner.updates_done)
+                    .expect("sections this learner wrote load");
                 rolled_back = true;
             }
         }
@@ -295,18 +318,27 @@ impl Trainer {
                     policy_action: self.scale.to_action(policy, &obs),
                     previous_executed: prev_executed,
                 };
-                self.advisor.advise(&req).filter(|a| a.vx_mps.is_finite() && a.vy_mps.is_finite() && a.vz_mps.is_finite())
+                self.advisor.advise(&req).filter(|a| {
+                    a.vx_mps.is_finite() && a.vy_mps.is_finite() && a.vz_mps.is_finite()
+                })
             } else {
                 None
             };
             let noise = self.normal(self.cfg.acoach.smoother_sigma);
             let advice = advice.map(|a| self.scale.to_normalised(&a, &obs));
-            let smoothed = self.smoother.smooth(&self.cfg.acoach, advice, obs.values[2], take_off_height_m, noise);
+            let smoothed = self.smoother.smooth(
+                &self.cfg.acoach,
+                advice,
+                obs.values[2],
+                take_off_height_m,
+                noise,
+            );
             // A diverged network (NaN weights) must not take the worker thread down.
             let action = smoothed.unwrap_or(policy).map(|x| if x.is_finite() { x } else { 0.0 });
             let executed = self.scale.to_action(action, &obs);
             actions_mps.push([executed.vx_mps, executed.vy_mps, executed.vz_mps]);
-            let r = self.env.step(executed).expect("the episode is running and the action is finite");
+            let r =
+                self.env.step(executed).expect("the episode is running and the action is finite");
             let done = r.terminated || r.truncated;
             let t = Transition {
                 obs: obs.values,
@@ -336,7 +368,8 @@ impl Trainer {
         let (updates, loss) = self.train_after_episode(last.info.step_idx);
         self.episodes_done += 1;
         let every = self.cfg.validation.every_episodes;
-        let validation = (every > 0 && (self.episodes_done % every == 0 || self.is_finished())).then(|| self.validate());
+        let validation = (every > 0 && (self.episodes_done % every == 0 || self.is_finished()))
+            .then(|| self.validate());
         let outcome = last.info.outcome.expect("terminal step has an outcome");
         let p = last.info.landing_point_lp_m;
         EpisodeMetrics {
@@ -390,7 +423,11 @@ impl Trainer {
         let progress = (self.episodes_done as f64 / cfg.episodes.max(1) as f64).min(1.0);
         let beta = cfg.mctd3.per_beta_start + (1.0 - cfg.mctd3.per_beta_start) * progress;
         let drawn = self.buffer.sample(n - n_v, beta, &mut self.rng);
-        let drawn_v = self.mandatory.as_ref().filter(|_| n_v > 0).map(|bv| bv.sample(n_v, 1.0, &mut self.rng));
+        let drawn_v = self
+            .mandatory
+            .as_ref()
+            .filter(|_| n_v > 0)
+            .map(|bv| bv.sample(n_v, 1.0, &mut self.rng));
         let mut batch = Batch::with_capacity(n, self.learner.in_dim());
         // MCTD3 reflects drawn transitions (`mctd3.mirror_probability`); PER's priority of the
         // stored one then takes the reflected copy's TD error. No draw at all without
@@ -426,7 +463,14 @@ impl Trainer {
     pub fn ingest_advised_transitions(&mut self, transitions: &[Transition]) -> usize {
         let mut coached = 0;
         for t in transitions {
-            let ok = t.obs.iter().chain(&t.next_obs).chain(&t.action).chain(&t.prev_action).chain(&t.policy_action).all(|x| x.is_finite())
+            let ok = t
+                .obs
+                .iter()
+                .chain(&t.next_obs)
+                .chain(&t.action)
+                .chain(&t.prev_action)
+                .chain(&t.policy_action)
+                .all(|x| x.is_finite())
                 && t.reward.is_finite();
             if !ok {
                 continue;
@@ -483,28 +527,40 @@ impl Trainer {
         }
         let bv = vw.into_bytes();
         let nets = self.learner.sections().expect("in-memory optimizer records");
-        let mut sections: Vec<(&str, &[u8])> = vec![("meta", &meta), ("buffer", &b), ("mandatory", &bv)];
+        let mut sections: Vec<(&str, &[u8])> =
+            vec![("meta", &meta), ("buffer", &b), ("mandatory", &bv)];
         sections.extend(nets.iter().map(|(n, d)| (*n, d.as_slice())));
         let best_meta = self.best.as_ref().map(|b| serde_json::to_vec(b).expect("serialisable"));
         if let (Some(b), Some(m)) = (&self.best, &best_meta) {
             sections.push(("best_meta", m));
             sections.push(("best_policy", &b.checkpoint));
         }
-        let best_learner: Vec<(String, &[u8])> =
-            self.best_learner.iter().flatten().map(|(n, d)| (format!("{BEST_LEARNER_PREFIX}{n}"), d.as_slice())).collect();
+        let best_learner: Vec<(String, &[u8])> = self
+            .best_learner
+            .iter()
+            .flatten()
+            .map(|(n, d)| (format!("{BEST_LEARNER_PREFIX}{n}"), d.as_slice()))
+            .collect();
         sections.extend(best_learner.iter().map(|(n, d)| (n.as_str(), *d)));
         write_container(STATE_MAGIC, &sections)
     }
 
     /// Continues a run saved by [`save_state`](Self::save_state). `cfg` must equal
     /// the saved config except for `episodes`, which may grow.
-    pub fn resume(cfg: TrainConfig, advisor: Box<dyn Advisor + Send>, bytes: &[u8]) -> Result<Trainer, LearnError> {
+    pub fn resume(
+        cfg: TrainConfig,
+        advisor: Box<dyn Advisor + Send>,
+        bytes: &[u8],
+    ) -> Result<Trainer, LearnError> {
         cfg.validate()?;
         let c = Container::parse(bytes, STATE_MAGIC, "Landing Lab trainer state")?;
-        let meta: Meta = serde_json::from_slice(c.get("meta")?).map_err(|e| LearnError::State(format!("meta: {e}")))?;
+        let meta: Meta = serde_json::from_slice(c.get("meta")?)
+            .map_err(|e| LearnError::State(format!("meta: {e}")))?;
         let saved = TrainConfig { episodes: cfg.episodes, ..meta.config.clone() };
         if saved != cfg {
-            return Err(LearnError::State("the state was saved with a different training config".into()));
+            return Err(LearnError::State(
+                "the state was saved with a different training config".into(),
+            ));
         }
         let buffer = ReplayBuffer::read(&mut Reader::new(c.get("buffer")?))?;
         let mut r = Reader::new(c.get("mandatory")?);
@@ -518,7 +574,8 @@ impl Trainer {
         let scale = ActionScale::new(&env.config().action_limits, cfg.action_frame);
         let best = match (c.get("best_meta"), c.get("best_policy")) {
             (Ok(m), Ok(p)) => {
-                let mut b: BestPolicy = serde_json::from_slice(m).map_err(|e| LearnError::State(format!("best_meta: {e}")))?;
+                let mut b: BestPolicy = serde_json::from_slice(m)
+                    .map_err(|e| LearnError::State(format!("best_meta: {e}")))?;
                 PolicyController::from_checkpoint(p)?;
                 b.checkpoint = p.to_vec();
                 Some(b)
@@ -535,8 +592,10 @@ impl Trainer {
             ),
             Err(_) => None,
         };
-        let highest_validation_success =
-            meta.highest_validation_success.or(best.as_ref().map(|b| b.mean_success_rate)).unwrap_or(0.0);
+        let highest_validation_success = meta
+            .highest_validation_success
+            .or(best.as_ref().map(|b| b.mean_success_rate))
+            .unwrap_or(0.0);
         Ok(Trainer {
             best,
             best_learner,
@@ -563,7 +622,12 @@ mod tests {
 
     #[test]
     fn the_best_policy_is_the_closest_lander_within_the_success_tolerance() {
-        let p = |rate: f64, d: Option<f64>| BestPolicy { episodes: 0, mean_success_rate: rate, mean_landing_distance_m: d, checkpoint: vec![] };
+        let p = |rate: f64, d: Option<f64>| BestPolicy {
+            episodes: 0,
+            mean_success_rate: rate,
+            mean_landing_distance_m: d,
+            checkpoint: vec![],
+        };
         let best = p(1.0, Some(0.14));
         // tolerance 0: success first, distance only on a tie
         assert!(!p(0.975, Some(0.03)).replaces(&best, 1.0, 0.0));
@@ -583,7 +647,13 @@ mod tests {
     #[test]
     fn a_validation_far_below_the_best_rolls_the_learner_back_and_a_resume_keeps_the_snapshot() {
         let mut cfg = crate::tests::tiny(Algo::Lcs);
-        cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 1, speeds_mps: vec![0.5], rollback_drop: 0.1, ..ValidationConfig::default() };
+        cfg.validation = ValidationConfig {
+            every_episodes: 1,
+            trials_per_speed: 1,
+            speeds_mps: vec![0.5],
+            rollback_drop: 0.1,
+            ..ValidationConfig::default()
+        };
         let mut t = Trainer::new(cfg.clone(), crate::default_advisor(&cfg)).unwrap();
         let probe = vec![0.2; t.learner.in_dim()];
         assert!(!t.run_episode().rolled_back);
@@ -596,11 +666,17 @@ mod tests {
         assert!(m.updates > 0 && m.rolled_back, "{m:?}");
         assert_eq!(t.learner.act(&probe), at_best, "the learner is back at the best validation");
 
-        let resumed = Trainer::resume(cfg.clone(), crate::default_advisor(&cfg), &t.save_state()).unwrap();
+        let resumed =
+            Trainer::resume(cfg.clone(), crate::default_advisor(&cfg), &t.save_state()).unwrap();
         assert_eq!(resumed.best_learner, t.best_learner);
         // Off (the default): nothing is kept.
         let mut cfg = crate::tests::tiny(Algo::Lcs);
-        cfg.validation = ValidationConfig { every_episodes: 1, trials_per_speed: 1, speeds_mps: vec![0.5], ..ValidationConfig::default() };
+        cfg.validation = ValidationConfig {
+            every_episodes: 1,
+            trials_per_speed: 1,
+            speeds_mps: vec![0.5],
+            ..ValidationConfig::default()
+        };
         let mut off = Trainer::new(cfg.clone(), crate::default_advisor(&cfg)).unwrap();
         off.run_episode();
         assert!(off.best.is_some() && off.best_learner.is_none());

@@ -12,7 +12,12 @@ use std::time::Duration;
 use anyhow::{bail, Context};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
-async fn http(port: u16, method: &str, path: &str, body: Option<&str>) -> anyhow::Result<(u16, String)> {
+async fn http(
+    port: u16,
+    method: &str,
+    path: &str,
+    body: Option<&str>,
+) -> anyhow::Result<(u16, String)> {
     let mut s = tokio::net::TcpStream::connect(("127.0.0.1", port)).await?;
     let req = match body {
         Some(b) => format!(
@@ -56,7 +61,12 @@ pub fn run(rate: u32, seconds: u32, web_dir: &Path) -> anyhow::Result<()> {
         .context("cannot start the server")?;
     let mut line = String::new();
     BufReader::new(child.stdout.take().context("no stdout")?).read_line(&mut line)?;
-    let port: u16 = line.trim().rsplit(':').next().and_then(|p| p.parse().ok()).with_context(|| format!("unexpected server line {line:?}"))?;
+    let port: u16 = line
+        .trim()
+        .rsplit(':')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .with_context(|| format!("unexpected server line {line:?}"))?;
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()?;
     let result = rt.block_on(load(port, rate, seconds));
     child.kill().ok();
@@ -68,7 +78,9 @@ pub fn run(rate: u32, seconds: u32, web_dir: &Path) -> anyhow::Result<()> {
 async fn load(port: u16, rate: u32, seconds: u32) -> anyhow::Result<()> {
     let mut ids = Vec::new();
     for seed in [1, 2] {
-        let body = format!(r#"{{"name": "bench {seed}", "config": {{"algo": "lcs", "scenario": "b", "episodes": 400, "seed": {seed}}}}}"#);
+        let body = format!(
+            r#"{{"name": "bench {seed}", "config": {{"algo": "lcs", "scenario": "b", "episodes": 400, "seed": {seed}}}}}"#
+        );
         let (status, text) = http(port, "POST", "/api/runs", Some(&body)).await?;
         if status != 201 {
             bail!("cannot create a training run: {status} {text}");
@@ -92,7 +104,8 @@ async fn load(port: u16, rate: u32, seconds: u32) -> anyhow::Result<()> {
         tokio::time::sleep_until(scheduled).await;
         let path = paths[k % paths.len()].clone();
         handles.push(tokio::spawn(async move {
-            let r = tokio::time::timeout(Duration::from_secs(10), http(port, "GET", &path, None)).await;
+            let r =
+                tokio::time::timeout(Duration::from_secs(10), http(port, "GET", &path, None)).await;
             let ok = matches!(r, Ok(Ok((200, _))));
             (scheduled.elapsed().as_secs_f64() * 1e3, ok)
         }));
@@ -113,7 +126,16 @@ async fn load(port: u16, rate: u32, seconds: u32) -> anyhow::Result<()> {
     let runs: serde_json::Value = serde_json::from_str(&runs)?;
     let progress: Vec<String> = runs["runs"]
         .as_array()
-        .map(|rs| rs.iter().map(|r| format!("run {} {} {}/{}", r["id"], r["status"], r["episodes_done"], r["episodes_total"])).collect())
+        .map(|rs| {
+            rs.iter()
+                .map(|r| {
+                    format!(
+                        "run {} {} {}/{}",
+                        r["id"], r["status"], r["episodes_done"], r["episodes_total"]
+                    )
+                })
+                .collect()
+        })
         .unwrap_or_default();
     println!("landing-lab bench api: {total} GETs at {rate}/s over {seconds} s (open loop), endpoints {}", paths.join(", "));
     println!("  while training: {}", progress.join("; "));

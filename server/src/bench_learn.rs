@@ -4,7 +4,9 @@
 
 use std::time::Instant;
 
-use landing_learn::{default_advisor, Algo, NoAdvisor, ObservationMode, Scenario, TrainConfig, Trainer};
+use landing_learn::{
+    default_advisor, Algo, NoAdvisor, ObservationMode, Scenario, TrainConfig, Trainer,
+};
 
 /// Blocks the timed updates are split into: the figure is their median, as the JAX
 /// reference reports the median of its runs (this machine is shared; a block that meets a
@@ -87,7 +89,13 @@ pub fn run(updates: u32, episodes: usize, batch_sizes: &[u32]) -> anyhow::Result
         );
     }
     if episodes > 0 {
-        let cfg = TrainConfig { algo: Algo::Lcs, scenario: Scenario::B, episodes, seed: 0, ..TrainConfig::default() };
+        let cfg = TrainConfig {
+            algo: Algo::Lcs,
+            scenario: Scenario::B,
+            episodes,
+            seed: 0,
+            ..TrainConfig::default()
+        };
         let mut t = Trainer::new(cfg.clone(), default_advisor(&cfg))?;
         let start = Instant::now();
         let mut steps = 0u64;

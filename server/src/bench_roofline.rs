@@ -44,19 +44,47 @@ fn flop(products: &[Product]) -> f64 {
 /// Forward products of a network with layer widths `dims` at batch `batch`.
 fn forward(dims: &[usize], batch: usize, per_update: f64, out: &mut Vec<Product>) {
     for w in dims.windows(2) {
-        out.push(Product { m: batch, n: w[1], k: w[0], lhs_transposed: false, rhs_transposed: false, per_update });
+        out.push(Product {
+            m: batch,
+            n: w[1],
+            k: w[0],
+            lhs_transposed: false,
+            rhs_transposed: false,
+            per_update,
+        });
     }
 }
 
 /// Backward products: dW = x^T g for every layer when `weights`, dx = g W^T for every
 /// layer but the first unless `input` (the first layer's input needs no gradient).
-fn backward(dims: &[usize], batch: usize, weights: bool, input: bool, per_update: f64, out: &mut Vec<Product>) {
+fn backward(
+    dims: &[usize],
+    batch: usize,
+    weights: bool,
+    input: bool,
+    per_update: f64,
+    out: &mut Vec<Product>,
+) {
     for (i, w) in dims.windows(2).enumerate() {
         if weights {
-            out.push(Product { m: w[0], n: w[1], k: batch, lhs_transposed: true, rhs_transposed: false, per_update });
+            out.push(Product {
+                m: w[0],
+                n: w[1],
+                k: batch,
+                lhs_transposed: true,
+                rhs_transposed: false,
+                per_update,
+            });
         }
         if i > 0 || input {
-            out.push(Product { m: batch, n: w[0], k: w[1], lhs_transposed: false, rhs_transposed: true, per_update });
+            out.push(Product {
+                m: batch,
+                n: w[0],
+                k: w[1],
+                lhs_transposed: false,
+                rhs_transposed: true,
+                per_update,
+            });
         }
     }
 }
@@ -153,11 +181,14 @@ unsafe fn fma_loop_avx2(acc: &mut [f32; PEAK_LANES], iterations: u64) {
 fn fma_loop_best(acc: &mut [f32; PEAK_LANES], iterations: u64) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
             // SAFETY: the CPU has AVX-512F and FMA.
             return unsafe { fma_loop_avx512(acc, iterations) };
         }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             // SAFETY: the CPU has AVX2 and FMA.
             return unsafe { fma_loop_avx2(acc, iterations) };
         }
@@ -217,7 +248,10 @@ mod tests {
     fn one_update_has_the_products_worked_out_by_hand() {
         let td3 = Td3Config::default();
         let products = update_products(&td3, 6, 256);
-        let per_sample_macs = 12_375.0 + 4.0 * 31_950.0 + 2.0 * (31_950.0 + 30_150.0) + 0.5 * (12_375.0 + 31_950.0 + 31_950.0 + 23_850.0);
+        let per_sample_macs = 12_375.0
+            + 4.0 * 31_950.0
+            + 2.0 * (31_950.0 + 30_150.0)
+            + 0.5 * (12_375.0 + 31_950.0 + 31_950.0 + 23_850.0);
         assert_eq!(flop(&products), 2.0 * 256.0 * per_sample_macs);
         // The critics' middle layer forward: target x2, online x2, the actor step's half.
         let middle = products.iter().find(|p| p.call() == (256, 150, 200, false, false));

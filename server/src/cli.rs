@@ -6,7 +6,11 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser, Debug)]
-#[command(name = "landing-lab", version, about = "Landing Lab: learn to land a quadrotor on a moving UGV")]
+#[command(
+    name = "landing-lab",
+    version,
+    about = "Landing Lab: learn to land a quadrotor on a moving UGV"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

@@ -27,7 +27,8 @@ pub fn load_base_config(path: Option<&std::path::Path>) -> anyhow::Result<SimCon
     match path {
         None => Ok(SimConfig::default()),
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read config {}", p.display()))?;
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read config {}", p.display()))?;
             SimConfig::from_json(&text).with_context(|| format!("config {}", p.display()))
         }
     }
@@ -48,15 +49,19 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         base.wind.enabled = false;
     }
     let conditions = match &args.trajectory {
-        Some(path) => TestConditions::Trajectory(TrajectorySpec::Segments(TrajectoryFile::load(path)?)),
+        Some(path) => {
+            TestConditions::Trajectory(TrajectorySpec::Segments(TrajectoryFile::load(path)?))
+        }
         None => TestConditions::Speeds(parse_speeds(&args.speeds)?),
     };
     let settings = EvalSettings { conditions, trials: args.trials, seed: args.seed };
     let started = std::time::Instant::now();
     let report = match (&args.policy, args.controller) {
         (Some(path), _) => {
-            let bytes = std::fs::read(path).with_context(|| format!("cannot read policy {}", path.display()))?;
-            let mut policy = landing_learn::PolicyController::from_checkpoint(&bytes).with_context(|| format!("policy {}", path.display()))?;
+            let bytes = std::fs::read(path)
+                .with_context(|| format!("cannot read policy {}", path.display()))?;
+            let mut policy = landing_learn::PolicyController::from_checkpoint(&bytes)
+                .with_context(|| format!("policy {}", path.display()))?;
             let h = policy.header();
             let name = format!(
                 "{} (seed {}, {} episodes, {} observation, {} frame)",
@@ -69,12 +74,19 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
             evaluate(&base, &mut policy, &name, &settings)?
         }
         (None, ControllerKind::Pd) => {
-            let mut pd = PdLander::new(landing_sim::baseline::PdConfig { dt_s: 1.0 / base.control_hz, ..Default::default() });
+            let mut pd = PdLander::new(landing_sim::baseline::PdConfig {
+                dt_s: 1.0 / base.control_hz,
+                ..Default::default()
+            });
             evaluate(&base, &mut pd, "pd", &settings)?
         }
     };
     print_table(&report);
-    eprintln!("({} episodes in {:.1} s)", report.speeds.iter().map(|s| s.trials).sum::<u32>(), started.elapsed().as_secs_f64());
+    eprintln!(
+        "({} episodes in {:.1} s)",
+        report.speeds.iter().map(|s| s.trials).sum::<u32>(),
+        started.elapsed().as_secs_f64()
+    );
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report)?;
         std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
@@ -87,8 +99,14 @@ fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
 }
 
 fn print_table(r: &EvalReport) {
-    println!("controller {}  seed {}  trials/condition {}", r.controller, r.seed, r.trials_per_condition);
-    println!("{:>10} {:>9} {:>9} {:>12} {:>6}  outcomes", "speed m/s", "success", "time s", "landing cm", "safe");
+    println!(
+        "controller {}  seed {}  trials/condition {}",
+        r.controller, r.seed, r.trials_per_condition
+    );
+    println!(
+        "{:>10} {:>9} {:>9} {:>12} {:>6}  outcomes",
+        "speed m/s", "success", "time s", "landing cm", "safe"
+    );
     for s in &r.speeds {
         let speed = s.speed_mps.map_or(s.condition.clone(), |v| format!("{v:.2}"));
         let outcomes: Vec<String> = s.outcomes.iter().map(|(k, v)| format!("{k}={v}")).collect();
@@ -112,7 +130,10 @@ fn ms(m: &Option<landing_sim::evaluate::MeanStd>, scale: f64) -> String {
 
 /// Table IV (landing points) and Table V (trajectory errors of 10 successful landings), per condition.
 fn print_precision(r: &EvalReport) {
-    println!("landing points (Table IV), cm: {:>10} {:>16} {:>16} {:>9} {:>7} {:>6}", "speed", "|x|", "|y|", "distance", "sigma", "safe");
+    println!(
+        "landing points (Table IV), cm: {:>10} {:>16} {:>16} {:>9} {:>7} {:>6}",
+        "speed", "|x|", "|y|", "distance", "sigma", "safe"
+    );
     for s in &r.speeds {
         let lp = &s.landing_points;
         let speed = s.speed_mps.map_or(s.condition.clone(), |v| format!("{v:.2}"));
@@ -132,7 +153,9 @@ fn print_precision(r: &EvalReport) {
         match &s.trajectory_errors {
             None => println!("{speed:>48}   - (no successful landing)"),
             Some(t) => {
-                let f = |m: &landing_sim::evaluate::MeanStd| format!("{:.1} +- {:.1}", m.mean * 100.0, m.std * 100.0);
+                let f = |m: &landing_sim::evaluate::MeanStd| {
+                    format!("{:.1} +- {:.1}", m.mean * 100.0, m.std * 100.0)
+                };
                 println!(
                     "{:>48} {:>3} {:>14} {:>14} {:>14} {:>14} {:>14} {:>14}",
                     speed,

@@ -14,7 +14,10 @@ use crate::jobs::Jobs;
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let index = args.web_dir.join("index.html");
     if !index.is_file() {
-        bail!("--web-dir {}: no index.html there (run from the repository root, or pass --web-dir)", args.web_dir.display());
+        bail!(
+            "--web-dir {}: no index.html there (run from the repository root, or pass --web-dir)",
+            args.web_dir.display()
+        );
     }
     if !args.web_dir.join("pkg").is_dir() {
         eprintln!("warning: {}/pkg is missing: build the wasm first (scripts/build-wasm.sh); the page cannot run without it", args.web_dir.display());
@@ -26,7 +29,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         bail!("--token must be at least 8 characters");
     }
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
@@ -34,10 +39,13 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
 }
 
 async fn serve(args: ServeArgs) -> anyhow::Result<()> {
-    let db = Db::open(&args.db).await.with_context(|| format!("cannot open the database {}", args.db.display()))?;
+    let db = Db::open(&args.db)
+        .await
+        .with_context(|| format!("cannot open the database {}", args.db.display()))?;
     let jobs = Jobs::new(db.clone(), args.max_jobs, args.checkpoint_every);
     jobs.recover().await.context("cannot recover the jobs of the last session")?;
-    let state = AppState { db, jobs, web_dir: args.web_dir.clone(), token: args.token.map(Arc::from) };
+    let state =
+        AppState { db, jobs, web_dir: args.web_dir.clone(), token: args.token.map(Arc::from) };
     let app = app::build(state);
     let listener = tokio::net::TcpListener::bind(SocketAddr::new(args.host, args.port))
         .await
@@ -58,7 +66,8 @@ async fn shutdown_signal() {
     };
     #[cfg(unix)]
     let term = async {
-        if let Ok(mut s) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+        if let Ok(mut s) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        {
             s.recv().await;
         }
     };

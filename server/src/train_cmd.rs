@@ -5,7 +5,9 @@ use std::io::Write;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use landing_learn::{default_advisor, ActionFrame, Algo, ObservationMode, Scenario, TrainConfig, Trainer};
+use landing_learn::{
+    default_advisor, ActionFrame, Algo, ObservationMode, Scenario, TrainConfig, Trainer,
+};
 
 use crate::cli::{ActionFrameArg, AlgoArg, ObservationArg, ScenarioArg, TrainArgs};
 
@@ -26,7 +28,8 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     let mut cfg = match &args.config {
         None => TrainConfig::default(),
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
             let what = || format!("training config {}", p.display());
             let mut value: serde_json::Value = serde_json::from_str(&text).with_context(what)?;
             TrainConfig::resolve_user_json(&mut value, scenario).with_context(what)?;
@@ -83,10 +86,14 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     if args.out.exists() && !args.out.is_dir() {
         bail!("--out {} exists and is not a directory", args.out.display());
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
     std::fs::write(args.out.join(CONFIG_FILE), serde_json::to_string_pretty(&cfg)?)?;
     let metrics_path = args.out.join(METRICS_FILE);
-    let mut metrics = std::io::BufWriter::new(std::fs::File::create(&metrics_path).with_context(|| format!("cannot create {}", metrics_path.display()))?);
+    let mut metrics = std::io::BufWriter::new(
+        std::fs::File::create(&metrics_path)
+            .with_context(|| format!("cannot create {}", metrics_path.display()))?,
+    );
     let mut trainer = Trainer::new(cfg.clone(), default_advisor(&cfg))?;
     let started = Instant::now();
     let mut recent = std::collections::VecDeque::new();
@@ -118,7 +125,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             "best policy by validation: after {} episodes, {:.1} % mean validation success{} -> {}",
             best.episodes,
             100.0 * best.mean_success_rate,
-            best.mean_landing_distance_m.map(|d| format!(", {:.1} cm mean landing distance", 100.0 * d)).unwrap_or_default(),
+            best.mean_landing_distance_m
+                .map(|d| format!(", {:.1} cm mean landing distance", 100.0 * d))
+                .unwrap_or_default(),
             args.out.join(BEST_POLICY_FILE).display()
         );
     }
@@ -146,12 +155,15 @@ mod tests {
     use crate::cli::{Cli, Command};
 
     fn parse(args: &[&str]) -> Command {
-        Cli::try_parse_from(std::iter::once("landing-lab").chain(args.iter().copied())).expect("valid arguments").command
+        Cli::try_parse_from(std::iter::once("landing-lab").chain(args.iter().copied()))
+            .expect("valid arguments")
+            .command
     }
 
     #[test]
     fn train_writes_its_files_and_evaluate_loads_the_policy_but_rejects_a_corrupt_one() {
-        let dir = std::env::temp_dir().join(format!("landing-lab-train-test-{}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("landing-lab-train-test-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let cfg = dir.join("tiny.json");
@@ -162,21 +174,48 @@ mod tests {
         .unwrap();
         let out = dir.join("run");
         let (cfg_s, out_s) = (cfg.to_str().unwrap(), out.to_str().unwrap());
-        let Command::Train(a) = parse(&["train", "--algo", "lcs", "--episodes", "3", "--seed", "4", "--config", cfg_s, "--out", out_s, "--quiet"]) else {
+        let Command::Train(a) = parse(&[
+            "train",
+            "--algo",
+            "lcs",
+            "--episodes",
+            "3",
+            "--seed",
+            "4",
+            "--config",
+            cfg_s,
+            "--out",
+            out_s,
+            "--quiet",
+        ]) else {
             panic!("not a train command")
         };
         super::run(a).unwrap();
         let metrics = std::fs::read_to_string(out.join(super::METRICS_FILE)).unwrap();
         assert_eq!(metrics.lines().count(), 3);
-        let written: landing_learn::TrainConfig = serde_json::from_str(&std::fs::read_to_string(out.join(super::CONFIG_FILE)).unwrap()).unwrap();
+        let written: landing_learn::TrainConfig =
+            serde_json::from_str(&std::fs::read_to_string(out.join(super::CONFIG_FILE)).unwrap())
+                .unwrap();
         assert_eq!((written.seed, written.episodes, written.td3.actor_hidden), (4, 3, [16, 8]));
         // the partial `sim` object changed the time limit of scenario B, not the scenario
         let sim = written.sim_config();
         assert_eq!(sim.time_limit_s, 2.0);
-        assert!(matches!(sim.trajectory, landing_sim::trajectory::TrajectorySpec::ScenarioB(_)), "{:?}", sim.trajectory);
+        assert!(
+            matches!(sim.trajectory, landing_sim::trajectory::TrajectorySpec::ScenarioB(_)),
+            "{:?}",
+            sim.trajectory
+        );
 
         let policy = out.join(super::POLICY_FILE);
-        let Command::Evaluate(e) = parse(&["evaluate", "--policy", policy.to_str().unwrap(), "--trials", "1", "--speeds", "0.5"]) else {
+        let Command::Evaluate(e) = parse(&[
+            "evaluate",
+            "--policy",
+            policy.to_str().unwrap(),
+            "--trials",
+            "1",
+            "--speeds",
+            "0.5",
+        ]) else {
             panic!("not an evaluate command")
         };
         crate::evaluate_cmd::run(e).unwrap();
@@ -185,7 +224,9 @@ mod tests {
         let mut bytes = std::fs::read(&policy).unwrap();
         bytes.truncate(bytes.len() / 2);
         std::fs::write(&corrupt, bytes).unwrap();
-        let Command::Evaluate(e) = parse(&["evaluate", "--policy", corrupt.to_str().unwrap(), "--trials", "1"]) else {
+        let Command::Evaluate(e) =
+            parse(&["evaluate", "--policy", corrupt.to_str().unwrap(), "--trials", "1"])
+        else {
             panic!("not an evaluate command")
         };
         let err = format!("{:#}", crate::evaluate_cmd::run(e).unwrap_err());
@@ -195,7 +236,11 @@ mod tests {
 
     #[test]
     fn bad_training_config_names_the_field() {
-        let Command::Train(a) = parse(&["train", "--episodes", "0", "--out", "/nonexistent/never-created"]) else { panic!() };
+        let Command::Train(a) =
+            parse(&["train", "--episodes", "0", "--out", "/nonexistent/never-created"])
+        else {
+            panic!()
+        };
         let err = format!("{:#}", super::run(a).unwrap_err());
         assert!(err.contains("`episodes`"), "{err}");
     }

@@ -11,7 +11,11 @@ use landing_sim::{Action, LandingEnv, PdLander, SimConfig};
 use serde_json::json;
 
 /// Flies an episode natively: `pick(step, obs)` gives the action and whether it was advice.
-fn fly(cfg: &SimConfig, seed: u64, mut pick: impl FnMut(u32, &landing_sim::Observation) -> (Action, bool)) -> (Vec<[f32; 3]>, Vec<bool>, String) {
+fn fly(
+    cfg: &SimConfig,
+    seed: u64,
+    mut pick: impl FnMut(u32, &landing_sim::Observation) -> (Action, bool),
+) -> (Vec<[f32; 3]>, Vec<bool>, String) {
     let mut env = LandingEnv::new(cfg.clone()).unwrap();
     let mut obs = env.reset(seed);
     let (mut actions, mut advised) = (vec![], vec![]);
@@ -34,7 +38,11 @@ fn advised_episode(cfg: &SimConfig, seed: u64, policy_checkpoint_id: i64) -> ser
     let mut pd = PdLander::default();
     let (actions, advised, hash) = fly(cfg, seed, |i, o| {
         let a = pd.act(o);
-        if i % 3 == 0 { (a, true) } else { (Action::new(a.vx_mps * 0.5, a.vy_mps * 0.5, a.vz_mps), false) }
+        if i % 3 == 0 {
+            (a, true)
+        } else {
+            (Action::new(a.vx_mps * 0.5, a.vy_mps * 0.5, a.vz_mps), false)
+        }
     });
     json!({"seed": seed, "policy_checkpoint_id": policy_checkpoint_id, "actions": actions, "advised": advised, "final_state_hash": hash})
 }
@@ -76,12 +84,25 @@ fn web_advice_is_replayed_counted_and_fed_to_the_run() {
         .post("/api/runs", &json!({"accepts_web_advice": true, "config": {"algo": "lcs", "scenario": "b", "episodes": 60, "seed": 3}}).to_string())
         .json();
     let id = run["id"].as_i64().unwrap();
-    let closed = server.post("/api/runs", &json!({"config": {"algo": "td3", "episodes": 60, "seed": 3}}).to_string()).json();
-    let ck = server.wait_for(&format!("/api/runs/{id}/checkpoints"), Duration::from_secs(120), |v| !v.as_array().unwrap().is_empty());
+    let closed = server
+        .post(
+            "/api/runs",
+            &json!({"config": {"algo": "td3", "episodes": 60, "seed": 3}}).to_string(),
+        )
+        .json();
+    let ck =
+        server.wait_for(&format!("/api/runs/{id}/checkpoints"), Duration::from_secs(120), |v| {
+            !v.as_array().unwrap().is_empty()
+        });
     let ck_id = ck[0]["id"].as_i64().unwrap();
-    assert_eq!(server.get(&format!("/api/checkpoints/{ck_id}")).status, 200, "the browser can fetch the policy");
+    assert_eq!(
+        server.get(&format!("/api/checkpoints/{ck_id}")).status,
+        200,
+        "the browser can fetch the policy"
+    );
     // The browser flies the run's own simulator, stored in full with the run.
-    let cfg: SimConfig = serde_json::from_value(run["config"]["sim"].clone()).expect("a run stores its whole sim config");
+    let cfg: SimConfig = serde_json::from_value(run["config"]["sim"].clone())
+        .expect("a run stores its whole sim config");
     // Two users at once.
     let (a, b) = (advised_episode(&cfg, 100, ck_id), advised_episode(&cfg, 101, ck_id));
     let port = server.port;
@@ -125,29 +146,54 @@ fn advice_survives_a_kill_nine_and_the_resumed_run_recomputes_the_same_episodes(
     let args = ["--checkpoint-every", "1000"];
     let server = Server::start(&db, &args);
     let config = json!({"algo": "lcs", "scenario": "b", "episodes": 40, "seed": 5, "validation": {"every_episodes": 2, "trials_per_speed": 2}});
-    let run = server.post("/api/runs", &json!({"accepts_web_advice": true, "config": config}).to_string()).json();
+    let run = server
+        .post("/api/runs", &json!({"accepts_web_advice": true, "config": config}).to_string())
+        .json();
     let id = run["id"].as_i64().unwrap();
-    let ck = server.wait_for(&format!("/api/runs/{id}/checkpoints"), Duration::from_secs(120), |v| !v.as_array().unwrap().is_empty());
+    let ck =
+        server.wait_for(&format!("/api/runs/{id}/checkpoints"), Duration::from_secs(120), |v| {
+            !v.as_array().unwrap().is_empty()
+        });
     let cfg: SimConfig = serde_json::from_value(run["config"]["sim"].clone()).unwrap();
-    let r = server.post(&format!("/api/runs/{id}/advice"), &advised_episode(&cfg, 200, ck[0]["id"].as_i64().unwrap()).to_string());
+    let r = server.post(
+        &format!("/api/runs/{id}/advice"),
+        &advised_episode(&cfg, 200, ck[0]["id"].as_i64().unwrap()).to_string(),
+    );
     assert_eq!(r.status, 202, "{}", r.body);
-    server.wait_for(&format!("/api/runs/{id}/advice"), Duration::from_secs(60), |v| v["pending_episodes"] == 0);
+    server.wait_for(&format!("/api/runs/{id}/advice"), Duration::from_secs(60), |v| {
+        v["pending_episodes"] == 0
+    });
     let fed_at = server.json(&format!("/api/runs/{id}"))["episodes_done"].as_u64().unwrap();
     // Two more episodes trained with the advice in the buffer, then a crash.
-    let before = server.wait_for(&format!("/api/runs/{id}/episodes"), Duration::from_secs(120), |v| v.as_array().unwrap().len() as u64 >= fed_at + 2);
-    assert!(server.json(&format!("/api/runs/{id}"))["episodes_done"].as_u64().unwrap() < 40, "the run finished before the crash");
+    let before =
+        server.wait_for(&format!("/api/runs/{id}/episodes"), Duration::from_secs(120), |v| {
+            v.as_array().unwrap().len() as u64 >= fed_at + 2
+        });
+    assert!(
+        server.json(&format!("/api/runs/{id}"))["episodes_done"].as_u64().unwrap() < 40,
+        "the run finished before the crash"
+    );
     server.kill9();
 
     let server = Server::start(&db, &args);
-    let done = server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(300), |v| v["status"] != "running" && v["status"] != "queued");
+    let done = server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(300), |v| {
+        v["status"] != "running" && v["status"] != "queued"
+    });
     assert_eq!(done["status"], "completed", "{done}");
     let after = server.json(&format!("/api/runs/{id}/episodes"));
     let after: Vec<&serde_json::Value> = after.as_array().unwrap().iter().collect();
     assert_eq!(after.len(), 40);
     for e in before.as_array().unwrap() {
         let i = e["episode_idx"].as_u64().unwrap() as usize;
-        assert_eq!(after[i]["metrics"], e["metrics"], "episode {i} (advice taken in before episode {fed_at}) changed after the restart");
+        assert_eq!(
+            after[i]["metrics"], e["metrics"],
+            "episode {i} (advice taken in before episode {fed_at}) changed after the restart"
+        );
     }
     let counts = server.json(&format!("/api/runs/{id}/advice"));
-    assert_eq!((counts["accepted_episodes"].as_u64(), counts["pending_episodes"].as_u64()), (Some(1), Some(0)), "{counts}");
+    assert_eq!(
+        (counts["accepted_episodes"].as_u64(), counts["pending_episodes"].as_u64()),
+        (Some(1), Some(0)),
+        "{counts}"
+    );
 }

@@ -36,7 +36,11 @@ fn create_watch_evaluate_compare_delete() {
     assert!(!episodes.is_empty(), "episode events arrive: {events:?}");
     assert!(events.iter().any(|(n, _)| n == "checkpoint"));
     // Validation (on by default; it runs when the last episode ends) keeps a best policy.
-    let best_event = events.iter().find(|(n, _)| n == "best_policy").map(|(_, v)| v.clone()).expect("a best_policy event");
+    let best_event = events
+        .iter()
+        .find(|(n, _)| n == "best_policy")
+        .map(|(_, v)| v.clone())
+        .expect("a best_policy event");
     assert_eq!(best_event["episode_idx"], 4);
     assert!(best_event["validation_success_rate"].is_number(), "{best_event}");
 
@@ -53,7 +57,12 @@ fn create_watch_evaluate_compare_delete() {
     let bytes = server.get(&format!("/api/checkpoints/{last_ck}"));
     assert_eq!(bytes.status, 200);
     assert!(bytes.headers.contains("application/octet-stream"));
-    let mut sources: Vec<_> = cks.as_array().unwrap().iter().map(|c| (c["source"].as_str().unwrap(), c["episode_idx"].as_u64().unwrap())).collect();
+    let mut sources: Vec<_> = cks
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| (c["source"].as_str().unwrap(), c["episode_idx"].as_u64().unwrap()))
+        .collect();
     sources.sort();
     assert_eq!(sources, [("periodic", 2), ("periodic", 4), ("validation", 4)]);
     let best_id = best_event["checkpoint_id"].as_i64().unwrap();
@@ -62,11 +71,14 @@ fn create_watch_evaluate_compare_delete() {
     assert_eq!(best["validation_success_rate"], best_event["validation_success_rate"]);
 
     // Evaluate the best policy by validation (the default is the latest periodic one).
-    let body = json!({"speeds_mps": [0.0, 0.5], "trials": 2, "seed": 3, "checkpoint_id": best_id}).to_string();
+    let body = json!({"speeds_mps": [0.0, 0.5], "trials": 2, "seed": 3, "checkpoint_id": best_id})
+        .to_string();
     let r = server.post(&format!("/api/runs/{id}/evaluations"), &body);
     assert_eq!(r.status, 202, "{}", r.body);
     let eval_id = r.json()["id"].as_i64().unwrap();
-    let ev = server.wait_for(&format!("/api/evaluations/{eval_id}"), LONG, |v| v["status"] == "completed" || v["status"] == "failed");
+    let ev = server.wait_for(&format!("/api/evaluations/{eval_id}"), LONG, |v| {
+        v["status"] == "completed" || v["status"] == "failed"
+    });
     assert_eq!(ev["status"], "completed", "{ev}");
     assert_eq!(ev["checkpoint_id"].as_i64(), Some(best_id));
     assert_eq!(ev["report"]["speeds"].as_array().unwrap().len(), 2);
@@ -75,17 +87,29 @@ fn create_watch_evaluate_compare_delete() {
 
     // Every training episode and every test trial is a replay link that re-simulates exactly.
     let trials = server.json(&format!("/api/evaluations/{eval_id}/recordings"));
-    let trial_idx: Vec<_> = trials.as_array().unwrap().iter().map(|t| t["episode_idx"].as_u64().unwrap()).collect();
+    let trial_idx: Vec<_> =
+        trials.as_array().unwrap().iter().map(|t| t["episode_idx"].as_u64().unwrap()).collect();
     assert_eq!(trial_idx, [0, 1, 2, 3]);
-    let links = eps.as_array().unwrap().iter().map(|e| e["recording_id"].as_str().unwrap().to_string());
-    for rid in links.chain(trials.as_array().unwrap().iter().map(|t| t["id"].as_str().unwrap().to_string())) {
+    let links =
+        eps.as_array().unwrap().iter().map(|e| e["recording_id"].as_str().unwrap().to_string());
+    for rid in links
+        .chain(trials.as_array().unwrap().iter().map(|t| t["id"].as_str().unwrap().to_string()))
+    {
         assert_eq!(rid.len(), 24, "{rid}");
         let rec = server.json(&format!("/api/recordings/{rid}"));
         let cfg = landing_sim::SimConfig::from_json(&rec["sim_config"].to_string()).unwrap();
         let actions: Vec<[f32; 3]> = serde_json::from_value(rec["actions"].clone()).unwrap();
-        let replayed = landing_sim::replay::replay_verified(&cfg, rec["seed"].as_u64().unwrap(), &actions, rec["final_state_hash"].as_str().unwrap())
-            .unwrap_or_else(|e| panic!("{} recording {rid}: {e}", rec["kind"]));
-        assert_eq!(replayed.outcome.map(|o| o.as_str().to_string()).as_deref(), rec["outcome"].as_str());
+        let replayed = landing_sim::replay::replay_verified(
+            &cfg,
+            rec["seed"].as_u64().unwrap(),
+            &actions,
+            rec["final_state_hash"].as_str().unwrap(),
+        )
+        .unwrap_or_else(|e| panic!("{} recording {rid}: {e}", rec["kind"]));
+        assert_eq!(
+            replayed.outcome.map(|o| o.as_str().to_string()).as_deref(),
+            rec["outcome"].as_str()
+        );
     }
     assert_eq!(server.get("/api/evaluations/999/recordings").status, 404);
     // The replay page is served for any recording id; the id alone names the episode.
@@ -124,7 +148,9 @@ fn cancel_a_running_run() {
     assert_eq!(queued["status"], "queued");
     let r = server.post(&format!("/api/runs/{}/cancel", queued["id"]), "");
     assert_eq!(r.json()["status"], "cancelled", "{}", r.body);
-    server.wait_for(&format!("/api/runs/{id}"), LONG, |v| v["episodes_done"].as_u64().unwrap_or(0) >= 1);
+    server.wait_for(&format!("/api/runs/{id}"), LONG, |v| {
+        v["episodes_done"].as_u64().unwrap_or(0) >= 1
+    });
     let r = server.post(&format!("/api/runs/{id}/cancel"), "");
     assert_eq!(r.status, 202, "{}", r.body);
     let run = server.wait_for(&format!("/api/runs/{id}"), LONG, |v| v["status"] == "cancelled");
@@ -145,8 +171,20 @@ fn bad_input_gets_4xx_with_a_message() {
         ("POST", "/api/runs", r#"{"config": {}, "colour": "red"}"#, 422, "colour"),
         ("POST", "/api/runs", r#"{"config": "#, 400, "invalid JSON"),
         ("POST", "/api/runs", r#"{"tags": ["", "x"], "config": {}}"#, 422, "tags[0]"),
-        ("POST", "/api/runs", r#"{"config": {"scenario": "c", "sim": {}}}"#, 422, "config.scenario"),
-        ("POST", "/api/runs", r#"{"config": {"sim": {"reward": {"landed_gain": -1}}}}"#, 422, "landed_gain"),
+        (
+            "POST",
+            "/api/runs",
+            r#"{"config": {"scenario": "c", "sim": {}}}"#,
+            422,
+            "config.scenario",
+        ),
+        (
+            "POST",
+            "/api/runs",
+            r#"{"config": {"sim": {"reward": {"landed_gain": -1}}}}"#,
+            422,
+            "landed_gain",
+        ),
         ("GET", "/api/runs?status=sleeping", "", 400, "status"),
         ("GET", "/api/runs?limit=0", "", 400, "limit"),
         ("GET", "/api/runs/abc", "", 400, "path"),
@@ -158,13 +196,24 @@ fn bad_input_gets_4xx_with_a_message() {
         ("GET", "/api/no/such/thing", "", 404, "not found"),
     ];
     for (method, path, body, want, needle) in cases {
-        let r = server.request(method, path, (!body.is_empty() || method == "POST").then_some(body));
+        let r =
+            server.request(method, path, (!body.is_empty() || method == "POST").then_some(body));
         assert_eq!(r.status, want, "{method} {path} {body}: {}", r.body);
         let v = r.json();
-        assert!(v["error"].as_str().unwrap().contains(needle) || v["field"].as_str().unwrap_or("").contains(needle), "{method} {path}: {v}");
+        assert!(
+            v["error"].as_str().unwrap().contains(needle)
+                || v["field"].as_str().unwrap_or("").contains(needle),
+            "{method} {path}: {v}"
+        );
     }
     // Not JSON at all, and too large.
-    let r = request(server.port, "POST", "/api/runs", Some("algo=td3"), &[("Content-Type", "text/plain")]);
+    let r = request(
+        server.port,
+        "POST",
+        "/api/runs",
+        Some("algo=td3"),
+        &[("Content-Type", "text/plain")],
+    );
     assert_eq!(r.status, 400);
     let big = format!(r#"{{"name": "{}", "config": {{}}}}"#, "x".repeat(2 << 20));
     let r = server.post("/api/runs", &big);
@@ -192,9 +241,21 @@ fn token_guards_mutating_endpoints() {
     let r = server.post("/api/runs", &small_run("td3", 1, 2));
     assert_eq!(r.status, 401);
     assert!(r.json()["error"].as_str().unwrap().contains("token"));
-    let r = request(server.port, "POST", "/api/runs", Some(&small_run("td3", 1, 2)), &[("Authorization", "Bearer wrong-token")]);
+    let r = request(
+        server.port,
+        "POST",
+        "/api/runs",
+        Some(&small_run("td3", 1, 2)),
+        &[("Authorization", "Bearer wrong-token")],
+    );
     assert_eq!(r.status, 401);
-    let r = request(server.port, "POST", "/api/runs", Some(&small_run("td3", 1, 2)), &[("Authorization", "Bearer s3cret-token")]);
+    let r = request(
+        server.port,
+        "POST",
+        "/api/runs",
+        Some(&small_run("td3", 1, 2)),
+        &[("Authorization", "Bearer s3cret-token")],
+    );
     assert_eq!(r.status, 201, "{}", r.body);
 }
 
@@ -227,18 +288,28 @@ fn openapi_document_covers_the_routes() {
         ("/api/health", "get"),
     ];
     for (path, method) in expected {
-        assert!(paths.get(path).and_then(|p| p.get(method)).is_some(), "{method} {path} missing from the document");
+        assert!(
+            paths.get(path).and_then(|p| p.get(method)).is_some(),
+            "{method} {path} missing from the document"
+        );
     }
     // Every documented operation answers something other than the API's 404 for unknown endpoints.
     for (path, ops) in paths {
         for method in ops.as_object().unwrap().keys() {
             let concrete = path.replace("{id}", "1");
             let body = (method == "post").then_some("{}");
-            let r = server.request(&method.to_uppercase(), &format!("{concrete}{}", if path == "/api/compare" { "?groups=1" } else { "" }), body);
+            let r = server.request(
+                &method.to_uppercase(),
+                &format!("{concrete}{}", if path == "/api/compare" { "?groups=1" } else { "" }),
+                body,
+            );
             if concrete.ends_with("/events") {
                 continue;
             }
-            assert!(!r.body.contains("API endpoint not found"), "{method} {path} is documented but not routed");
+            assert!(
+                !r.body.contains("API endpoint not found"),
+                "{method} {path} is documented but not routed"
+            );
         }
     }
     assert!(doc["components"]["schemas"]["CreateRun"].is_object());

@@ -24,12 +24,24 @@ fn tmp(name: &str) -> PathBuf {
 fn evaluate_writes_the_report_json() {
     let out = tmp("eval.json");
     let status = bin()
-        .args(["evaluate", "--controller", "pd", "--speeds", "0,0.5,1.0", "--trials", "6", "--seed", "11", "--json"])
+        .args([
+            "evaluate",
+            "--controller",
+            "pd",
+            "--speeds",
+            "0,0.5,1.0",
+            "--trials",
+            "6",
+            "--seed",
+            "11",
+            "--json",
+        ])
         .arg(&out)
         .status()
         .unwrap();
     assert!(status.success());
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     let speeds = v["speeds"].as_array().unwrap();
     assert_eq!(speeds.len(), 3);
     for (s, want) in speeds.iter().zip([0.0, 0.5, 1.0]) {
@@ -41,7 +53,11 @@ fn evaluate_writes_the_report_json() {
     assert!(v["mean_success_rate"].as_f64().unwrap() > 0.8);
     // Same seed, same report.
     let out2 = tmp("eval2.json");
-    bin().args(["evaluate", "--speeds", "0,0.5,1.0", "--trials", "6", "--seed", "11", "--json"]).arg(&out2).status().unwrap();
+    bin()
+        .args(["evaluate", "--speeds", "0,0.5,1.0", "--trials", "6", "--seed", "11", "--json"])
+        .arg(&out2)
+        .status()
+        .unwrap();
     assert_eq!(std::fs::read_to_string(&out).unwrap(), std::fs::read_to_string(&out2).unwrap());
 }
 
@@ -50,9 +66,16 @@ fn evaluate_on_a_trajectory_file() {
     let path = tmp("traj.toml");
     std::fs::write(&path, "[[segments]]\nduration_s = 4\nspeed_mps = 0.3\n\n[[segments]]\nduration_s = 6\naccel_mps2 = 0.1\nyaw_rate_rps = 0.1\n").unwrap();
     let out = tmp("traj.json");
-    let status = bin().args(["evaluate", "--trials", "4", "--trajectory"]).arg(&path).arg("--json").arg(&out).status().unwrap();
+    let status = bin()
+        .args(["evaluate", "--trials", "4", "--trajectory"])
+        .arg(&path)
+        .arg("--json")
+        .arg(&out)
+        .status()
+        .unwrap();
     assert!(status.success());
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(v["speeds"].as_array().unwrap().len(), 1);
     assert!(v["speeds"][0]["speed_mps"].is_null());
 }
@@ -66,7 +89,10 @@ fn bad_input_is_a_clear_error_not_a_panic() {
         (vec!["evaluate".into(), "--speeds".into(), "9".into()], "--speeds"),
         (vec!["evaluate".into(), "--trials".into(), "0".into()], "--trials"),
         (vec!["evaluate".into(), "--trajectory".into(), bad.display().to_string()], "line 5"),
-        (vec!["evaluate".into(), "--trajectory".into(), "/nonexistent/file.toml".into()], "cannot read"),
+        (
+            vec!["evaluate".into(), "--trajectory".into(), "/nonexistent/file.toml".into()],
+            "cannot read",
+        ),
     ];
     for (args, needle) in cases {
         let out = bin().args(&args).output().unwrap();
@@ -102,7 +128,12 @@ fn serve_answers_on_loopback() {
         .unwrap();
     let mut line = String::new();
     BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
-    let port: u16 = line.trim().rsplit(':').next().and_then(|p| p.parse().ok()).unwrap_or_else(|| panic!("bad line {line:?}"));
+    let port: u16 = line
+        .trim()
+        .rsplit(':')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("bad line {line:?}"));
     assert!(line.contains("127.0.0.1"), "binds loopback by default: {line}");
     let (status, body) = http_get(port, "/");
     assert_eq!(status, 200);

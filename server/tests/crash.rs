@@ -18,8 +18,11 @@ const EPISODES: u64 = 30;
 fn kill_nine_mid_training_loses_nothing() {
     let dir = temp_dir("crash");
     let db = dir.join("runs.db");
-    let config = serde_json::json!({"algo": "td3", "scenario": "b", "episodes": EPISODES, "seed": 21});
-    let seed: u64 = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
+    let config =
+        serde_json::json!({"algo": "td3", "scenario": "b", "episodes": EPISODES, "seed": 21});
+    let seed: u64 =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos()
+            as u64;
     eprintln!("kill schedule seed {seed}");
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
 
@@ -35,12 +38,17 @@ fn kill_nine_mid_training_loses_nothing() {
         let s = server.take().unwrap();
         let wait_for = rng.random_range(2..=7);
         let seen = std::cell::Cell::new(0);
-        let events = read_sse(s.port, &format!("/api/runs/{id}/events"), Duration::from_secs(120), |name, v| {
-            if name == "episode" {
-                seen.set(seen.get() + 1);
-            }
-            seen.get() >= wait_for || (name == "status" && v["status"] == "completed")
-        });
+        let events = read_sse(
+            s.port,
+            &format!("/api/runs/{id}/events"),
+            Duration::from_secs(120),
+            |name, v| {
+                if name == "episode" {
+                    seen.set(seen.get() + 1);
+                }
+                seen.get() >= wait_for || (name == "status" && v["status"] == "completed")
+            },
+        );
         for (name, v) in &events {
             if name == "episode" {
                 let m = v["metrics"].clone();
@@ -65,8 +73,12 @@ fn kill_nine_mid_training_loses_nothing() {
     assert_eq!(run["status"], "completed", "{run}");
     assert_eq!(run["episodes_done"], EPISODES);
     let stored = s.json(&format!("/api/runs/{id}/episodes"));
-    let stored: BTreeMap<u64, serde_json::Value> =
-        stored.as_array().unwrap().iter().map(|e| (e["episode_idx"].as_u64().unwrap(), e["metrics"].clone())).collect();
+    let stored: BTreeMap<u64, serde_json::Value> = stored
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| (e["episode_idx"].as_u64().unwrap(), e["metrics"].clone()))
+        .collect();
     assert_eq!(stored.len() as u64, EPISODES);
     for (idx, m) in &acknowledged {
         assert_eq!(stored.get(idx), Some(m), "acknowledged episode {idx} changed or vanished");

@@ -13,11 +13,9 @@ pub struct CanvasContext {
 
 impl CanvasContext {
     pub fn from_canvas_id(canvas_id: &str) -> Result<Self, JsError> {
-        let document = web_sys::window()
-            .and_then(|w| w.document())
-            .ok_or_else(|| {
-                JsError::new("no document: the live view runs only in a browser page")
-            })?;
+        let document = web_sys::window().and_then(|w| w.document()).ok_or_else(|| {
+            JsError::new("no document: the live view runs only in a browser page")
+        })?;
         let canvas = document
             .get_element_by_id(canvas_id)
             .ok_or_else(|| JsError::new(&format!("no element with id `{canvas_id}`")))?
@@ -33,12 +31,8 @@ impl CanvasContext {
             ("alpha", false),
             ("preserveDrawingBuffer", false),
         ] {
-            js_sys::Reflect::set(
-                &options,
-                &JsValue::from_str(key),
-                &JsValue::from_bool(value),
-            )
-            .map_err(|_| JsError::new("could not build WebGL2 context options"))?;
+            js_sys::Reflect::set(&options, &JsValue::from_str(key), &JsValue::from_bool(value))
+                .map_err(|_| JsError::new("could not build WebGL2 context options"))?;
         }
         let webgl2 = canvas
             .get_context_with_context_options("webgl2", &options)

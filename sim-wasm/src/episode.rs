@@ -39,9 +39,9 @@ impl Pilot {
             "baseline" => Ok(Pilot::Baseline),
             "keyboard" => Ok(Pilot::Keyboard),
             "policy" => Ok(Pilot::Policy),
-            other => Err(format!(
-                "unknown pilot `{other}`: expected `baseline`, `keyboard` or `policy`"
-            )),
+            other => {
+                Err(format!("unknown pilot `{other}`: expected `baseline`, `keyboard` or `policy`"))
+            }
         }
     }
 }
@@ -101,7 +101,14 @@ pub struct Hud {
 impl Hud {
     /// The fields that come from the true state of one instant; the agent's view
     /// (observation, reward, return) and the policy fields are left empty for the caller.
-    pub(crate) fn from_info(seed: u64, pilot: Pilot, i: &StepInfo, time_limit_s: f32, done: bool, outcome: Option<Outcome>) -> Hud {
+    pub(crate) fn from_info(
+        seed: u64,
+        pilot: Pilot,
+        i: &StepInfo,
+        time_limit_s: f32,
+        done: bool,
+        outcome: Option<Outcome>,
+    ) -> Hud {
         Hud {
             seed,
             pilot,
@@ -204,10 +211,7 @@ const XI_SEED_SALT: u64 = 0x5e_0071;
 
 fn baseline_for(env: &LandingEnv) -> PdLander {
     // The PD's velocity estimate integrates with the env's control period.
-    PdLander::new(PdConfig {
-        dt_s: env.control_dt_s(),
-        ..PdConfig::default()
-    })
+    PdLander::new(PdConfig { dt_s: env.control_dt_s(), ..PdConfig::default() })
 }
 
 fn norm3(v: [f32; 3]) -> f32 {
@@ -298,7 +302,8 @@ impl LiveEpisode {
             self.policy = Some(p);
         }
         self.smoother.reset();
-        self.xi_rng = ChaCha8Rng::seed_from_u64(landing_sim::rng::derive_seed(seed, XI_SEED_SALT, 0));
+        self.xi_rng =
+            ChaCha8Rng::seed_from_u64(landing_sim::rng::derive_seed(seed, XI_SEED_SALT, 0));
         self.advised.clear();
         self.policy_only = true;
         self.prev_normalised = [0.0; 3];
@@ -349,7 +354,9 @@ impl LiveEpisode {
             let baseline_action = self.baseline.act(&self.observation);
             let (action, advised) = match pilot {
                 Pilot::Policy => self.policy_action(keyboard_mps),
-                Pilot::Keyboard => (Action::new(keyboard_mps[0], keyboard_mps[1], keyboard_mps[2]), false),
+                Pilot::Keyboard => {
+                    (Action::new(keyboard_mps[0], keyboard_mps[1], keyboard_mps[2]), false)
+                }
                 Pilot::Baseline | Pilot::Replay => (baseline_action, false),
             };
             self.policy_only &= pilot == Pilot::Policy;
@@ -370,22 +377,28 @@ impl LiveEpisode {
             return (Action::default(), false);
         };
         let scale = policy.controller.header().action_scale;
-        let proposed = policy.controller.normalised_action(&self.observation, &self.prev_normalised);
+        let proposed =
+            policy.controller.normalised_action(&self.observation, &self.prev_normalised);
         let advice = (correction_mps != [0.0; 3]).then(|| {
             let c = scale.delta_to_normalised(correction_mps);
             std::array::from_fn(|i| (proposed[i] + c[i]).clamp(-1.0, 1.0))
         });
         let noise = landing_learn::gaussian(&mut self.xi_rng, self.acoach.smoother_sigma);
         let take_off_height_m = self.config.start.height_above_lp_m;
-        let smoothed = self.smoother.smooth(&self.acoach, advice, self.observation.values[2], take_off_height_m, noise);
+        let smoothed = self.smoother.smooth(
+            &self.acoach,
+            advice,
+            self.observation.values[2],
+            take_off_height_m,
+            noise,
+        );
         let normalised = smoothed.unwrap_or(proposed).map(|x| if x.is_finite() { x } else { 0.0 });
         (scale.to_action(normalised, &self.observation), smoothed.is_some())
     }
 
     fn step(&mut self, action: Action) -> Result<(), String> {
         let result = self.env.step(action).map_err(|e| e.to_string())?;
-        self.actions
-            .push([action.vx_mps, action.vy_mps, action.vz_mps]);
+        self.actions.push([action.vx_mps, action.vy_mps, action.vz_mps]);
         let commanded_on = std::mem::replace(&mut self.observation, result.observation);
         self.last_reward = result.reward;
         self.return_sum += f64::from(result.reward);
@@ -394,7 +407,11 @@ impl LiveEpisode {
         self.info = result.info;
         if let Some(p) = &self.policy {
             let c = self.info.commanded_velocity_mps;
-            self.prev_normalised = p.controller.header().action_scale.to_normalised(&Action::new(c[0], c[1], c[2]), &commanded_on);
+            self.prev_normalised = p
+                .controller
+                .header()
+                .action_scale
+                .to_normalised(&Action::new(c[0], c[1], c[2]), &commanded_on);
         }
         if self.info.t_s - self.last_trail_t_s >= TRAIL_SAMPLE_S - 1e-4 || self.done {
             self.last_trail_t_s = self.info.t_s;
@@ -427,7 +444,14 @@ impl LiveEpisode {
             advice_active: self.advised.last().copied().unwrap_or(false),
             advised_steps: self.advised.iter().filter(|a| **a).count() as u32,
             policy_only: self.policy_only && self.policy.is_some(),
-            ..Hud::from_info(self.seed, self.last_pilot, &self.info, self.config.time_limit_s, self.done, self.outcome)
+            ..Hud::from_info(
+                self.seed,
+                self.last_pilot,
+                &self.info,
+                self.config.time_limit_s,
+                self.done,
+                self.outcome,
+            )
         }
     }
 
@@ -458,7 +482,11 @@ impl LiveEpisode {
             seed: self.seed,
             actions: &self.actions,
             final_state_hash: &self.info.state_hash,
-            policy_checkpoint_id: self.policy.as_ref().filter(|_| self.policy_only).map(|p| p.checkpoint_id),
+            policy_checkpoint_id: self
+                .policy
+                .as_ref()
+                .filter(|_| self.policy_only)
+                .map(|p| p.checkpoint_id),
         };
         serde_json::to_string(&log).map_err(|e| e.to_string())
     }
@@ -503,10 +531,7 @@ pub(crate) fn start_info(config: &SimConfig, obs: &Observation) -> StepInfo {
             rotation_xyzw: [0.0, 0.0, 0.0, 1.0],
             ..Default::default()
         },
-        ugv: BodyState {
-            rotation_xyzw: [0.0, 0.0, 0.0, 1.0],
-            ..Default::default()
-        },
+        ugv: BodyState { rotation_xyzw: [0.0, 0.0, 0.0, 1.0], ..Default::default() },
         lp_center_m: [0.0, 0.0, lp_top_z_m],
         ..Default::default()
     }
@@ -521,13 +546,22 @@ pub fn bench_steps_per_second(n_steps: u32, now_ms: impl Fn() -> f64) -> Result<
 }
 
 /// The same with a policy checkpoint flying (simulation + one actor forward pass per step).
-pub fn bench_policy_steps_per_second(checkpoint: &[u8], n_steps: u32, now_ms: impl Fn() -> f64) -> Result<f64, String> {
+pub fn bench_policy_steps_per_second(
+    checkpoint: &[u8],
+    n_steps: u32,
+    now_ms: impl Fn() -> f64,
+) -> Result<f64, String> {
     let env = LandingEnv::new(SimConfig::default()).map_err(|e| e.to_string())?;
     let mut policy = PolicyController::from_checkpoint(checkpoint).map_err(|e| e.to_string())?;
     bench_with(env, &mut policy, n_steps, now_ms)
 }
 
-fn bench_with(mut env: LandingEnv, pilot: &mut dyn Controller, n_steps: u32, now_ms: impl Fn() -> f64) -> Result<f64, String> {
+fn bench_with(
+    mut env: LandingEnv,
+    pilot: &mut dyn Controller,
+    n_steps: u32,
+    now_ms: impl Fn() -> f64,
+) -> Result<f64, String> {
     let start_ms = now_ms();
     landing_sim::evaluate::fly_steps(&mut env, pilot, n_steps).map_err(|e| e.to_string())?;
     let elapsed_s = (now_ms() - start_ms) / 1000.0;
@@ -601,17 +635,15 @@ mod tests {
         ep.advance(dt, Pilot::Keyboard, [0.0; 3]).unwrap();
         let after = ep.info().uav.position_m;
         for k in 0..3 {
-            assert!(
-                (start[k] - after[k]).abs() < 0.1,
-                "axis {k}: {start:?} vs {after:?}"
-            );
+            assert!((start[k] - after[k]).abs() < 0.1, "axis {k}: {start:?} vs {after:?}");
         }
     }
 
     /// A small, barely trained policy checkpoint (what matters is that it loads and flies).
     fn checkpoint() -> Vec<u8> {
-        use landing_learn::{Algo, Trainer, TrainConfig};
-        let mut cfg = TrainConfig { algo: Algo::Td3, episodes: 1, seed: 2, ..TrainConfig::default() };
+        use landing_learn::{Algo, TrainConfig, Trainer};
+        let mut cfg =
+            TrainConfig { algo: Algo::Td3, episodes: 1, seed: 2, ..TrainConfig::default() };
         cfg.sim = Some(SimConfig { time_limit_s: 1.0, ..SimConfig::scenario_a() });
         cfg.td3.actor_hidden = [8, 8];
         cfg.td3.critic_hidden = [8, 8];
@@ -623,7 +655,9 @@ mod tests {
     #[test]
     fn policy_pilot_flies_the_checkpoint_and_advice_goes_through_the_smoother() {
         let bytes = checkpoint();
-        let mut ep = LiveEpisode::new(SimConfig { time_limit_s: 3.0, ..SimConfig::scenario_a() }, 9).unwrap();
+        let mut ep =
+            LiveEpisode::new(SimConfig { time_limit_s: 3.0, ..SimConfig::scenario_a() }, 9)
+                .unwrap();
         assert!(ep.advance(1.0, Pilot::Policy, [0.0; 3]).is_err(), "no policy yet");
         let info = ep.load_policy(&bytes, 42).unwrap();
         assert!(info.active && info.algo == "td3");
@@ -643,7 +677,8 @@ mod tests {
         }
         let hud = ep.hud();
         assert_eq!((hud.policy_checkpoint_id, hud.policy_only), (Some(42), true));
-        let body: serde_json::Value = serde_json::from_str(&ep.advised_episode_json().unwrap()).unwrap();
+        let body: serde_json::Value =
+            serde_json::from_str(&ep.advised_episode_json().unwrap()).unwrap();
         let actions: Vec<[f32; 3]> = serde_json::from_value(body["actions"].clone()).unwrap();
         let advised: Vec<bool> = serde_json::from_value(body["advised"].clone()).unwrap();
         assert_eq!(actions.len(), advised.len());
@@ -652,13 +687,20 @@ mod tests {
         assert_eq!(body["policy_checkpoint_id"], 42);
         // What the server does: replay natively, verify the hash, recompute the policy's
         // actions; on steps without advice they are the executed ones.
-        let r = landing_sim::replay::replay_verified(ep.config(), 9, &actions, body["final_state_hash"].as_str().unwrap()).unwrap();
+        let r = landing_sim::replay::replay_verified(
+            ep.config(),
+            9,
+            &actions,
+            body["final_state_hash"].as_str().unwrap(),
+        )
+        .unwrap();
         let mut policy = PolicyController::from_checkpoint(&bytes).unwrap();
         let scale = policy.header().action_scale;
         let (mut obs, mut prev) = (r.initial_observation, [0.0f32; 3]);
         for (i, step) in r.steps.iter().enumerate() {
             let proposed = policy.normalised_action(&obs, &prev);
-            let executed = scale.to_normalised(&Action::new(actions[i][0], actions[i][1], actions[i][2]), &obs);
+            let executed = scale
+                .to_normalised(&Action::new(actions[i][0], actions[i][1], actions[i][2]), &obs);
             let same = (0..3).all(|k| (proposed[k] - executed[k]).abs() < 1e-6);
             assert_eq!(same, !advised[i], "step {i}: {proposed:?} vs {executed:?}");
             let c = step.info.commanded_velocity_mps;
@@ -673,7 +715,9 @@ mod tests {
 
     #[test]
     fn an_episode_with_another_pilot_is_not_sent_as_advice() {
-        let mut ep = LiveEpisode::new(SimConfig { time_limit_s: 2.0, ..SimConfig::scenario_a() }, 3).unwrap();
+        let mut ep =
+            LiveEpisode::new(SimConfig { time_limit_s: 2.0, ..SimConfig::scenario_a() }, 3)
+                .unwrap();
         ep.load_policy(&checkpoint(), 1).unwrap();
         ep.advance(0.2, Pilot::Baseline, [0.0; 3]).unwrap();
         while !ep.is_done() {
@@ -689,10 +733,7 @@ mod tests {
 
     #[test]
     fn invalid_config_is_an_error_not_a_panic() {
-        let cfg = SimConfig {
-            control_hz: 0.0,
-            ..SimConfig::default()
-        };
+        let cfg = SimConfig { control_hz: 0.0, ..SimConfig::default() };
         assert!(LiveEpisode::new(cfg, 0).is_err());
     }
 

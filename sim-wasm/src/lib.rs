@@ -6,9 +6,9 @@
 #[cfg(target_arch = "wasm32")]
 mod canvas;
 mod episode;
-mod playback;
 #[cfg(target_arch = "wasm32")]
 mod live_view;
+mod playback;
 #[cfg(target_arch = "wasm32")]
 mod scene;
 
@@ -16,9 +16,9 @@ use landing_sim::SimConfig;
 use wasm_bindgen::prelude::*;
 
 pub use episode::{Hud, LiveEpisode, Pilot, PolicyInfo};
-pub use playback::Playback;
 #[cfg(target_arch = "wasm32")]
 pub use live_view::{LiveView, ReplayView};
+pub use playback::Playback;
 
 /// The golden episode's trajectory hash (hex); equal to the native build's by design.
 #[wasm_bindgen]
@@ -35,7 +35,8 @@ pub fn bench_steps_per_second(n_steps: u32) -> Result<f64, JsError> {
 /// Control steps per second here with a policy checkpoint (its bytes) flying.
 #[wasm_bindgen]
 pub fn bench_policy_steps_per_second(checkpoint: &[u8], n_steps: u32) -> Result<f64, JsError> {
-    episode::bench_policy_steps_per_second(checkpoint, n_steps, now_ms).map_err(|e| JsError::new(&e))
+    episode::bench_policy_steps_per_second(checkpoint, n_steps, now_ms)
+        .map_err(|e| JsError::new(&e))
 }
 
 /// The page's scenario names, as a JSON `SimConfig`: `a`, `b`, `speed-<m/s>`.
@@ -85,14 +86,8 @@ mod tests {
     fn scenario_names_map_to_configs() {
         assert_eq!(scenario_config("a").unwrap(), SimConfig::scenario_a());
         assert_eq!(scenario_config("b").unwrap(), SimConfig::scenario_b());
-        assert_eq!(
-            scenario_config("speed-0.5").unwrap(),
-            SimConfig::test_speed(0.5)
-        );
-        assert_eq!(
-            scenario_config("speed-0").unwrap(),
-            SimConfig::test_speed(0.0)
-        );
+        assert_eq!(scenario_config("speed-0.5").unwrap(), SimConfig::test_speed(0.5));
+        assert_eq!(scenario_config("speed-0").unwrap(), SimConfig::test_speed(0.0));
         assert!(scenario_config("speed--1").is_err());
         assert!(scenario_config("c").unwrap_err().contains("`c`"));
     }

@@ -67,12 +67,7 @@ impl LiveView {
         let canvas = canvas::CanvasContext::from_canvas_id(canvas_id)?;
         let scene = scene::Scene::new(&canvas.context, scene_geometry(&config));
         let episode = LiveEpisode::new(config, 0).map_err(|e| JsError::new(&e))?;
-        Ok(LiveView {
-            canvas,
-            scene,
-            orbit: scene::ChaseOrbit::default(),
-            episode,
-        })
+        Ok(LiveView { canvas, scene, orbit: scene::ChaseOrbit::default(), episode })
     }
 
     pub fn reset(&mut self, seed: u64) {
@@ -84,9 +79,7 @@ impl LiveView {
     pub fn set_config(&mut self, config_json: &str) -> Result<(), JsError> {
         let config = parse_config(config_json)?;
         self.scene.set_geometry(scene_geometry(&config));
-        self.episode
-            .set_config(config)
-            .map_err(|e| JsError::new(&e))?;
+        self.episode.set_config(config).map_err(|e| JsError::new(&e))?;
         self.scene.forget_heading();
         Ok(())
     }
@@ -103,14 +96,19 @@ impl LiveView {
         vz: f32,
     ) -> Result<u32, JsError> {
         let pilot = Pilot::parse(mode).map_err(|e| JsError::new(&e))?;
-        self.episode
-            .advance(dt_s, pilot, [vx, vy, vz])
-            .map_err(|e| JsError::new(&e))
+        self.episode.advance(dt_s, pilot, [vx, vy, vz]).map_err(|e| JsError::new(&e))
     }
 
     pub fn render(&mut self) {
         let e = &self.episode;
-        draw(&mut self.scene, &self.orbit, &self.canvas, e.info(), e.uav_trail_m(), e.ugv_trail_m());
+        draw(
+            &mut self.scene,
+            &self.orbit,
+            &self.canvas,
+            e.info(),
+            e.uav_trail_m(),
+            e.ugv_trail_m(),
+        );
     }
 
     /// Mouse drag in CSS pixels: orbits the chase camera.
@@ -139,13 +137,15 @@ impl LiveView {
         if !(checkpoint_id.is_finite() && checkpoint_id >= 0.0 && checkpoint_id.fract() == 0.0) {
             return Err(JsError::new("checkpoint_id must be a whole number"));
         }
-        let info = self.episode.load_policy(bytes, checkpoint_id as i64).map_err(|e| JsError::new(&e))?;
+        let info =
+            self.episode.load_policy(bytes, checkpoint_id as i64).map_err(|e| JsError::new(&e))?;
         serde_json::to_string(&info).map_err(|e| JsError::new(&e.to_string()))
     }
 
     /// The advised run's ACOACH config (JSON, the `acoach` part of its TrainConfig).
     pub fn set_acoach_json(&mut self, json: &str) -> Result<(), JsError> {
-        let acoach = serde_json::from_str(json).map_err(|e| JsError::new(&format!("acoach config: {e}")))?;
+        let acoach =
+            serde_json::from_str(json).map_err(|e| JsError::new(&format!("acoach config: {e}")))?;
         self.episode.set_acoach(acoach);
         Ok(())
     }
@@ -207,7 +207,14 @@ impl ReplayView {
 
     pub fn render(&mut self) {
         let (uav_trail_m, ugv_trail_m) = self.playback.trails_m(2);
-        draw(&mut self.scene, &self.orbit, &self.canvas, self.playback.info(), &uav_trail_m, &ugv_trail_m);
+        draw(
+            &mut self.scene,
+            &self.orbit,
+            &self.canvas,
+            self.playback.info(),
+            &uav_trail_m,
+            &ugv_trail_m,
+        );
     }
 
     pub fn orbit(&mut self, dx_px: f32, dy_px: f32) {

@@ -37,7 +37,8 @@ pub struct Playback {
 
 impl Playback {
     pub fn from_json(json: &str) -> Result<Self, String> {
-        let rec: Recording = serde_json::from_str(json).map_err(|e| format!("not a recording: {e}"))?;
+        let rec: Recording =
+            serde_json::from_str(json).map_err(|e| format!("not a recording: {e}"))?;
         Self::new(rec)
     }
 
@@ -54,7 +55,12 @@ impl Playback {
         let mut return_sum = 0.0;
         for step in r.steps {
             return_sum += f64::from(step.reward);
-            frames.push(Frame { info: step.info, observation: step.observation.values, reward: step.reward, return_sum });
+            frames.push(Frame {
+                info: step.info,
+                observation: step.observation.values,
+                reward: step.reward,
+                return_sum,
+            });
         }
         Ok(Self {
             config: rec.sim_config,
@@ -106,8 +112,10 @@ impl Playback {
     pub fn trails_m(&self, stride: usize) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
         let stride = stride.max(1);
         let upto = &self.frames[..=self.current];
-        let mut uav: Vec<[f32; 3]> = upto.iter().step_by(stride).map(|f| f.info.uav.position_m).collect();
-        let mut ugv: Vec<[f32; 3]> = upto.iter().step_by(stride).map(|f| f.info.ugv.position_m).collect();
+        let mut uav: Vec<[f32; 3]> =
+            upto.iter().step_by(stride).map(|f| f.info.uav.position_m).collect();
+        let mut ugv: Vec<[f32; 3]> =
+            upto.iter().step_by(stride).map(|f| f.info.ugv.position_m).collect();
         uav.push(upto[upto.len() - 1].info.uav.position_m);
         ugv.push(upto[upto.len() - 1].info.ugv.position_m);
         (uav, ugv)
@@ -120,7 +128,14 @@ impl Playback {
             observation: f.observation,
             reward: f.reward,
             return_sum: f.return_sum,
-            ..Hud::from_info(self.seed, Pilot::Replay, &f.info, self.config.time_limit_s, done, f.info.outcome.filter(|_| done))
+            ..Hud::from_info(
+                self.seed,
+                Pilot::Replay,
+                &f.info,
+                self.config.time_limit_s,
+                done,
+                f.info.outcome.filter(|_| done),
+            )
         }
     }
 }

@@ -44,11 +44,7 @@ pub struct ChaseOrbit {
 
 impl Default for ChaseOrbit {
     fn default() -> Self {
-        Self {
-            yaw_offset_rad: 0.5,
-            pitch_rad: 0.45,
-            zoom: 1.0,
-        }
+        Self { yaw_offset_rad: 0.5, pitch_rad: 0.45, zoom: 1.0 }
     }
 }
 
@@ -110,23 +106,12 @@ fn vec3_of(p: [f32; 3]) -> Vec3 {
 fn lit(context: &Context, albedo: Srgba, roughness: f32, metallic: f32) -> PhysicalMaterial {
     PhysicalMaterial::new_opaque(
         context,
-        &CpuMaterial {
-            albedo,
-            roughness,
-            metallic,
-            ..Default::default()
-        },
+        &CpuMaterial { albedo, roughness, metallic, ..Default::default() },
     )
 }
 
 fn unlit(context: &Context, color: Srgba) -> ColorMaterial {
-    ColorMaterial::new_opaque(
-        context,
-        &CpuMaterial {
-            albedo: color,
-            ..Default::default()
-        },
-    )
+    ColorMaterial::new_opaque(context, &CpuMaterial { albedo: color, ..Default::default() })
 }
 
 /// A box centred at `center` with the given full sizes, in a unit cube's frame.
@@ -149,20 +134,15 @@ fn segment_transform(a: Vec3, b: Vec3, radius_m: f32) -> Mat4 {
 
 fn rods(segments: &[(Vec3, Vec3)], radius_m: f32) -> Instances {
     Instances {
-        transformations: segments
-            .iter()
-            .map(|&(a, b)| segment_transform(a, b, radius_m))
-            .collect(),
+        transformations: segments.iter().map(|&(a, b)| segment_transform(a, b, radius_m)).collect(),
         ..Default::default()
     }
 }
 
 /// Rods joining consecutive points of a trail.
 fn strip(points: &[[f32; 3]], radius_m: f32) -> Instances {
-    let segments: Vec<(Vec3, Vec3)> = points
-        .windows(2)
-        .map(|w| (vec3_of(w[0]), vec3_of(w[1])))
-        .collect();
+    let segments: Vec<(Vec3, Vec3)> =
+        points.windows(2).map(|w| (vec3_of(w[0]), vec3_of(w[1]))).collect();
     rods(&segments, radius_m)
 }
 
@@ -212,11 +192,7 @@ impl Scene {
         ground.set_transformation(Mat4::from_scale(GROUND_HALF_SIZE_M));
 
         let grid = Gm::new(
-            InstancedMesh::new(
-                context,
-                &rods(&grid_lines(), LINE_RADIUS_M),
-                &CpuMesh::cylinder(4),
-            ),
+            InstancedMesh::new(context, &rods(&grid_lines(), LINE_RADIUS_M), &CpuMesh::cylinder(4)),
             unlit(context, Srgba::new(88, 102, 84, 255)),
         );
 
@@ -303,18 +279,14 @@ impl Scene {
         let mut wheels = Vec::new();
         for sx in [-1.0f32, 1.0] {
             for sy in [-1.0f32, 1.0] {
-                let centre = vec3(
-                    sx * half_l * 0.7,
-                    sy * (half_w + wheel_width_m / 2.0),
-                    wheel_radius_m,
-                );
+                let centre =
+                    vec3(sx * half_l * 0.7, sy * (half_w + wheel_width_m / 2.0), wheel_radius_m);
                 let a = centre - vec3(0.0, wheel_width_m / 2.0, 0.0);
                 let b = centre + vec3(0.0, wheel_width_m / 2.0, 0.0);
                 wheels.push((a, b));
             }
         }
-        self.ugv_wheels
-            .set_instances(&rods(&wheels, wheel_radius_m));
+        self.ugv_wheels.set_instances(&rods(&wheels, wheel_radius_m));
         // Discs closing both ends of each wheel's tube (circles face +z; turn them to face y).
         let caps: Vec<Mat4> = wheels
             .iter()
@@ -325,18 +297,12 @@ impl Scene {
                     * Mat4::from_scale(wheel_radius_m)
             })
             .collect();
-        self.ugv_wheel_caps.set_instances(&Instances {
-            transformations: caps,
-            ..Default::default()
-        });
+        self.ugv_wheel_caps
+            .set_instances(&Instances { transformations: caps, ..Default::default() });
 
         let lp_top = self.lp_top_m();
         let f = g.safe_zone_fraction;
-        let outline = rectangle(
-            g.lp_length_m * f / 2.0,
-            g.lp_width_m * f / 2.0,
-            lp_top + 0.004,
-        );
+        let outline = rectangle(g.lp_length_m * f / 2.0, g.lp_width_m * f / 2.0, lp_top + 0.004);
         self.safe_zone.set_instances(&rods(&outline, 0.012));
 
         let arms: Vec<(Vec3, Vec3)> = [(1.0f32, 1.0f32), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
@@ -351,10 +317,7 @@ impl Scene {
                     * Mat4::from_scale(UAV_ROTOR_RADIUS_M)
             })
             .collect();
-        self.uav_rotors.set_instances(&Instances {
-            transformations: rotors,
-            ..Default::default()
-        });
+        self.uav_rotors.set_instances(&Instances { transformations: rotors, ..Default::default() });
     }
 
     /// Height of the landing pad's surface above the ground (as in `UgvGeometry::lp_top_z_m`).
@@ -410,26 +373,16 @@ impl Scene {
 
         if frame.uav_trail_m.len() != self.uav_trail_len {
             self.uav_trail_len = frame.uav_trail_m.len();
-            self.uav_trail
-                .set_instances(&strip(frame.uav_trail_m, TRAIL_RADIUS_M));
+            self.uav_trail.set_instances(&strip(frame.uav_trail_m, TRAIL_RADIUS_M));
         }
         if frame.ugv_trail_m.len() != self.ugv_trail_len {
             self.ugv_trail_len = frame.ugv_trail_m.len();
-            let lifted: Vec<[f32; 3]> = frame
-                .ugv_trail_m
-                .iter()
-                .map(|p| [p[0], p[1], 0.01])
-                .collect();
-            self.ugv_trail
-                .set_instances(&strip(&lifted, TRAIL_RADIUS_M));
+            let lifted: Vec<[f32; 3]> =
+                frame.ugv_trail_m.iter().map(|p| [p[0], p[1], 0.01]).collect();
+            self.ugv_trail.set_instances(&strip(&lifted, TRAIL_RADIUS_M));
         }
         self.frustum.set_instances(&rods(
-            &frustum_edges(
-                uav_pos,
-                uav_rotation,
-                g.camera_half_angle_rad,
-                g.camera_aspect,
-            ),
+            &frustum_edges(uav_pos, uav_rotation, g.camera_half_angle_rad, g.camera_aspect),
             0.008,
         ));
 
@@ -440,17 +393,9 @@ impl Scene {
         self.ground.set_transformation(
             Mat4::from_translation(ground_centre) * Mat4::from_scale(GROUND_HALF_SIZE_M),
         );
-        self.grid
-            .set_transformation(Mat4::from_translation(ground_centre));
+        self.grid.set_transformation(Mat4::from_translation(ground_centre));
 
-        self.place_camera(
-            uav_pos,
-            ugv_pos,
-            frame.ugv_yaw_rad,
-            orbit,
-            width_px,
-            height_px,
-        );
+        self.place_camera(uav_pos, ugv_pos, frame.ugv_yaw_rad, orbit, width_px, height_px);
 
         let screen = RenderTarget::screen(&self.context, width_px, height_px);
         screen.clear(ClearState::color_and_depth(0.70, 0.80, 0.90, 1.0, 1.0));
@@ -511,10 +456,8 @@ impl Scene {
             orbit.pitch_rad.cos() * azimuth.sin(),
             orbit.pitch_rad.sin(),
         ) * distance;
-        self.camera
-            .set_viewport(Viewport::new_at_origo(width_px.max(1), height_px.max(1)));
-        self.camera
-            .set_view(target + offset, target, Vec3::unit_z());
+        self.camera.set_viewport(Viewport::new_at_origo(width_px.max(1), height_px.max(1)));
+        self.camera.set_view(target + offset, target, Vec3::unit_z());
     }
 }
 
@@ -529,30 +472,19 @@ fn frustum_edges(
 ) -> Vec<(Vec3, Vec3)> {
     let tx = half_angle_rad.tan();
     let ty = tx * aspect;
-    let corners_body = [
-        vec3(tx, ty, -1.0),
-        vec3(tx, -ty, -1.0),
-        vec3(-tx, -ty, -1.0),
-        vec3(-tx, ty, -1.0),
-    ];
+    let corners_body =
+        [vec3(tx, ty, -1.0), vec3(tx, -ty, -1.0), vec3(-tx, -ty, -1.0), vec3(-tx, ty, -1.0)];
     let ends: Vec<Vec3> = corners_body
         .iter()
         .map(|&c| {
             let dir = rotation.rotate_vector(c).normalize();
-            let reach = if dir.z < -1e-3 {
-                (apex.z / -dir.z).min(30.0)
-            } else {
-                30.0
-            };
+            let reach = if dir.z < -1e-3 { (apex.z / -dir.z).min(30.0) } else { 30.0 };
             apex + dir * reach.max(0.0)
         })
         .collect();
     let mut edges: Vec<(Vec3, Vec3)> = ends.iter().map(|&e| (apex, e)).collect();
     for i in 0..4 {
-        edges.push((
-            ends[i] + vec3(0.0, 0.0, 0.01),
-            ends[(i + 1) % 4] + vec3(0.0, 0.0, 0.01),
-        ));
+        edges.push((ends[i] + vec3(0.0, 0.0, 0.01), ends[(i + 1) % 4] + vec3(0.0, 0.0, 0.01)));
     }
     edges
 }

@@ -81,7 +81,11 @@ impl Controller for PdLander {
 impl PdLander {
     /// The PD law when the UAV's horizontal velocity is known some other way,
     /// e.g. an advisor that sees which command was actually executed.
-    pub fn act_knowing_uav_velocity(&mut self, obs: &Observation, uav_velocity_mps: [f32; 2]) -> Action {
+    pub fn act_knowing_uav_velocity(
+        &mut self,
+        obs: &Observation,
+        uav_velocity_mps: [f32; 2],
+    ) -> Action {
         let c = &self.cfg;
         let [dx, dy, dz, dvx, dvy, _] = obs.values;
         // UGV velocity = UAV velocity - relative velocity.

@@ -241,14 +241,25 @@ impl SimConfig {
         check_range("start.behind_min_m", self.start.behind_min_m, -20.0, 20.0)?;
         check_range("start.behind_max_m", self.start.behind_max_m, self.start.behind_min_m, 20.0)?;
         check_range("start.lateral_max_m", self.start.lateral_max_m, 0.0, 20.0)?;
-        check_range("action_limits.max_horizontal_mps", self.action_limits.max_horizontal_mps, 0.05, 20.0)?;
-        check_range("action_limits.max_vertical_mps", self.action_limits.max_vertical_mps, 0.05, 10.0)?;
+        check_range(
+            "action_limits.max_horizontal_mps",
+            self.action_limits.max_horizontal_mps,
+            0.05,
+            20.0,
+        )?;
+        check_range(
+            "action_limits.max_vertical_mps",
+            self.action_limits.max_vertical_mps,
+            0.05,
+            10.0,
+        )?;
         Ok(())
     }
 
     /// Parses a JSON config; unknown fields and out-of-range values are errors.
     pub fn from_json(text: &str) -> Result<Self, ConfigError> {
-        let cfg: SimConfig = serde_json::from_str(text).map_err(|e| ConfigError::new("<json>", e.to_string()))?;
+        let cfg: SimConfig =
+            serde_json::from_str(text).map_err(|e| ConfigError::new("<json>", e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }

@@ -156,7 +156,10 @@ impl LandingEnv {
         Self::with_perception(cfg, Box::new(ExactPerception))
     }
 
-    pub fn with_perception(cfg: SimConfig, perception: Box<dyn Perception>) -> Result<Self, ConfigError> {
+    pub fn with_perception(
+        cfg: SimConfig,
+        perception: Box<dyn Perception>,
+    ) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let (fx, fy) = cfg.camera.footprint_half_extents_m(cfg.start.height_above_lp_m);
         let reach = cfg.start.behind_max_m.abs().max(cfg.start.behind_min_m.abs());
@@ -384,12 +387,19 @@ impl LandingEnv {
 
     /// The true state now, e.g. right after `reset` (no action, no reward yet).
     pub fn info(&self) -> StepInfo {
-        let mut info = self.build_info(Vector::ZERO, self.relative_state(), RewardTerms::default(), None);
+        let mut info =
+            self.build_info(Vector::ZERO, self.relative_state(), RewardTerms::default(), None);
         info.state_hash = self.hasher.hex();
         info
     }
 
-    fn build_info(&self, command: Vector, truth: RelativeState, terms: RewardTerms, outcome: Option<Outcome>) -> StepInfo {
+    fn build_info(
+        &self,
+        command: Vector,
+        truth: RelativeState,
+        terms: RewardTerms,
+        outcome: Option<Outcome>,
+    ) -> StepInfo {
         let uav = body_state(self.world.uav());
         let u: UgvPlanarState = *self.ugv.state();
         let (vx, vy) = u.velocity_mps();
@@ -400,7 +410,8 @@ impl LandingEnv {
             rotation_xyzw: [0.0, 0.0, fmath::sin(half_yaw), fmath::cos(half_yaw)],
             yaw_rad: u.yaw_rad,
         };
-        let landed_somewhere = matches!(outcome, Some(o) if o != Outcome::Lost && o != Outcome::Timeout);
+        let landed_somewhere =
+            matches!(outcome, Some(o) if o != Outcome::Lost && o != Outcome::Timeout);
         StepInfo {
             t_s: self.t_s,
             step_idx: self.step_idx,

@@ -52,7 +52,12 @@ pub struct EpisodeSummary {
 }
 
 /// Runs one episode to its end. `record` keeps the trajectory.
-pub fn run_episode(env: &mut LandingEnv, controller: &mut dyn Controller, seed: u64, record: bool) -> EpisodeSummary {
+pub fn run_episode(
+    env: &mut LandingEnv,
+    controller: &mut dyn Controller,
+    seed: u64,
+    record: bool,
+) -> EpisodeSummary {
     controller.reset();
     let mut obs = env.reset(seed);
     let mut ret = 0.0;
@@ -98,7 +103,8 @@ pub fn run_episode(env: &mut LandingEnv, controller: &mut dyn Controller, seed: 
             let safe_x = 0.5 * g.lp_length_m * g.safe_zone_fraction;
             let safe_y = 0.5 * g.lp_width_m * g.safe_zone_fraction;
             let p = r.info.landing_point_lp_m;
-            let safe = outcome.is_success() && p.is_some_and(|p| p[0].abs() <= safe_x && p[1].abs() <= safe_y);
+            let safe = outcome.is_success()
+                && p.is_some_and(|p| p[0].abs() <= safe_x && p[1].abs() <= safe_y);
             return EpisodeSummary {
                 seed,
                 outcome,
@@ -120,7 +126,11 @@ pub fn run_episode(env: &mut LandingEnv, controller: &mut dyn Controller, seed: 
 /// Flies `n_steps` control steps with `controller`, starting a new episode (seeds
 /// 0, 1, 2, ...) whenever one ends: the loop the step-rate benchmarks time, natively
 /// and in wasm. Returns the number of episodes started.
-pub fn fly_steps(env: &mut LandingEnv, controller: &mut dyn Controller, n_steps: u32) -> Result<u64, crate::env::EnvError> {
+pub fn fly_steps(
+    env: &mut LandingEnv,
+    controller: &mut dyn Controller,
+    n_steps: u32,
+) -> Result<u64, crate::env::EnvError> {
     let mut seed = 0u64;
     let mut obs = env.reset(seed);
     controller.reset();
@@ -238,7 +248,13 @@ fn example_trajectories(episodes: &[EpisodeSummary]) -> Vec<ExampleTrajectory> {
         .take(EXAMPLE_TRAJECTORIES)
         .map(|e| {
             let last = e.trajectory.len() - 1;
-            let points = e.trajectory.iter().enumerate().filter(|(i, _)| i % TRAJECTORY_SAMPLE_STEPS == 0 || *i == last).map(|(_, p)| *p).collect();
+            let points = e
+                .trajectory
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| i % TRAJECTORY_SAMPLE_STEPS == 0 || *i == last)
+                .map(|(_, p)| *p)
+                .collect();
             ExampleTrajectory { seed: e.seed, points }
         })
         .collect()
@@ -256,7 +272,12 @@ pub struct EvalReport {
 const TABLE_V_EPISODES: usize = 10;
 
 /// Runs the test protocol with `controller` on variations of `base`.
-pub fn evaluate(base: &SimConfig, controller: &mut dyn Controller, name: &str, s: &EvalSettings) -> Result<EvalReport, ConfigError> {
+pub fn evaluate(
+    base: &SimConfig,
+    controller: &mut dyn Controller,
+    name: &str,
+    s: &EvalSettings,
+) -> Result<EvalReport, ConfigError> {
     evaluate_with(base, controller, name, s, &mut |_| {})
 }
 
@@ -280,7 +301,9 @@ pub fn evaluate_with(
     on_trial: &mut dyn FnMut(TrialRecord<'_>),
 ) -> Result<EvalReport, ConfigError> {
     let conditions: Vec<(Option<f32>, TrajectorySpec)> = match &s.conditions {
-        TestConditions::Speeds(v) => v.iter().map(|&x| (Some(x), TrajectorySpec::Straight { speed_mps: x })).collect(),
+        TestConditions::Speeds(v) => {
+            v.iter().map(|&x| (Some(x), TrajectorySpec::Straight { speed_mps: x })).collect()
+        }
         TestConditions::Trajectory(t) => vec![(None, t.clone())],
     };
     let mut speeds = Vec::new();
@@ -301,12 +324,26 @@ pub fn evaluate_with(
         }
         speeds.push(summarise(speed, spec.describe(), &episodes));
     }
-    let mean_success_rate = if speeds.is_empty() { 0.0 } else { speeds.iter().map(|r| r.success_rate).sum::<f64>() / speeds.len() as f64 };
-    Ok(EvalReport { controller: name.to_string(), seed: s.seed, trials_per_condition: s.trials, speeds, mean_success_rate })
+    let mean_success_rate = if speeds.is_empty() {
+        0.0
+    } else {
+        speeds.iter().map(|r| r.success_rate).sum::<f64>() / speeds.len() as f64
+    };
+    Ok(EvalReport {
+        controller: name.to_string(),
+        seed: s.seed,
+        trials_per_condition: s.trials,
+        speeds,
+        mean_success_rate,
+    })
 }
 
 /// Aggregates episodes of one test condition.
-pub fn summarise(speed_mps: Option<f32>, condition: String, episodes: &[EpisodeSummary]) -> SpeedReport {
+pub fn summarise(
+    speed_mps: Option<f32>,
+    condition: String,
+    episodes: &[EpisodeSummary],
+) -> SpeedReport {
     let trials = episodes.len() as u32;
     let successes = episodes.iter().filter(|e| e.success).count() as u32;
     let times: Vec<f64> = episodes.iter().filter(|e| e.success).map(|e| e.time_s as f64).collect();
@@ -317,7 +354,8 @@ pub fn summarise(speed_mps: Option<f32>, condition: String, episodes: &[EpisodeS
     let points: Vec<[f32; 2]> = episodes.iter().filter_map(|e| e.landing_point_lp_m).collect();
     let xs: Vec<f64> = points.iter().map(|p| p[0].abs() as f64).collect();
     let ys: Vec<f64> = points.iter().map(|p| p[1].abs() as f64).collect();
-    let dists: Vec<f64> = points.iter().map(|p| ((p[0] * p[0] + p[1] * p[1]) as f64).sqrt()).collect();
+    let dists: Vec<f64> =
+        points.iter().map(|p| ((p[0] * p[0] + p[1] * p[1]) as f64).sqrt()).collect();
     let raw_x: Vec<f64> = points.iter().map(|p| p[0] as f64).collect();
     let raw_y: Vec<f64> = points.iter().map(|p| p[1] as f64).collect();
     let sigma = match (MeanStd::of(&raw_x), MeanStd::of(&raw_y)) {
@@ -343,7 +381,10 @@ pub fn summarise(speed_mps: Option<f32>, condition: String, episodes: &[EpisodeS
         mean_time_s: MeanStd::of(&times).map(|m| m.mean),
         mean_landing_distance_m: landing_points.mean_distance_m,
         safe_landings,
-        mean_return: MeanStd::of(&episodes.iter().map(|e| e.episode_return as f64).collect::<Vec<_>>()).map_or(0.0, |m| m.mean),
+        mean_return: MeanStd::of(
+            &episodes.iter().map(|e| e.episode_return as f64).collect::<Vec<_>>(),
+        )
+        .map_or(0.0, |m| m.mean),
         outcomes,
         landing_points,
         trajectory_errors: trajectory_errors(episodes),
@@ -352,13 +393,18 @@ pub fn summarise(speed_mps: Option<f32>, condition: String, episodes: &[EpisodeS
 }
 
 fn trajectory_errors(episodes: &[EpisodeSummary]) -> Option<TrajectoryErrorStats> {
-    let chosen: Vec<&EpisodeSummary> =
-        episodes.iter().filter(|e| e.success && !e.trajectory.is_empty()).take(TABLE_V_EPISODES).collect();
+    let chosen: Vec<&EpisodeSummary> = episodes
+        .iter()
+        .filter(|e| e.success && !e.trajectory.is_empty())
+        .take(TABLE_V_EPISODES)
+        .collect();
     if chosen.is_empty() {
         return None;
     }
     let pts: Vec<&TrajectoryPoint> = chosen.iter().flat_map(|e| e.trajectory.iter()).collect();
-    let col = |f: &dyn Fn(&TrajectoryPoint) -> f32| MeanStd::of(&pts.iter().map(|p| f(p) as f64).collect::<Vec<_>>()).unwrap_or_default();
+    let col = |f: &dyn Fn(&TrajectoryPoint) -> f32| {
+        MeanStd::of(&pts.iter().map(|p| f(p) as f64).collect::<Vec<_>>()).unwrap_or_default()
+    };
     Some(TrajectoryErrorStats {
         episodes: chosen.len() as u32,
         abs_dx_m: col(&|p| p.rel_m[0].abs()),

@@ -10,7 +10,10 @@ use crate::hash::StateHasher;
 /// Hex hash over two full baseline episodes from `seed`.
 pub fn golden_episode_hash(seed: u64) -> String {
     let mut h = StateHasher::default();
-    let configs = [SimConfig::scenario_b(), SimConfig { ending: Ending::Contact, ..SimConfig::test_speed(0.5) }];
+    let configs = [
+        SimConfig::scenario_b(),
+        SimConfig { ending: Ending::Contact, ..SimConfig::test_speed(0.5) },
+    ];
     for cfg in configs {
         let mut env = LandingEnv::new(cfg).expect("default configs are valid");
         let mut pd = PdLander::for_env(&env);

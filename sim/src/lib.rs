@@ -34,7 +34,9 @@ pub use rapier3d;
 
 pub use baseline::PdLander;
 pub use config::{ConfigError, Ending, SimConfig};
-pub use env::{Action, BodyState, EnvError, LandingEnv, Observation, Outcome, StepInfo, StepResult};
+pub use env::{
+    Action, BodyState, EnvError, LandingEnv, Observation, Outcome, StepInfo, StepResult,
+};
 pub use evaluate::Controller;
 pub use trajectory::TrajectorySpec;
 

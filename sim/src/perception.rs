@@ -43,6 +43,9 @@ pub struct ExactPerception;
 impl Perception for ExactPerception {
     fn observe(&mut self, t: &RelativeState, reward: &RewardConfig) -> Observation {
         let d_t = reward.warning_indicator(t.horizontal_distance_m());
-        Observation { values: [t.dx_m, t.dy_m, t.dz_m, t.dvx_mps, t.dvy_mps, d_t], lp_velocity_mps: t.lp_velocity_mps }
+        Observation {
+            values: [t.dx_m, t.dy_m, t.dz_m, t.dvx_mps, t.dvy_mps, d_t],
+            lp_velocity_mps: t.lp_velocity_mps,
+        }
     }
 }

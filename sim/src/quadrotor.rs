@@ -88,7 +88,9 @@ impl QuadrotorParams {
         check_range("uav.arm_length_m", self.arm_length_m, 0.02, 5.0)?;
         let hover_per_motor = self.mass_kg * GRAVITY_MPS2 / 4.0;
         // written so that NaN fails too
-        if self.max_thrust_per_motor_n.is_nan() || self.max_thrust_per_motor_n <= hover_per_motor * 1.1 {
+        if self.max_thrust_per_motor_n.is_nan()
+            || self.max_thrust_per_motor_n <= hover_per_motor * 1.1
+        {
             return Err(ConfigError::new(
                 "uav.max_thrust_per_motor_n",
                 format!("must exceed 1.1x the hover thrust per motor ({hover_per_motor:.2} N)"),
@@ -201,7 +203,12 @@ impl FlightController {
     }
 
     /// One controller tick of `dt_s`: tracks `velocity_setpoint_mps` and returns the wrench.
-    pub fn update(&mut self, s: &KinematicState, velocity_setpoint_mps: Vector, dt_s: f32) -> Wrench {
+    pub fn update(
+        &mut self,
+        s: &KinematicState,
+        velocity_setpoint_mps: Vector,
+        dt_s: f32,
+    ) -> Wrench {
         let p = &self.p;
         let g = GRAVITY_MPS2;
         // --- velocity loop (PID on velocity, D on measured acceleration) ---
@@ -218,7 +225,8 @@ impl FlightController {
         let kd = Vector::new(p.vel_d_xy, p.vel_d_xy, p.vel_d_z);
         self.vel_integral_mps2 += ki * err * dt_s;
         let lim = p.max_integral_mps2;
-        self.vel_integral_mps2 = self.vel_integral_mps2.clamp(Vector::splat(-lim), Vector::splat(lim));
+        self.vel_integral_mps2 =
+            self.vel_integral_mps2.clamp(Vector::splat(-lim), Vector::splat(lim));
         let accel_sp = kp * err + self.vel_integral_mps2 - kd * self.accel_filtered_mps2;
 
         // --- acceleration -> thrust direction, tilt-limited, vertical first ---
@@ -237,10 +245,12 @@ impl FlightController {
 
         // --- attitude loop (quaternion error, as PX4's AttitudeControl) ---
         let z_des = thrust_vec_n.normalize();
-        let x_c = Vector::new(fmath::cos(self.yaw_setpoint_rad), fmath::sin(self.yaw_setpoint_rad), 0.0);
+        let x_c =
+            Vector::new(fmath::cos(self.yaw_setpoint_rad), fmath::sin(self.yaw_setpoint_rad), 0.0);
         let y_des = z_des.cross(x_c).normalize();
         let x_des = y_des.cross(z_des);
-        let q_des = Rotation::from_mat3(&rapier3d::math::Mat3::from_cols(x_des, y_des, z_des)).normalize();
+        let q_des =
+            Rotation::from_mat3(&rapier3d::math::Mat3::from_cols(x_des, y_des, z_des)).normalize();
         let mut q_err = s.rotation.inverse() * q_des;
         if q_err.w < 0.0 {
             q_err = -q_err;
@@ -262,7 +272,8 @@ impl FlightController {
             let row = self.mixer[i];
             let f_cmd = (row[0] * cmd[0] + row[1] * cmd[1] + row[2] * cmd[2] + row[3] * cmd[3])
                 .clamp(0.0, p.max_thrust_per_motor_n);
-            let tau = if f_cmd > self.motor_thrust_n[i] { p.motor_tau_up_s } else { p.motor_tau_down_s };
+            let tau =
+                if f_cmd > self.motor_thrust_n[i] { p.motor_tau_up_s } else { p.motor_tau_down_s };
             self.motor_thrust_n[i] += (f_cmd - self.motor_thrust_n[i]) * (dt_s / (tau + dt_s));
         }
         self.wrench(s)
@@ -278,8 +289,15 @@ impl FlightController {
             torque_body += Vector::new(y * f, -x * f, spin * p.moment_constant_m * f);
         }
         let v = s.velocity_mps;
-        let drag = Vector::new(-p.drag_xy_ns_per_m * v.x, -p.drag_xy_ns_per_m * v.y, -p.drag_z_ns_per_m * v.z);
-        Wrench { force_n: s.rotation * Vector::new(0.0, 0.0, thrust) + drag, torque_nm: s.rotation * torque_body }
+        let drag = Vector::new(
+            -p.drag_xy_ns_per_m * v.x,
+            -p.drag_xy_ns_per_m * v.y,
+            -p.drag_z_ns_per_m * v.z,
+        );
+        Wrench {
+            force_n: s.rotation * Vector::new(0.0, 0.0, thrust) + drag,
+            torque_nm: s.rotation * torque_body,
+        }
     }
 }
 

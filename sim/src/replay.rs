@@ -40,7 +40,9 @@ pub fn replay(cfg: &SimConfig, seed: u64, actions: &[[f32; 3]]) -> Result<Replay
         if env.is_done() {
             return Err(ReplayError::AfterEnd { index, ended_at: index });
         }
-        let r = env.step(Action::new(a[0], a[1], a[2])).map_err(|e| ReplayError::Step { index, message: e.to_string() })?;
+        let r = env
+            .step(Action::new(a[0], a[1], a[2]))
+            .map_err(|e| ReplayError::Step { index, message: e.to_string() })?;
         steps.push(r);
     }
     let last = steps.last().map(|s| (s.info.state_hash.clone(), s.info.outcome));
@@ -49,10 +51,18 @@ pub fn replay(cfg: &SimConfig, seed: u64, actions: &[[f32; 3]]) -> Result<Replay
 }
 
 /// Replays and checks the recorded final hash.
-pub fn replay_verified(cfg: &SimConfig, seed: u64, actions: &[[f32; 3]], recorded_hash: &str) -> Result<Replay, ReplayError> {
+pub fn replay_verified(
+    cfg: &SimConfig,
+    seed: u64,
+    actions: &[[f32; 3]],
+    recorded_hash: &str,
+) -> Result<Replay, ReplayError> {
     let r = replay(cfg, seed, actions)?;
     if r.final_state_hash != recorded_hash {
-        return Err(ReplayError::HashMismatch { replayed: r.final_state_hash, recorded: recorded_hash.to_string() });
+        return Err(ReplayError::HashMismatch {
+            replayed: r.final_state_hash,
+            recorded: recorded_hash.to_string(),
+        });
     }
     Ok(r)
 }
@@ -82,11 +92,17 @@ mod tests {
         let r = replay_verified(&cfg, 12, &actions, &hash).unwrap();
         assert_eq!(r.steps.len(), actions.len());
         assert!(r.outcome.is_some());
-        assert!(matches!(replay_verified(&cfg, 13, &actions, &hash), Err(ReplayError::HashMismatch { .. } | ReplayError::AfterEnd { .. })));
+        assert!(matches!(
+            replay_verified(&cfg, 13, &actions, &hash),
+            Err(ReplayError::HashMismatch { .. } | ReplayError::AfterEnd { .. })
+        ));
         let mut longer = actions.clone();
         longer.push([0.0; 3]);
         assert!(matches!(replay(&cfg, 12, &longer), Err(ReplayError::AfterEnd { .. })));
         assert_eq!(replay(&cfg, 12, &[]).unwrap_err(), ReplayError::Empty);
-        assert!(matches!(replay(&cfg, 12, &[[f32::NAN, 0.0, 0.0]]), Err(ReplayError::Step { index: 0, .. })));
+        assert!(matches!(
+            replay(&cfg, 12, &[[f32::NAN, 0.0, 0.0]]),
+            Err(ReplayError::Step { index: 0, .. })
+        ));
     }
 }

@@ -159,7 +159,13 @@ impl RewardState {
 
     /// Reward of one step from the true horizontal distance `d_m` to the LP
     /// centre and the relative horizontal speed `dv_mps` (eq. 7-10).
-    pub fn step(&mut self, cfg: &RewardConfig, d_m: f32, dv_mps: f32, terminal: Terminal) -> RewardTerms {
+    pub fn step(
+        &mut self,
+        cfg: &RewardConfig,
+        d_m: f32,
+        dv_mps: f32,
+        terminal: Terminal,
+    ) -> RewardTerms {
         if d_m <= cfg.d_in_m {
             self.n_approach = (self.n_approach + 1).min(cfg.n_approach_max);
         } else {
@@ -183,7 +189,9 @@ impl RewardState {
             Terminal::Landed => {
                 cfg.landed_gain
                     * match cfg.land_form {
-                        LandRewardForm::Equation9 => cfg.land_scale * cfg.d_in_m - cfg.land_scale * d_m,
+                        LandRewardForm::Equation9 => {
+                            cfg.land_scale * cfg.d_in_m - cfg.land_scale * d_m
+                        }
                         LandRewardForm::Text => cfg.land_scale - d_m,
                     }
             }
@@ -289,7 +297,10 @@ mod tests {
         let failed = RewardState::default().step(&c, 0.1, 0.0, Terminal::Failed);
         assert!(close(failed.r_land, -200.0));
         let step = RewardState::default().step(&c, 0.1, 0.0, Terminal::No);
-        assert!(close(step.total, RewardState::default().step(&cfg(), 0.1, 0.0, Terminal::No).total));
+        assert!(close(
+            step.total,
+            RewardState::default().step(&cfg(), 0.1, 0.0, Terminal::No).total
+        ));
         assert!(RewardConfig { landed_gain: -1.0, ..cfg() }.validate().is_err());
     }
 
@@ -307,7 +318,8 @@ mod tests {
         let costed = RewardConfig { step_cost: 2.0, ..cfg() };
         let (mut a, mut b) = (RewardState::default(), RewardState::default());
         for _ in 0..10 {
-            let (ra, rb) = (a.step(&paper, 0.0, 0.0, Terminal::No), b.step(&costed, 0.0, 0.0, Terminal::No));
+            let (ra, rb) =
+                (a.step(&paper, 0.0, 0.0, Terminal::No), b.step(&costed, 0.0, 0.0, Terminal::No));
             assert!(close(rb.total, ra.total - 2.0));
             // the largest per-step shaping of eq. 7-8 (centred, matched speed, n capped)
             assert!(ra.total <= 5.0 * 0.25 + 0.5 * 5.0 * 0.3 + 1e-6);

@@ -54,7 +54,8 @@ impl SimRng {
 
 /// Mixes a base seed with indices into a new well-spread seed (splitmix64).
 pub fn derive_seed(base: u64, salt: u64, index: u64) -> u64 {
-    let mut z = base ^ salt.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    let mut z =
+        base ^ salt.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index.wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)

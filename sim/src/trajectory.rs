@@ -83,7 +83,10 @@ impl TryFrom<RawSegment> for Segment {
             return Err(format!("duration_s must be within (0, 36000] s, got {}", raw.duration_s));
         }
         if !raw.yaw_rate_rps.is_finite() || raw.yaw_rate_rps.abs() > 3.0 {
-            return Err(format!("yaw_rate_rps must be within [-3, 3] rad/s, got {}", raw.yaw_rate_rps));
+            return Err(format!(
+                "yaw_rate_rps must be within [-3, 3] rad/s, got {}",
+                raw.yaw_rate_rps
+            ));
         }
         let motion = match (raw.speed_mps, raw.accel_mps2) {
             (Some(v), None) => {
@@ -98,7 +101,9 @@ impl TryFrom<RawSegment> for Segment {
                 }
                 SegmentMotion::AccelMps2(a)
             }
-            (Some(_), Some(_)) => return Err("give either speed_mps or accel_mps2, not both".into()),
+            (Some(_), Some(_)) => {
+                return Err("give either speed_mps or accel_mps2, not both".into())
+            }
             (None, None) => return Err("missing field: one of speed_mps or accel_mps2".into()),
         };
         Ok(Segment { duration_s: raw.duration_s, motion, yaw_rate_rps: raw.yaw_rate_rps })
@@ -137,7 +142,8 @@ pub enum TrajectoryFileError {
 impl TrajectoryFile {
     /// Parses JSON (when the text starts with `{`) or TOML.
     pub fn parse(text: &str, path: &str) -> Result<Self, TrajectoryFileError> {
-        let parse_err = |message: String| TrajectoryFileError::Parse { path: path.to_string(), message };
+        let parse_err =
+            |message: String| TrajectoryFileError::Parse { path: path.to_string(), message };
         let file: TrajectoryFile = if text.trim_start().starts_with('{') {
             parse_json(text).map_err(parse_err)?
         } else {
@@ -154,7 +160,8 @@ impl TrajectoryFile {
 
     pub fn load(path: &std::path::Path) -> Result<Self, TrajectoryFileError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| TrajectoryFileError::Io { path: shown.clone(), source })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| TrajectoryFileError::Io { path: shown.clone(), source })?;
         Self::parse(&text, &shown)
     }
 }
@@ -173,7 +180,8 @@ fn parse_toml(text: &str) -> Result<TrajectoryFile, String> {
     let mut segments = Vec::with_capacity(raw.segments.len());
     for (i, spanned) in raw.segments.into_iter().enumerate() {
         let line = line_of(text, spanned.span().start);
-        let seg = Segment::try_from(spanned.into_inner()).map_err(|m| format!("segments[{i}] (line {line}): {m}"))?;
+        let seg = Segment::try_from(spanned.into_inner())
+            .map_err(|m| format!("segments[{i}] (line {line}): {m}"))?;
         segments.push(seg);
     }
     Ok(TrajectoryFile { segments, repeat: raw.repeat })
@@ -270,7 +278,9 @@ impl TrajectorySpec {
 
     pub(crate) fn validate(&self) -> Result<(), ConfigError> {
         match self {
-            TrajectorySpec::Straight { speed_mps } => check_range("trajectory.speed_mps", *speed_mps, 0.0, 5.0),
+            TrajectorySpec::Straight { speed_mps } => {
+                check_range("trajectory.speed_mps", *speed_mps, 0.0, 5.0)
+            }
             TrajectorySpec::ScenarioB(b) => {
                 check_range("trajectory.speed_min_mps", b.speed_min_mps, 0.0, 5.0)?;
                 check_range("trajectory.speed_max_mps", b.speed_max_mps, b.speed_min_mps, 5.0)?;
@@ -278,12 +288,20 @@ impl TrajectorySpec {
                 check_range("trajectory.redraw_accel_mps2", b.redraw_accel_mps2, 0.01, 20.0)?;
                 check_range("trajectory.jump_max_mps", b.jump_max_mps, 0.0, 5.0)?;
                 check_range("trajectory.jump_period_s", b.jump_period_s, 0.1, 3600.0)?;
-                check_range("trajectory.yaw_rate_amplitude_rps", b.yaw_rate_amplitude_rps, 0.0, 3.0)?;
+                check_range(
+                    "trajectory.yaw_rate_amplitude_rps",
+                    b.yaw_rate_amplitude_rps,
+                    0.0,
+                    3.0,
+                )?;
                 check_range("trajectory.yaw_rate_period_s", b.yaw_rate_period_s, 0.1, 3600.0)
             }
             TrajectorySpec::Segments(f) => {
                 if f.segments.is_empty() {
-                    return Err(ConfigError::new("trajectory.segments", "at least one segment is required"));
+                    return Err(ConfigError::new(
+                        "trajectory.segments",
+                        "at least one segment is required",
+                    ));
                 }
                 Ok(())
             }
@@ -294,7 +312,9 @@ impl TrajectorySpec {
     pub fn describe(&self) -> String {
         match self {
             TrajectorySpec::Straight { speed_mps } => format!("straight at {speed_mps} m/s"),
-            TrajectorySpec::ScenarioB(b) => format!("scenario B ({}-{} m/s, curved)", b.speed_min_mps, b.speed_max_mps),
+            TrajectorySpec::ScenarioB(b) => {
+                format!("scenario B ({}-{} m/s, curved)", b.speed_min_mps, b.speed_max_mps)
+            }
             TrajectorySpec::Segments(f) => format!("{} user segments", f.segments.len()),
         }
     }
@@ -377,9 +397,14 @@ impl UgvMotion {
             TrajectorySpec::Straight { .. } => 0.0,
             TrajectorySpec::ScenarioB(b) => {
                 b.yaw_rate_amplitude_rps
-                    * fmath::sin(2.0 * core::f32::consts::PI * t_s / b.yaw_rate_period_s + self.yaw_phase_rad)
+                    * fmath::sin(
+                        2.0 * core::f32::consts::PI * t_s / b.yaw_rate_period_s
+                            + self.yaw_phase_rad,
+                    )
             }
-            TrajectorySpec::Segments(f) => f.segments.get(self.segment_idx).map_or(0.0, |s| s.yaw_rate_rps),
+            TrajectorySpec::Segments(f) => {
+                f.segments.get(self.segment_idx).map_or(0.0, |s| s.yaw_rate_rps)
+            }
         }
     }
 
@@ -418,13 +443,17 @@ impl UgvMotion {
             }
             TrajectorySpec::Segments(f) => {
                 let n = f.segments.len();
-                while self.segment_idx < n && self.segment_t_s >= f.segments[self.segment_idx].duration_s {
+                while self.segment_idx < n
+                    && self.segment_t_s >= f.segments[self.segment_idx].duration_s
+                {
                     self.segment_t_s -= f.segments[self.segment_idx].duration_s;
                     self.segment_idx += 1;
                     if self.segment_idx == n && f.repeat {
                         self.segment_idx = 0;
                     }
-                    if let Some(SegmentMotion::SpeedMps(v)) = f.segments.get(self.segment_idx).map(|s| s.motion) {
+                    if let Some(SegmentMotion::SpeedMps(v)) =
+                        f.segments.get(self.segment_idx).map(|s| s.motion)
+                    {
                         self.state.speed_mps = v;
                     }
                 }
@@ -491,11 +520,17 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("duration_s") && err.contains("line 5"), "{err}");
-        let err = TrajectoryFile::parse("{\"segments\": [\n{\"duration_s\": 1.0, \"speed_mps\": 9.0}\n]}", "bad.json")
-            .unwrap_err()
-            .to_string();
+        let err = TrajectoryFile::parse(
+            "{\"segments\": [\n{\"duration_s\": 1.0, \"speed_mps\": 9.0}\n]}",
+            "bad.json",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("speed_mps") && err.contains("line 2"), "{err}");
-        let err = TrajectoryFile::parse("[[segments]]\nduration_s = 1.0\nspeed = 1.0\n", "bad.toml").unwrap_err().to_string();
+        let err =
+            TrajectoryFile::parse("[[segments]]\nduration_s = 1.0\nspeed = 1.0\n", "bad.toml")
+                .unwrap_err()
+                .to_string();
         assert!(err.contains("speed"), "{err}");
         let err = TrajectoryFile::parse("segments = []\n", "empty.toml").unwrap_err().to_string();
         assert!(err.contains("segments"), "{err}");

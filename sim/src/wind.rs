@@ -82,7 +82,11 @@ impl WindProcess {
         self.gust_start_s = after_s + calm;
         self.gust_duration_s = self.rng.uniform(self.cfg.min_gust_s, self.cfg.max_gust_s);
         let s = self.cfg.sigma_mps;
-        let mut a = [self.rng.normal(0.0, s), self.rng.normal(0.0, s), self.rng.normal(0.0, s * self.cfg.vertical_scale)];
+        let mut a = [
+            self.rng.normal(0.0, s),
+            self.rng.normal(0.0, s),
+            self.rng.normal(0.0, s * self.cfg.vertical_scale),
+        ];
         let norm = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
         if norm > self.cfg.max_speed_mps && norm > 0.0 {
             let k = self.cfg.max_speed_mps / norm;

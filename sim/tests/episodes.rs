@@ -3,7 +3,9 @@
 //! rejected with a named field.
 
 use landing_sim::evaluate::{evaluate, run_episode, EvalSettings, TestConditions};
-use landing_sim::{Action, Controller, Ending, EnvError, LandingEnv, Observation, Outcome, PdLander, SimConfig};
+use landing_sim::{
+    Action, Controller, Ending, EnvError, LandingEnv, Observation, Outcome, PdLander, SimConfig,
+};
 
 /// Flies a fixed velocity command.
 struct Constant(Action);
@@ -16,8 +18,13 @@ impl Controller for Constant {
 
 #[test]
 fn baseline_lands_at_every_test_speed() {
-    let settings = EvalSettings { conditions: TestConditions::Speeds(vec![0.0, 0.2, 0.5, 1.0]), trials: 10, seed: 3 };
-    let report = evaluate(&SimConfig::default(), &mut PdLander::default(), "pd", &settings).unwrap();
+    let settings = EvalSettings {
+        conditions: TestConditions::Speeds(vec![0.0, 0.2, 0.5, 1.0]),
+        trials: 10,
+        seed: 3,
+    };
+    let report =
+        evaluate(&SimConfig::default(), &mut PdLander::default(), "pd", &settings).unwrap();
     assert_eq!(report.speeds.len(), 4);
     for s in &report.speeds {
         assert!(s.success_rate >= 0.9, "{:?}: {:?}", s.speed_mps, s.outcomes);
@@ -31,7 +38,10 @@ fn baseline_lands_at_every_test_speed() {
             let (first, last) = (t.points[0], *t.points.last().unwrap());
             assert!(t.points.len() > 10 && last.t_s > first.t_s);
             // The UAV ends over the LP, which has moved with the UGV's speed.
-            assert!((last.uav_m[0] - last.ugv_m[0]).abs() < 0.25 && (last.uav_m[1] - last.ugv_m[1]).abs() < 0.25);
+            assert!(
+                (last.uav_m[0] - last.ugv_m[0]).abs() < 0.25
+                    && (last.uav_m[1] - last.ugv_m[1]).abs() < 0.25
+            );
             let moved = last.ugv_m[0] - first.ugv_m[0];
             assert!((moved - s.speed_mps.unwrap() * (last.t_s - first.t_s)).abs() < 0.2, "{moved}");
         }
@@ -42,13 +52,20 @@ fn baseline_lands_at_every_test_speed() {
 fn baseline_lands_in_scenario_b_with_contact_ending() {
     let cfg = SimConfig { ending: Ending::Contact, ..SimConfig::scenario_b() };
     let mut env = LandingEnv::new(cfg).unwrap();
-    let landed = (0..5).filter(|&s| run_episode(&mut env, &mut PdLander::default(), s, false).outcome == Outcome::Landed).count();
+    let landed = (0..5)
+        .filter(|&s| {
+            run_episode(&mut env, &mut PdLander::default(), s, false).outcome == Outcome::Landed
+        })
+        .count();
     assert!(landed >= 4, "{landed}/5");
 }
 
 #[test]
 fn descending_beside_the_ugv_is_off_center_or_missed() {
-    let cfg = SimConfig { wind: landing_sim::wind::WindConfig { enabled: false, ..Default::default() }, ..SimConfig::test_speed(0.0) };
+    let cfg = SimConfig {
+        wind: landing_sim::wind::WindConfig { enabled: false, ..Default::default() },
+        ..SimConfig::test_speed(0.0)
+    };
     let mut env = LandingEnv::new(cfg.clone()).unwrap();
     // from behind the UGV straight down: lands behind it
     let ep = run_episode(&mut env, &mut Constant(Action::new(-0.3, 0.0, -1.0)), 1, false);
@@ -64,7 +81,8 @@ fn flying_away_is_lost_and_hovering_times_out() {
     let mut env = LandingEnv::new(SimConfig::test_speed(0.0)).unwrap();
     let ep = run_episode(&mut env, &mut Constant(Action::new(-2.0, 0.0, 0.0)), 1, false);
     assert_eq!(ep.outcome, Outcome::Lost);
-    let mut env = LandingEnv::new(SimConfig { time_limit_s: 3.0, ..SimConfig::test_speed(0.0) }).unwrap();
+    let mut env =
+        LandingEnv::new(SimConfig { time_limit_s: 3.0, ..SimConfig::test_speed(0.0) }).unwrap();
     env.reset(1);
     let mut last = None;
     for _ in 0..1000 {
@@ -154,9 +172,14 @@ fn bad_input_names_the_field() {
     assert!(err.contains("wind.max_speed_mps"), "{err}");
     let cfg = SimConfig { control_hz: 30.0, ..SimConfig::default() }; // 200/30 is not whole
     assert!(LandingEnv::new(cfg).err().unwrap().to_string().contains("control_hz"));
-    let err = SimConfig::from_json(r#"{"reward": {"d_in_m": 0.2, "bogus": 1}}"#).unwrap_err().to_string();
+    let err =
+        SimConfig::from_json(r#"{"reward": {"d_in_m": 0.2, "bogus": 1}}"#).unwrap_err().to_string();
     assert!(err.contains("bogus"), "{err}");
-    let err = SimConfig::from_json(r#"{"start": {"behind_max_m": 9.0}}"#).unwrap().validate().map(|_| LandingEnv::new(SimConfig::from_json(r#"{"start": {"behind_max_m": 9.0}}"#).unwrap()).err());
+    let err =
+        SimConfig::from_json(r#"{"start": {"behind_max_m": 9.0}}"#).unwrap().validate().map(|_| {
+            LandingEnv::new(SimConfig::from_json(r#"{"start": {"behind_max_m": 9.0}}"#).unwrap())
+                .err()
+        });
     assert!(format!("{err:?}").contains("start"), "{err:?}");
     let mut env = LandingEnv::new(SimConfig::default()).unwrap();
     env.reset(1);

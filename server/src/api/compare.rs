@@ -44,8 +44,9 @@ pub struct Comparison {
 
 /// Two-sided 97.5 % quantiles of Student's t for 1..=30 degrees of freedom.
 const T_975: [f64; 30] = [
-    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110,
-    2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+    2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+    2.052, 2.048, 2.045, 2.042,
 ];
 
 /// Mean and 95 % CI half-width of a sample.
@@ -68,7 +69,11 @@ fn parse_groups(text: &str) -> ApiResult<Vec<Vec<i64>>> {
     for g in text.split(';').map(str::trim).filter(|g| !g.is_empty()) {
         let mut ids = Vec::new();
         for item in g.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-            ids.push(item.parse::<i64>().map_err(|_| ApiError::BadRequest(format!("groups: `{item}` is not a run id")))?);
+            ids.push(
+                item.parse::<i64>().map_err(|_| {
+                    ApiError::BadRequest(format!("groups: `{item}` is not a run id"))
+                })?,
+            );
         }
         if ids.is_empty() {
             return Err(ApiError::BadRequest("groups: empty group".into()));
@@ -76,20 +81,26 @@ fn parse_groups(text: &str) -> ApiResult<Vec<Vec<i64>>> {
         groups.push(ids);
     }
     if groups.is_empty() || groups.len() > 10 || groups.iter().map(Vec::len).sum::<usize>() > 100 {
-        return Err(ApiError::BadRequest("groups: give 1 to 10 groups and at most 100 runs".into()));
+        return Err(ApiError::BadRequest(
+            "groups: give 1 to 10 groups and at most 100 runs".into(),
+        ));
     }
     Ok(groups)
 }
 
 #[utoipa::path(get, path = "/api/compare", params(CompareQuery), tag = "runs",
     responses((status = 200, body = Comparison), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
-pub async fn compare(State(s): State<AppState>, ApiQuery(q): ApiQuery<CompareQuery>) -> ApiResult<Json<Comparison>> {
+pub async fn compare(
+    State(s): State<AppState>,
+    ApiQuery(q): ApiQuery<CompareQuery>,
+) -> ApiResult<Json<Comparison>> {
     let mut out = Vec::new();
     for ids in parse_groups(&q.groups)? {
         let mut per_run = Vec::new();
         let mut algos = Vec::new();
         for &id in &ids {
-            let run = s.db.get_run(id).await?.ok_or_else(|| ApiError::NotFound(format!("run {id}")))?;
+            let run =
+                s.db.get_run(id).await?.ok_or_else(|| ApiError::NotFound(format!("run {id}")))?;
             if !algos.contains(&run.algo) {
                 algos.push(run.algo.clone());
             }
@@ -98,17 +109,32 @@ pub async fn compare(State(s): State<AppState>, ApiQuery(q): ApiQuery<CompareQue
         let max_len = per_run.iter().map(|e| e.len()).max().unwrap_or(0);
         let mut episodes = Vec::with_capacity(max_len);
         for idx in 0..max_len as u32 {
-            let rows: Vec<_> = per_run.iter().filter_map(|eps| eps.iter().find(|e| e.episode_idx == idx)).collect();
+            let rows: Vec<_> = per_run
+                .iter()
+                .filter_map(|eps| eps.iter().find(|e| e.episode_idx == idx))
+                .collect();
             if rows.is_empty() {
                 continue;
             }
             let returns: Vec<f64> = rows.iter().map(|e| e.episode_return).collect();
-            let successes: Vec<f64> = rows.iter().map(|e| if e.success { 1.0 } else { 0.0 }).collect();
+            let successes: Vec<f64> =
+                rows.iter().map(|e| if e.success { 1.0 } else { 0.0 }).collect();
             let (return_mean, return_ci95) = mean_ci95(&returns);
             let (success_mean, success_ci95) = mean_ci95(&successes);
-            episodes.push(EpisodeStat { episode_idx: idx, n: rows.len() as u32, return_mean, return_ci95, success_mean, success_ci95 });
+            episodes.push(EpisodeStat {
+                episode_idx: idx,
+                n: rows.len() as u32,
+                return_mean,
+                return_ci95,
+                success_mean,
+                success_ci95,
+            });
         }
-        out.push(GroupStats { label: format!("{} ({} runs)", algos.join("+"), ids.len()), run_ids: ids, episodes });
+        out.push(GroupStats {
+            label: format!("{} ({} runs)", algos.join("+"), ids.len()),
+            run_ids: ids,
+            episodes,
+        });
     }
     Ok(Json(Comparison { groups: out }))
 }

@@ -44,52 +44,77 @@ pub async fn start_evaluation(
     }
     for (i, v) in speeds.iter().enumerate() {
         if !v.is_finite() || !(0.0..=5.0).contains(v) {
-            return Err(invalid(format!("speeds_mps[{i}]"), format!("must be within [0, 5] m/s, got {v}")));
+            return Err(invalid(
+                format!("speeds_mps[{i}]"),
+                format!("must be within [0, 5] m/s, got {v}"),
+            ));
         }
     }
     let trials = req.trials.unwrap_or(100);
     if !(1..=1000).contains(&trials) {
         return Err(invalid("trials", format!("must be within [1, 1000], got {trials}")));
     }
-    let (meta, bytes) = match req.checkpoint_id {
-        Some(cid) => match s.db.get_checkpoint(cid).await? {
-            Some((m, b)) if m.run_id == id && m.kind == "policy" => (m, b),
-            _ => return Err(invalid("checkpoint_id", format!("run {id} has no policy checkpoint {cid}"))),
-        },
-        None => s
-            .db
-            .latest_checkpoint(id, CheckpointKind::Policy)
-            .await?
-            .ok_or_else(|| ApiError::Conflict(format!("run {id} has no policy checkpoint yet")))?,
-    };
-    let cfg: TrainConfig = serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
+    let (meta, bytes) =
+        match req.checkpoint_id {
+            Some(cid) => match s.db.get_checkpoint(cid).await? {
+                Some((m, b)) if m.run_id == id && m.kind == "policy" => (m, b),
+                _ => {
+                    return Err(invalid(
+                        "checkpoint_id",
+                        format!("run {id} has no policy checkpoint {cid}"),
+                    ))
+                }
+            },
+            None => s.db.latest_checkpoint(id, CheckpointKind::Policy).await?.ok_or_else(|| {
+                ApiError::Conflict(format!("run {id} has no policy checkpoint yet"))
+            })?,
+        };
+    let cfg: TrainConfig =
+        serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
     let settings_json = serde_json::json!({
         "speeds_mps": speeds, "trials": trials, "seed": req.seed.unwrap_or(0), "checkpoint_id": meta.id,
         "checkpoint_episode": meta.episode_idx, "checkpoint_source": meta.source,
     });
-    let eval_id = s.db.insert_evaluation(Some(id), Some(meta.id), &settings_json.to_string()).await?;
+    let eval_id =
+        s.db.insert_evaluation(Some(id), Some(meta.id), &settings_json.to_string()).await?;
     s.jobs.submit_evaluation(EvaluationJob {
         evaluation_id: eval_id,
         run_id: id,
         checkpoint_id: meta.id,
         base: cfg.sim_config(),
         checkpoint: bytes,
-        settings: EvalSettings { conditions: TestConditions::Speeds(speeds), trials, seed: req.seed.unwrap_or(0) },
+        settings: EvalSettings {
+            conditions: TestConditions::Speeds(speeds),
+            trials,
+            seed: req.seed.unwrap_or(0),
+        },
         label: format!("{} (run {id}, episode {})", run.algo, meta.episode_idx),
     });
-    let row = s.db.get_evaluation(eval_id).await?.ok_or_else(|| ApiError::NotFound(format!("evaluation {eval_id}")))?;
+    let row =
+        s.db.get_evaluation(eval_id)
+            .await?
+            .ok_or_else(|| ApiError::NotFound(format!("evaluation {eval_id}")))?;
     Ok((StatusCode::ACCEPTED, Json(row)))
 }
 
 #[utoipa::path(get, path = "/api/evaluations/{id}", params(("id" = i64, Path)), tag = "evaluations",
     responses((status = 200, body = EvaluationRow), (status = 404, body = ErrorBody)))]
-pub async fn get_evaluation(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<EvaluationRow>> {
-    s.db.get_evaluation(id).await?.map(Json).ok_or_else(|| ApiError::NotFound(format!("evaluation {id}")))
+pub async fn get_evaluation(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<Json<EvaluationRow>> {
+    s.db.get_evaluation(id)
+        .await?
+        .map(Json)
+        .ok_or_else(|| ApiError::NotFound(format!("evaluation {id}")))
 }
 
 #[utoipa::path(get, path = "/api/runs/{id}/evaluations", params(("id" = i64, Path)), tag = "evaluations",
     responses((status = 200, body = Vec<EvaluationRow>), (status = 404, body = ErrorBody)))]
-pub async fn list_run_evaluations(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<Vec<EvaluationRow>>> {
+pub async fn list_run_evaluations(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<Json<Vec<EvaluationRow>>> {
     find_run(&s, id).await?;
     Ok(Json(s.db.list_evaluations(id).await?))
 }
@@ -98,7 +123,10 @@ pub async fn list_run_evaluations(State(s): State<AppState>, ApiPath(id): ApiPat
     responses((status = 200, body = Vec<RecordingSummary>), (status = 404, body = ErrorBody)))]
 /// Every trial of a completed evaluation as a replay link, in trial order
 /// (`episode_idx` = condition index * trials + trial).
-pub async fn list_evaluation_recordings(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<Vec<RecordingSummary>>> {
+pub async fn list_evaluation_recordings(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<Json<Vec<RecordingSummary>>> {
     s.db.get_evaluation(id).await?.ok_or_else(|| ApiError::NotFound(format!("evaluation {id}")))?;
     Ok(Json(s.db.list_evaluation_recordings(id).await?))
 }

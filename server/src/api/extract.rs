@@ -21,9 +21,13 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for ApiJson<T> {
             .and_then(|v| v.to_str().ok())
             .is_some_and(|v| v.starts_with("application/json"));
         if !is_json {
-            return Err(ApiError::BadRequest("expected a JSON body (Content-Type: application/json)".into()));
+            return Err(ApiError::BadRequest(
+                "expected a JSON body (Content-Type: application/json)".into(),
+            ));
         }
-        let bytes = Bytes::from_request(req, state).await.map_err(|e| ApiError::BadRequest(format!("cannot read the body: {e}")))?;
+        let bytes = Bytes::from_request(req, state)
+            .await
+            .map_err(|e| ApiError::BadRequest(format!("cannot read the body: {e}")))?;
         let mut de = serde_json::Deserializer::from_slice(&bytes);
         match serde_path_to_error::deserialize::<_, T>(&mut de) {
             Ok(v) => {
@@ -36,7 +40,10 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for ApiJson<T> {
                 if inner.is_syntax() || inner.is_eof() {
                     Err(ApiError::BadRequest(format!("invalid JSON: {inner}")))
                 } else {
-                    Err(invalid(if path == "." { "body".to_string() } else { path }, inner.to_string()))
+                    Err(invalid(
+                        if path == "." { "body".to_string() } else { path },
+                        inner.to_string(),
+                    ))
                 }
             }
         }

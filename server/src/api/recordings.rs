@@ -65,7 +65,12 @@ fn check_log(actions: &[[f32; 3]], hash: &str) -> ApiResult<()> {
 }
 
 /// Replays on a blocking thread (a long episode is ~10 ms of CPU).
-async fn replay_checked(config: SimConfig, seed: u64, actions: Vec<[f32; 3]>, hash: String) -> ApiResult<Replay> {
+async fn replay_checked(
+    config: SimConfig,
+    seed: u64,
+    actions: Vec<[f32; 3]>,
+    hash: String,
+) -> ApiResult<Replay> {
     tokio::task::spawn_blocking(move || replay_verified(&config, seed, &actions, &hash))
         .await
         .map_err(|e| ApiError::Internal(e.into()))?
@@ -74,7 +79,10 @@ async fn replay_checked(config: SimConfig, seed: u64, actions: Vec<[f32; 3]>, ha
 
 #[utoipa::path(post, path = "/api/recordings", request_body = NewRecordingRequest, tag = "recordings",
     responses((status = 201, body = RecordingCreated), (status = 422, body = ErrorBody)))]
-pub async fn create_recording(State(s): State<AppState>, ApiJson(req): ApiJson<NewRecordingRequest>) -> ApiResult<impl IntoResponse> {
+pub async fn create_recording(
+    State(s): State<AppState>,
+    ApiJson(req): ApiJson<NewRecordingRequest>,
+) -> ApiResult<impl IntoResponse> {
     if !matches!(req.kind.as_str(), "live" | "evaluation") {
         return Err(invalid("kind", "must be `live` or `evaluation`"));
     }
@@ -82,8 +90,10 @@ pub async fn create_recording(State(s): State<AppState>, ApiJson(req): ApiJson<N
     if let Some(run_id) = req.run_id {
         find_run(&s, run_id).await?;
     }
-    let config_json = serde_json::to_string(&req.config).map_err(|e| ApiError::Internal(e.into()))?;
-    let actions_json = serde_json::to_string(&req.actions).map_err(|e| ApiError::Internal(e.into()))?;
+    let config_json =
+        serde_json::to_string(&req.config).map_err(|e| ApiError::Internal(e.into()))?;
+    let actions_json =
+        serde_json::to_string(&req.actions).map_err(|e| ApiError::Internal(e.into()))?;
     let r = replay_checked(req.config, req.seed, req.actions, req.final_state_hash.clone()).await?;
     let id = new_id();
     let outcome = r.outcome.map(|o| o.as_str().to_string());
@@ -101,16 +111,25 @@ pub async fn create_recording(State(s): State<AppState>, ApiJson(req): ApiJson<N
         evaluation_id: None,
     })
     .await?;
-    Ok((StatusCode::CREATED, Json(RecordingCreated { url: format!("/replay/{id}"), id, outcome, steps: r.steps.len() })))
+    Ok((
+        StatusCode::CREATED,
+        Json(RecordingCreated { url: format!("/replay/{id}"), id, outcome, steps: r.steps.len() }),
+    ))
 }
 
 #[utoipa::path(get, path = "/api/recordings/{id}", params(("id" = String, Path)), tag = "recordings",
     responses((status = 200, body = RecordingRow), (status = 404, body = ErrorBody)))]
-pub async fn get_recording(State(s): State<AppState>, ApiPath(id): ApiPath<String>) -> ApiResult<Json<RecordingRow>> {
+pub async fn get_recording(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+) -> ApiResult<Json<RecordingRow>> {
     if id.len() > 64 {
         return Err(ApiError::NotFound("recording".into()));
     }
-    s.db.get_recording(&id).await?.map(Json).ok_or_else(|| ApiError::NotFound(format!("recording {id}")))
+    s.db.get_recording(&id)
+        .await?
+        .map(Json)
+        .ok_or_else(|| ApiError::NotFound(format!("recording {id}")))
 }
 
 /// An episode flown in the browser with a run's policy while a user gave advice.
@@ -141,7 +160,12 @@ pub struct AdviceAccepted {
 
 /// Builds the transitions of a verified replay; the policy's own actions are
 /// recomputed natively from the checkpoint, for eq. 14's |A_e|.
-fn transitions(r: &Replay, advised: &[bool], policy: &mut PolicyController, scale: &ActionScale) -> Vec<Transition> {
+fn transitions(
+    r: &Replay,
+    advised: &[bool],
+    policy: &mut PolicyController,
+    scale: &ActionScale,
+) -> Vec<Transition> {
     let mut out = Vec::with_capacity(r.steps.len());
     let mut obs = r.initial_observation;
     let mut prev = [0.0f32; 3];
@@ -167,25 +191,45 @@ fn transitions(r: &Replay, advised: &[bool], policy: &mut PolicyController, scal
 
 #[utoipa::path(post, path = "/api/runs/{id}/advice", params(("id" = i64, Path)), request_body = AdvisedEpisode, tag = "recordings",
     responses((status = 202, body = AdviceAccepted), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
-pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i64>, ApiJson(req): ApiJson<AdvisedEpisode>) -> ApiResult<impl IntoResponse> {
+pub async fn submit_advice(
+    State(s): State<AppState>,
+    ApiPath(run_id): ApiPath<i64>,
+    ApiJson(req): ApiJson<AdvisedEpisode>,
+) -> ApiResult<impl IntoResponse> {
     let run = find_run(&s, run_id).await?;
     if !run.accepts_web_advice {
         return Err(ApiError::Conflict(format!("run {run_id} does not accept web advice")));
     }
     if run.status.is_final() {
-        return Err(ApiError::Conflict(format!("run {run_id} is {}; advice can only go to a queued or running run", run.status.as_str())));
+        return Err(ApiError::Conflict(format!(
+            "run {run_id} is {}; advice can only go to a queued or running run",
+            run.status.as_str()
+        )));
     }
     check_log(&req.actions, &req.final_state_hash)?;
     if req.advised.len() != req.actions.len() {
         return Err(invalid("advised", "needs one flag per action"));
     }
-    let cfg: TrainConfig = serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
+    let cfg: TrainConfig =
+        serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
     let sim = req.config.clone().unwrap_or_else(|| cfg.sim_config());
     let checkpoint = match s.db.get_checkpoint(req.policy_checkpoint_id).await? {
         Some((m, bytes)) if m.run_id == run_id && m.kind == "policy" => bytes,
-        _ => return Err(invalid("policy_checkpoint_id", format!("run {run_id} has no policy checkpoint {}", req.policy_checkpoint_id))),
+        _ => {
+            return Err(invalid(
+                "policy_checkpoint_id",
+                format!("run {run_id} has no policy checkpoint {}", req.policy_checkpoint_id),
+            ))
+        }
     };
-    let replayed = match replay_checked(sim.clone(), req.seed, req.actions.clone(), req.final_state_hash.clone()).await {
+    let replayed = match replay_checked(
+        sim.clone(),
+        req.seed,
+        req.actions.clone(),
+        req.final_state_hash.clone(),
+    )
+    .await
+    {
         Ok(r) => r,
         Err(e) => {
             s.db.insert_advice(run_id, None, 0, false, Some(&e.to_string()), None).await?;
@@ -195,10 +239,12 @@ pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i
     let advised = req.advised.clone();
     let outcome = replayed.outcome.map(|o| o.as_str().to_string());
     let scale = ActionScale::new(&sim.action_limits, cfg.action_frame);
-    let ts = tokio::task::spawn_blocking(move || -> Result<Vec<Transition>, landing_learn::LearnError> {
-        let mut policy = PolicyController::from_checkpoint(&checkpoint)?;
-        Ok(transitions(&replayed, &advised, &mut policy, &scale))
-    })
+    let ts = tokio::task::spawn_blocking(
+        move || -> Result<Vec<Transition>, landing_learn::LearnError> {
+            let mut policy = PolicyController::from_checkpoint(&checkpoint)?;
+            Ok(transitions(&replayed, &advised, &mut policy, &scale))
+        },
+    )
     .await
     .map_err(|e| ApiError::Internal(e.into()))?
     .map_err(|e| ApiError::Internal(e.into()))?;
@@ -211,7 +257,8 @@ pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i
         seed: req.seed,
         sim_config_json: serde_json::to_string(&sim).map_err(|e| ApiError::Internal(e.into()))?,
         policy_checkpoint_id: Some(req.policy_checkpoint_id),
-        actions_json: serde_json::to_string(&req.actions).map_err(|e| ApiError::Internal(e.into()))?,
+        actions_json: serde_json::to_string(&req.actions)
+            .map_err(|e| ApiError::Internal(e.into()))?,
         final_state_hash: req.final_state_hash,
         outcome,
         episode_idx: None,
@@ -219,11 +266,23 @@ pub async fn submit_advice(State(s): State<AppState>, ApiPath(run_id): ApiPath<i
     })
     .await?;
     let transitions_json = serde_json::to_string(&ts).map_err(|e| ApiError::Internal(e.into()))?;
-    let advice_id = s.db.insert_advice(run_id, Some(&recording_id), advised_steps, true, None, Some(&transitions_json)).await?;
+    let advice_id =
+        s.db.insert_advice(
+            run_id,
+            Some(&recording_id),
+            advised_steps,
+            true,
+            None,
+            Some(&transitions_json),
+        )
+        .await?;
     let n = ts.len();
     s.jobs.push_advice(run_id, advice_id, ts);
     let (accepted_episodes, _) = s.db.advice_counts(run_id).await?;
-    Ok((StatusCode::ACCEPTED, Json(AdviceAccepted { recording_id, advised_steps, transitions: n, accepted_episodes })))
+    Ok((
+        StatusCode::ACCEPTED,
+        Json(AdviceAccepted { recording_id, advised_steps, transitions: n, accepted_episodes }),
+    ))
 }
 
 #[derive(Debug, Serialize, ToSchema)]
@@ -236,7 +295,10 @@ pub struct AdviceCounts {
 
 #[utoipa::path(get, path = "/api/runs/{id}/advice", params(("id" = i64, Path)), tag = "recordings",
     responses((status = 200, body = AdviceCounts), (status = 404, body = ErrorBody)))]
-pub async fn advice_counts(State(s): State<AppState>, ApiPath(run_id): ApiPath<i64>) -> ApiResult<Json<AdviceCounts>> {
+pub async fn advice_counts(
+    State(s): State<AppState>,
+    ApiPath(run_id): ApiPath<i64>,
+) -> ApiResult<Json<AdviceCounts>> {
     find_run(&s, run_id).await?;
     let (accepted_episodes, rejected_episodes) = s.db.advice_counts(run_id).await?;
     let pending_episodes = s.db.advice_pending(run_id).await?;

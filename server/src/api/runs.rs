@@ -7,7 +7,9 @@ use axum::http::{header, StatusCode};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::IntoResponse;
 use axum::Json;
-use landing_db::{CheckpointKind, CheckpointMeta, EpisodeRow, NewRun, RunFilter, RunRow, RunStatus};
+use landing_db::{
+    CheckpointKind, CheckpointMeta, EpisodeRow, NewRun, RunFilter, RunRow, RunStatus,
+};
 use landing_learn::TrainConfig;
 use serde::{Deserialize, Serialize};
 use tokio_stream::wrappers::BroadcastStream;
@@ -47,10 +49,14 @@ pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
     let mut config_value = if req.config.is_null() { serde_json::json!({}) } else { req.config };
     // Absent fields are the defaults; a partial `sim` object means "the scenario's simulator
     // with these changes".
-    TrainConfig::resolve_user_json(&mut config_value, None).map_err(|e| invalid(format!("config.{}", e.field), e.message))?;
+    TrainConfig::resolve_user_json(&mut config_value, None)
+        .map_err(|e| invalid(format!("config.{}", e.field), e.message))?;
     let cfg: TrainConfig = serde_path_to_error::deserialize(config_value).map_err(|e| {
         let path = e.path().to_string();
-        invalid(if path == "." { "config".into() } else { format!("config.{path}") }, e.into_inner().to_string())
+        invalid(
+            if path == "." { "config".into() } else { format!("config.{path}") },
+            e.into_inner().to_string(),
+        )
     })?;
     cfg.validate().map_err(|e| invalid(format!("config.{}", e.field), e.message))?;
     // Stored in full: the browser flies the run's own simulator, and later defaults leave it be.
@@ -65,11 +71,17 @@ pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
     }
     for (i, t) in req.tags.iter().enumerate() {
         if t.is_empty() || t.len() > MAX_TAG_LEN || t.chars().any(|c| c.is_control()) {
-            return Err(invalid(format!("tags[{i}]"), format!("must be 1 to {MAX_TAG_LEN} printable characters")));
+            return Err(invalid(
+                format!("tags[{i}]"),
+                format!("must be 1 to {MAX_TAG_LEN} printable characters"),
+            ));
         }
     }
     let algo = cfg.algo.as_str().to_string();
-    let scenario = serde_json::to_value(cfg.scenario).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
+    let scenario = serde_json::to_value(cfg.scenario)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default();
     let run = NewRun {
         name: req.name.unwrap_or_else(|| format!("{algo} scenario {scenario} seed {}", cfg.seed)),
         algo,
@@ -85,7 +97,10 @@ pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
 
 #[utoipa::path(post, path = "/api/runs", request_body = CreateRun, tag = "runs",
     responses((status = 201, body = RunRow), (status = 400, body = ErrorBody), (status = 422, body = ErrorBody), (status = 401, body = ErrorBody)))]
-pub async fn create_run(State(s): State<AppState>, ApiJson(req): ApiJson<CreateRun>) -> ApiResult<impl IntoResponse> {
+pub async fn create_run(
+    State(s): State<AppState>,
+    ApiJson(req): ApiJson<CreateRun>,
+) -> ApiResult<impl IntoResponse> {
     let (new_run, cfg) = validate_create(req)?;
     let run = s.db.insert_run(&new_run).await?;
     s.jobs.submit_training(run.id, cfg, None);
@@ -123,14 +138,21 @@ fn page_limit(limit: Option<u32>, default: u32, max: u32) -> ApiResult<u32> {
 
 #[utoipa::path(get, path = "/api/runs", params(ListRunsQuery), tag = "runs",
     responses((status = 200, body = RunPage), (status = 400, body = ErrorBody)))]
-pub async fn list_runs(State(s): State<AppState>, ApiQuery(q): ApiQuery<ListRunsQuery>) -> ApiResult<Json<RunPage>> {
+pub async fn list_runs(
+    State(s): State<AppState>,
+    ApiQuery(q): ApiQuery<ListRunsQuery>,
+) -> ApiResult<Json<RunPage>> {
     let status = match q.status.as_deref() {
         None => None,
-        Some(text) => Some(RunStatus::parse(text).ok_or_else(|| ApiError::BadRequest(format!("status: unknown status `{text}`")))?),
+        Some(text) => Some(
+            RunStatus::parse(text)
+                .ok_or_else(|| ApiError::BadRequest(format!("status: unknown status `{text}`")))?,
+        ),
     };
     let limit = page_limit(q.limit, 50, 500)?;
     let offset = q.offset.unwrap_or(0);
-    let filter = RunFilter { status, algo: q.algo, scenario: q.scenario, tag: q.tag, limit, offset };
+    let filter =
+        RunFilter { status, algo: q.algo, scenario: q.scenario, tag: q.tag, limit, offset };
     let (runs, total) = s.db.list_runs(&filter).await?;
     Ok(Json(RunPage { runs, total, limit, offset }))
 }
@@ -141,7 +163,10 @@ pub async fn find_run(s: &AppState, id: i64) -> ApiResult<RunRow> {
 
 #[utoipa::path(get, path = "/api/runs/{id}", params(("id" = i64, Path)), tag = "runs",
     responses((status = 200, body = RunRow), (status = 404, body = ErrorBody)))]
-pub async fn get_run(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<RunRow>> {
+pub async fn get_run(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<Json<RunRow>> {
     Ok(Json(find_run(&s, id).await?))
 }
 
@@ -156,7 +181,11 @@ pub struct EpisodesQuery {
 
 #[utoipa::path(get, path = "/api/runs/{id}/episodes", params(("id" = i64, Path), EpisodesQuery), tag = "runs",
     responses((status = 200, body = Vec<EpisodeRow>), (status = 404, body = ErrorBody)))]
-pub async fn list_episodes(State(s): State<AppState>, ApiPath(id): ApiPath<i64>, ApiQuery(q): ApiQuery<EpisodesQuery>) -> ApiResult<Json<Vec<EpisodeRow>>> {
+pub async fn list_episodes(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+    ApiQuery(q): ApiQuery<EpisodesQuery>,
+) -> ApiResult<Json<Vec<EpisodeRow>>> {
     find_run(&s, id).await?;
     let limit = page_limit(q.limit, 1000, 5000)?;
     Ok(Json(s.db.list_episodes(id, q.offset.unwrap_or(0), limit).await?))
@@ -164,7 +193,10 @@ pub async fn list_episodes(State(s): State<AppState>, ApiPath(id): ApiPath<i64>,
 
 #[utoipa::path(get, path = "/api/runs/{id}/checkpoints", params(("id" = i64, Path)), tag = "runs",
     responses((status = 200, body = Vec<CheckpointMeta>), (status = 404, body = ErrorBody)))]
-pub async fn list_checkpoints(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<Vec<CheckpointMeta>>> {
+pub async fn list_checkpoints(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<Json<Vec<CheckpointMeta>>> {
     find_run(&s, id).await?;
     Ok(Json(s.db.list_checkpoints(id, Some(CheckpointKind::Policy)).await?))
 }
@@ -172,16 +204,24 @@ pub async fn list_checkpoints(State(s): State<AppState>, ApiPath(id): ApiPath<i6
 /// The policy checkpoint's bytes (what the browser's live view loads).
 #[utoipa::path(get, path = "/api/checkpoints/{id}", params(("id" = i64, Path)), tag = "runs",
     responses((status = 200, content_type = "application/octet-stream", body = Vec<u8>), (status = 404, body = ErrorBody)))]
-pub async fn get_checkpoint(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<impl IntoResponse> {
+pub async fn get_checkpoint(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<impl IntoResponse> {
     match s.db.get_checkpoint(id).await? {
-        Some((meta, bytes)) if meta.kind == "policy" => Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes)),
+        Some((meta, bytes)) if meta.kind == "policy" => {
+            Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes))
+        }
         _ => Err(ApiError::NotFound(format!("policy checkpoint {id}"))),
     }
 }
 
 #[utoipa::path(post, path = "/api/runs/{id}/cancel", params(("id" = i64, Path)), tag = "runs",
     responses((status = 202, body = RunRow), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
-pub async fn cancel_run(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<impl IntoResponse> {
+pub async fn cancel_run(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<impl IntoResponse> {
     let run = find_run(&s, id).await?;
     if run.status.is_final() {
         return Err(ApiError::Conflict(format!("run {id} is already {}", run.status.as_str())));
@@ -197,7 +237,10 @@ pub async fn cancel_run(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) ->
 
 #[utoipa::path(delete, path = "/api/runs/{id}", params(("id" = i64, Path)), tag = "runs",
     responses((status = 204), (status = 404, body = ErrorBody)))]
-pub async fn delete_run(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<StatusCode> {
+pub async fn delete_run(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<StatusCode> {
     find_run(&s, id).await?;
     s.jobs.cancel(id);
     s.db.delete_run(id).await?;
@@ -207,10 +250,16 @@ pub async fn delete_run(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) ->
 /// Server-sent events: `snapshot` (the run now), then `episode`, `checkpoint` and `status` as they happen.
 #[utoipa::path(get, path = "/api/runs/{id}/events", params(("id" = i64, Path)), tag = "runs",
     responses((status = 200, content_type = "text/event-stream", body = String), (status = 404, body = ErrorBody)))]
-pub async fn run_events(State(s): State<AppState>, ApiPath(id): ApiPath<i64>) -> ApiResult<Sse<impl Stream<Item = Result<Event, Infallible>>>> {
+pub async fn run_events(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<Sse<impl Stream<Item = Result<Event, Infallible>>>> {
     let rx = s.jobs.subscribe(id); // before the snapshot, so nothing falls between
     let run = find_run(&s, id).await?;
-    let snapshot = Event::default().event("snapshot").json_data(&run).map_err(|e| ApiError::Internal(e.into()))?;
+    let snapshot = Event::default()
+        .event("snapshot")
+        .json_data(&run)
+        .map_err(|e| ApiError::Internal(e.into()))?;
     let live = BroadcastStream::new(rx).filter_map(|item| {
         let ev = item.ok()?;
         Event::default().event(ev.name()).json_data(&ev).ok()

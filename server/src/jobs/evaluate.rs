@@ -32,50 +32,69 @@ impl Jobs {
                 tracing::error!("evaluation {id}: {e}");
                 return;
             }
-            let result = tokio::task::spawn_blocking(move || -> anyhow::Result<(String, Vec<NewRecording>)> {
-                let mut policy = PolicyController::from_checkpoint(&job.checkpoint)?;
-                let trials = job.settings.trials;
-                // Every trial becomes a replay link; configs repeat per condition, so they are serialised once each.
-                let mut recordings = Vec::new();
-                let mut config_json: Vec<String> = Vec::new();
-                let mut failure = None;
-                let report = evaluate_with(&job.base, &mut policy, &job.label, &job.settings, &mut |t: TrialRecord<'_>| {
-                    if config_json.len() <= t.condition_idx {
-                        match serde_json::to_string(t.config) {
-                            Ok(j) => config_json.push(j),
-                            Err(e) => failure = Some(e),
-                        }
+            let result = tokio::task::spawn_blocking(
+                move || -> anyhow::Result<(String, Vec<NewRecording>)> {
+                    let mut policy = PolicyController::from_checkpoint(&job.checkpoint)?;
+                    let trials = job.settings.trials;
+                    // Every trial becomes a replay link; configs repeat per condition, so they are serialised once each.
+                    let mut recordings = Vec::new();
+                    let mut config_json: Vec<String> = Vec::new();
+                    let mut failure = None;
+                    let report = evaluate_with(
+                        &job.base,
+                        &mut policy,
+                        &job.label,
+                        &job.settings,
+                        &mut |t: TrialRecord<'_>| {
+                            if config_json.len() <= t.condition_idx {
+                                match serde_json::to_string(t.config) {
+                                    Ok(j) => config_json.push(j),
+                                    Err(e) => failure = Some(e),
+                                }
+                            }
+                            let actions_json = match serde_json::to_string(&t.episode.actions_mps) {
+                                Ok(j) => j,
+                                Err(e) => return failure = Some(e),
+                            };
+                            recordings.push(NewRecording {
+                                id: new_recording_id(),
+                                run_id: Some(job.run_id),
+                                kind: "evaluation".into(),
+                                seed: t.episode.seed,
+                                sim_config_json: config_json.last().cloned().unwrap_or_default(),
+                                policy_checkpoint_id: Some(job.checkpoint_id),
+                                actions_json,
+                                final_state_hash: t.episode.final_state_hash.clone(),
+                                outcome: Some(t.episode.outcome.as_str().to_string()),
+                                episode_idx: Some(t.condition_idx as u32 * trials + t.trial),
+                                evaluation_id: Some(job.evaluation_id),
+                            });
+                        },
+                    )?;
+                    if let Some(e) = failure {
+                        return Err(e.into());
                     }
-                    let actions_json = match serde_json::to_string(&t.episode.actions_mps) {
-                        Ok(j) => j,
-                        Err(e) => return failure = Some(e),
-                    };
-                    recordings.push(NewRecording {
-                        id: new_recording_id(),
-                        run_id: Some(job.run_id),
-                        kind: "evaluation".into(),
-                        seed: t.episode.seed,
-                        sim_config_json: config_json.last().cloned().unwrap_or_default(),
-                        policy_checkpoint_id: Some(job.checkpoint_id),
-                        actions_json,
-                        final_state_hash: t.episode.final_state_hash.clone(),
-                        outcome: Some(t.episode.outcome.as_str().to_string()),
-                        episode_idx: Some(t.condition_idx as u32 * trials + t.trial),
-                        evaluation_id: Some(job.evaluation_id),
-                    });
-                })?;
-                if let Some(e) = failure {
-                    return Err(e.into());
-                }
-                Ok((serde_json::to_string(&report)?, recordings))
-            })
+                    Ok((serde_json::to_string(&report)?, recordings))
+                },
+            )
             .await;
             let stored = match result {
-                Ok(Ok((report, recordings))) => db.complete_evaluation(id, &report, &recordings).await,
-                Ok(Err(e)) => db.set_evaluation_status(id, RunStatus::Failed, None, Some(&format!("{e:#}"))).await,
+                Ok(Ok((report, recordings))) => {
+                    db.complete_evaluation(id, &report, &recordings).await
+                }
+                Ok(Err(e)) => {
+                    db.set_evaluation_status(id, RunStatus::Failed, None, Some(&format!("{e:#}")))
+                        .await
+                }
                 Err(join) => {
                     tracing::error!("evaluation {id} panicked: {join}");
-                    db.set_evaluation_status(id, RunStatus::Failed, None, Some("evaluation stopped unexpectedly")).await
+                    db.set_evaluation_status(
+                        id,
+                        RunStatus::Failed,
+                        None,
+                        Some("evaluation stopped unexpectedly"),
+                    )
+                    .await
                 }
             };
             if let Err(e) = stored {

@@ -30,11 +30,24 @@ pub use evaluate::EvaluationJob;
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum RunEvent {
     /// A committed episode and its replay link id.
-    Episode { metrics: serde_json::Value, recording_id: Option<String> },
-    Status { status: RunStatus, error: Option<String> },
-    Checkpoint { checkpoint_id: i64, episode_idx: u32 },
+    Episode {
+        metrics: serde_json::Value,
+        recording_id: Option<String>,
+    },
+    Status {
+        status: RunStatus,
+        error: Option<String>,
+    },
+    Checkpoint {
+        checkpoint_id: i64,
+        episode_idx: u32,
+    },
     /// Validation kept a new best policy (stored as a checkpoint of source "validation").
-    BestPolicy { checkpoint_id: i64, episode_idx: u32, validation_success_rate: f64 },
+    BestPolicy {
+        checkpoint_id: i64,
+        episode_idx: u32,
+        validation_success_rate: f64,
+    },
 }
 
 impl RunEvent {
@@ -111,7 +124,12 @@ impl Jobs {
     }
 
     /// Queues an advised episode (stored as advice `advice_id`) for a run's next episode.
-    pub fn push_advice(&self, run_id: i64, advice_id: i64, transitions: Vec<landing_learn::Transition>) {
+    pub fn push_advice(
+        &self,
+        run_id: i64,
+        advice_id: i64,
+        transitions: Vec<landing_learn::Transition>,
+    ) {
         let mut advice = self.0.advice.lock().unwrap_or_else(|p| p.into_inner());
         advice.entry(run_id).or_default().push(QueuedAdvice { id: advice_id, transitions });
     }
@@ -146,15 +164,25 @@ impl Jobs {
         }
         for status in [RunStatus::Running, RunStatus::Queued] {
             for run in self.db().runs_with_status(status).await? {
-                let cfg = match serde_json::from_value::<landing_learn::TrainConfig>(run.config.clone()) {
+                let cfg = match serde_json::from_value::<landing_learn::TrainConfig>(
+                    run.config.clone(),
+                ) {
                     Ok(cfg) => cfg,
                     Err(e) => {
-                        self.set_status(run.id, RunStatus::Interrupted, Some(format!("stored config cannot be read: {e}"))).await;
+                        self.set_status(
+                            run.id,
+                            RunStatus::Interrupted,
+                            Some(format!("stored config cannot be read: {e}")),
+                        )
+                        .await;
                         continue;
                     }
                 };
                 let resume = if status == RunStatus::Running {
-                    self.db().latest_checkpoint(run.id, landing_db::CheckpointKind::TrainerState).await?.map(|(_, bytes)| bytes)
+                    self.db()
+                        .latest_checkpoint(run.id, landing_db::CheckpointKind::TrainerState)
+                        .await?
+                        .map(|(_, bytes)| bytes)
                 } else {
                     None
                 };

@@ -30,9 +30,15 @@ struct AdviceFeed {
 
 impl AdviceFeed {
     fn load(stored: Vec<StoredAdvice>, stored_episodes: u32) -> anyhow::Result<Self> {
-        let mut feed = AdviceFeed { again: BTreeMap::new(), unfed: Vec::new(), stored_episodes, seen: HashSet::new() };
+        let mut feed = AdviceFeed {
+            again: BTreeMap::new(),
+            unfed: Vec::new(),
+            stored_episodes,
+            seen: HashSet::new(),
+        };
         for a in stored {
-            let transitions = serde_json::from_str(&a.transitions_json).with_context(|| format!("stored advice {} cannot be read", a.id))?;
+            let transitions = serde_json::from_str(&a.transitions_json)
+                .with_context(|| format!("stored advice {} cannot be read", a.id))?;
             feed.seen.insert(a.id);
             let q = QueuedAdvice { id: a.id, transitions };
             match a.fed_before_episode {
@@ -49,7 +55,8 @@ impl AdviceFeed {
         if done >= self.stored_episodes {
             feed.append(&mut self.unfed);
             let seen = &mut self.seen;
-            let mut fresh: Vec<QueuedAdvice> = live().into_iter().filter(|a| seen.insert(a.id)).collect();
+            let mut fresh: Vec<QueuedAdvice> =
+                live().into_iter().filter(|a| seen.insert(a.id)).collect();
             fresh.sort_by_key(|a| a.id);
             feed.append(&mut fresh);
         }
@@ -82,20 +89,34 @@ impl Jobs {
                 let handle = tokio::runtime::Handle::current();
                 let j = jobs.clone();
                 let flag = cancel.clone();
-                tokio::task::spawn_blocking(move || j.train_blocking(&handle, run_id, cfg, resume, &flag)).await
+                tokio::task::spawn_blocking(move || {
+                    j.train_blocking(&handle, run_id, cfg, resume, &flag)
+                })
+                .await
             };
             match result {
-                Ok(Ok(Ended::Completed)) => jobs.set_status(run_id, RunStatus::Completed, None).await,
-                Ok(Ok(Ended::Cancelled)) => jobs.set_status(run_id, RunStatus::Cancelled, None).await,
+                Ok(Ok(Ended::Completed)) => {
+                    jobs.set_status(run_id, RunStatus::Completed, None).await
+                }
+                Ok(Ok(Ended::Cancelled)) => {
+                    jobs.set_status(run_id, RunStatus::Cancelled, None).await
+                }
                 Ok(Ok(Ended::Deleted)) => {}
-                Ok(Ok(Ended::Unresumable(why))) => jobs.set_status(run_id, RunStatus::Interrupted, Some(why)).await,
+                Ok(Ok(Ended::Unresumable(why))) => {
+                    jobs.set_status(run_id, RunStatus::Interrupted, Some(why)).await
+                }
                 Ok(Err(e)) => {
                     tracing::error!("run {run_id} failed: {e:#}");
                     jobs.set_status(run_id, RunStatus::Failed, Some(format!("{e:#}"))).await
                 }
                 Err(join) => {
                     tracing::error!("run {run_id}: training thread panicked: {join}");
-                    jobs.set_status(run_id, RunStatus::Failed, Some("training stopped unexpectedly (see the server log)".into())).await
+                    jobs.set_status(
+                        run_id,
+                        RunStatus::Failed,
+                        Some("training stopped unexpectedly (see the server log)".into()),
+                    )
+                    .await
                 }
             }
             jobs.unregister(run_id);
@@ -115,21 +136,29 @@ impl Jobs {
         let mut trainer = match resume {
             Some(bytes) => match Trainer::resume(cfg, advisor, &bytes) {
                 Ok(t) => t,
-                Err(e) => return Ok(Ended::Unresumable(format!("cannot resume from the last checkpoint: {e}"))),
+                Err(e) => {
+                    return Ok(Ended::Unresumable(format!(
+                        "cannot resume from the last checkpoint: {e}"
+                    )))
+                }
             },
             None => Trainer::new(cfg, advisor).context("cannot start training")?,
         };
         let Some(run) = rt.block_on(db.get_run(run_id))? else {
             return Ok(Ended::Deleted);
         };
-        let mut advice = AdviceFeed::load(rt.block_on(db.advice_to_feed(run_id, trainer.episodes_done() as u32))?, run.episodes_done)?;
+        let mut advice = AdviceFeed::load(
+            rt.block_on(db.advice_to_feed(run_id, trainer.episodes_done() as u32))?,
+            run.episodes_done,
+        )?;
         rt.block_on(db.set_run_status(run_id, RunStatus::Running, None))?;
         self.publish(run_id, RunEvent::Status { status: RunStatus::Running, error: None });
         let every = self.0.checkpoint_every as usize;
         let sim_config_json = serde_json::to_string(&trainer.config().sim_config())?;
         // Episodes of the best policy already stored. A later best has more episodes;
         // a resumed run recomputes the bests after its state deterministically.
-        let mut stored_best = rt.block_on(db.validation_policy(run_id))?.map(|c| c.episode_idx as usize);
+        let mut stored_best =
+            rt.block_on(db.validation_policy(run_id))?.map(|c| c.episode_idx as usize);
         while !trainer.is_finished() {
             if cancel.load(Ordering::SeqCst) {
                 return Ok(Ended::Cancelled);
@@ -138,7 +167,8 @@ impl Jobs {
             let feed = advice.next(done, || self.take_advice(run_id));
             if !feed.is_empty() {
                 let ids: Vec<i64> = feed.iter().map(|a| a.id).collect();
-                let transitions: Vec<landing_learn::Transition> = feed.into_iter().flat_map(|a| a.transitions).collect();
+                let transitions: Vec<landing_learn::Transition> =
+                    feed.into_iter().flat_map(|a| a.transitions).collect();
                 let coached = trainer.ingest_advised_transitions(&transitions);
                 rt.block_on(db.set_advice_fed(&ids, done))?;
                 tracing::info!("run {run_id}: ingested {} advised episodes, {} transitions ({coached} coached)", ids.len(), transitions.len());
@@ -160,8 +190,14 @@ impl Jobs {
                 episode_idx: Some(m.episode_idx as u32),
                 evaluation_id: None,
             };
-            let stored =
-                rt.block_on(db.insert_episode(run_id, m.episode_idx as u32, m.episode_return as f64, m.success, &text, Some(&recording)));
+            let stored = rt.block_on(db.insert_episode(
+                run_id,
+                m.episode_idx as u32,
+                m.episode_return as f64,
+                m.success,
+                &text,
+                Some(&recording),
+            ));
             let recording_id = match stored {
                 Ok(id) => id,
                 Err(e) => {
@@ -172,21 +208,33 @@ impl Jobs {
                 }
             };
             self.publish(run_id, RunEvent::Episode { metrics, recording_id });
-            if let Some(best) = trainer.best_policy().filter(|b| stored_best.is_none_or(|s| b.episodes > s)) {
+            if let Some(best) =
+                trainer.best_policy().filter(|b| stored_best.is_none_or(|s| b.episodes > s))
+            {
                 let figures = ValidationFigures {
                     episodes: best.episodes as u32,
                     success_rate: best.mean_success_rate,
                     landing_distance_m: best.mean_landing_distance_m,
                 };
-                let checkpoint_id = match rt.block_on(db.insert_validation_policy(run_id, figures, &best.checkpoint)) {
+                let checkpoint_id = match rt.block_on(db.insert_validation_policy(
+                    run_id,
+                    figures,
+                    &best.checkpoint,
+                )) {
                     Ok(id) => id,
-                    Err(_) if rt.block_on(db.get_run(run_id))?.is_none() => return Ok(Ended::Deleted),
+                    Err(_) if rt.block_on(db.get_run(run_id))?.is_none() => {
+                        return Ok(Ended::Deleted)
+                    }
                     Err(e) => return Err(e.into()),
                 };
                 stored_best = Some(best.episodes);
                 self.publish(
                     run_id,
-                    RunEvent::BestPolicy { checkpoint_id, episode_idx: figures.episodes, validation_success_rate: figures.success_rate },
+                    RunEvent::BestPolicy {
+                        checkpoint_id,
+                        episode_idx: figures.episodes,
+                        validation_success_rate: figures.success_rate,
+                    },
                 );
             }
             let done = trainer.episodes_done();
@@ -194,8 +242,18 @@ impl Jobs {
                 let episode_idx = done as u32;
                 let policy = trainer.policy_checkpoint();
                 let state = trainer.save_state();
-                let checkpoint_id = rt.block_on(db.insert_checkpoint(run_id, episode_idx, CheckpointKind::Policy, &policy))?;
-                rt.block_on(db.insert_checkpoint(run_id, episode_idx, CheckpointKind::TrainerState, &state))?;
+                let checkpoint_id = rt.block_on(db.insert_checkpoint(
+                    run_id,
+                    episode_idx,
+                    CheckpointKind::Policy,
+                    &policy,
+                ))?;
+                rt.block_on(db.insert_checkpoint(
+                    run_id,
+                    episode_idx,
+                    CheckpointKind::TrainerState,
+                    &state,
+                ))?;
                 self.publish(run_id, RunEvent::Checkpoint { checkpoint_id, episode_idx });
             }
         }
@@ -218,10 +276,14 @@ mod tests {
     }
 
     #[test]
-    fn stored_advice_comes_back_where_it_was_fed_and_new_advice_waits_for_the_recomputed_episodes() {
+    fn stored_advice_comes_back_where_it_was_fed_and_new_advice_waits_for_the_recomputed_episodes()
+    {
         // Resumed after 2 episodes with 5 stored: advice 3 was fed after 2 episodes, 4 after 4, 7 never.
-        let mut feed = AdviceFeed::load(vec![stored(3, Some(2)), stored(4, Some(4)), stored(7, None)], 5).unwrap();
-        let live_never = || -> Vec<QueuedAdvice> { panic!("the live queue is not drained while recomputing") };
+        let mut feed =
+            AdviceFeed::load(vec![stored(3, Some(2)), stored(4, Some(4)), stored(7, None)], 5)
+                .unwrap();
+        let live_never =
+            || -> Vec<QueuedAdvice> { panic!("the live queue is not drained while recomputing") };
         assert_eq!(ids(feed.next(2, live_never)), vec![3]);
         assert_eq!(ids(feed.next(3, live_never)), Vec::<i64>::new());
         assert_eq!(ids(feed.next(4, live_never)), vec![4]);

@@ -44,7 +44,12 @@ impl Server {
             .expect("spawn landing-lab serve");
         let mut line = String::new();
         BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
-        let port = line.trim().rsplit(':').next().and_then(|p| p.parse().ok()).unwrap_or_else(|| panic!("no port in {line:?}"));
+        let port = line
+            .trim()
+            .rsplit(':')
+            .next()
+            .and_then(|p| p.parse().ok())
+            .unwrap_or_else(|| panic!("no port in {line:?}"));
         Server { child, port }
     }
 
@@ -64,7 +69,12 @@ impl Server {
     }
 
     /// Polls `path` until `pred` holds (or panics after `timeout`).
-    pub fn wait_for(&self, path: &str, timeout: Duration, pred: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
+    pub fn wait_for(
+        &self,
+        path: &str,
+        timeout: Duration,
+        pred: impl Fn(&serde_json::Value) -> bool,
+    ) -> serde_json::Value {
         let start = Instant::now();
         loop {
             let v = self.json(path);
@@ -103,7 +113,13 @@ impl Response {
     }
 }
 
-pub fn request(port: u16, method: &str, path: &str, body: Option<&str>, headers: &[(&str, &str)]) -> Response {
+pub fn request(
+    port: u16,
+    method: &str,
+    path: &str,
+    body: Option<&str>,
+    headers: &[(&str, &str)],
+) -> Response {
     let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
     s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
     let mut req = format!("{method} {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n");
@@ -124,7 +140,11 @@ pub fn request(port: u16, method: &str, path: &str, body: Option<&str>, headers:
     let raw = String::from_utf8_lossy(&raw).to_string();
     let (head, body) = raw.split_once("\r\n\r\n").unwrap_or((&raw, ""));
     let status = head.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
-    let body = if head.to_ascii_lowercase().contains("transfer-encoding: chunked") { dechunk(body) } else { body.to_string() };
+    let body = if head.to_ascii_lowercase().contains("transfer-encoding: chunked") {
+        dechunk(body)
+    } else {
+        body.to_string()
+    };
     Response { status, headers: head.to_string(), body }
 }
 
@@ -143,10 +163,16 @@ fn dechunk(mut s: &str) -> String {
 
 /// Reads server-sent events from `path` until `stop` returns true for an event.
 /// Returns the (event, data) pairs seen.
-pub fn read_sse(port: u16, path: &str, timeout: Duration, stop: impl Fn(&str, &serde_json::Value) -> bool) -> Vec<(String, serde_json::Value)> {
+pub fn read_sse(
+    port: u16,
+    path: &str,
+    timeout: Duration,
+    stop: impl Fn(&str, &serde_json::Value) -> bool,
+) -> Vec<(String, serde_json::Value)> {
     let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
     s.set_read_timeout(Some(timeout)).unwrap();
-    write!(s, "GET {path} HTTP/1.1\r\nHost: localhost\r\nAccept: text/event-stream\r\n\r\n").unwrap();
+    write!(s, "GET {path} HTTP/1.1\r\nHost: localhost\r\nAccept: text/event-stream\r\n\r\n")
+        .unwrap();
     let reader = BufReader::new(s);
     let start = Instant::now();
     let mut events = Vec::new();
@@ -156,7 +182,8 @@ pub fn read_sse(port: u16, path: &str, timeout: Duration, stop: impl Fn(&str, &s
         if let Some(n) = line.strip_prefix("event: ") {
             name = n.trim().to_string();
         } else if let Some(d) = line.strip_prefix("data: ") {
-            let v: serde_json::Value = serde_json::from_str(d.trim()).unwrap_or(serde_json::Value::Null);
+            let v: serde_json::Value =
+                serde_json::from_str(d.trim()).unwrap_or(serde_json::Value::Null);
             let done = stop(&name, &v);
             events.push((name.clone(), v));
             if done {
