@@ -1,16 +1,45 @@
 #!/usr/bin/env bash
-# Runs every test: Rust unit and integration tests (simulator, CLI, server on
-# loopback), then the wasm build, the wasm32 golden-hash test under node, and
-# the browser tests in headless Chromium against the real server binary.
+# Runs every test: the formatting and lint gates, Rust unit and integration tests
+# (simulator, learner, storage, CLI, server on loopback), then the wasm build, the
+# wasm32 golden-hash test under node, and the browser tests in headless Chromium
+# against the real server binary.
+#
+#   bash scripts/test.sh           everything (what CI runs)
+#   bash scripts/test.sh --quick   the gates and the fast Rust tests only: the slow ones
+#                                  (kill -9 crash recovery, generated bad input, the wasm
+#                                  build, the browser) are skipped and say so
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 export PATH="$HOME/.cargo/bin:$PATH"
 
-bash scripts/setup.sh --test
+quick=0
+case "${1:-}" in
+  "") ;;
+  --quick) quick=1 ;;
+  *) echo "usage: bash scripts/test.sh [--quick]" >&2; exit 2 ;;
+esac
 
-echo "== cargo test (sim, server) =="
-cargo test --no-fail-fast
+if [ "$quick" = 1 ]; then
+  # Read by the slow Rust tests (server/tests/common: `skip_slow`).
+  export LANDING_LAB_QUICK=1
+else
+  bash scripts/setup.sh --test
+fi
+
+echo "== gates: cargo fmt --check, cargo clippy -D warnings =="
+rustup component list --installed 2>/dev/null | grep -q '^rustfmt' || rustup component add rustfmt clippy
+rustup component list --installed 2>/dev/null | grep -q '^clippy' || rustup component add clippy
+cargo fmt --all --check
+cargo clippy --workspace --all-targets --quiet -- -D warnings
+
+echo "== cargo test (sim, learn, db, server) =="
+cargo test --workspace --no-fail-fast
+
+if [ "$quick" = 1 ]; then
+  echo "quick: skipped the wasm build, the wasm golden-hash test and the browser tests"
+  exit 0
+fi
 
 echo "== wasm build =="
 bash scripts/build-wasm.sh

@@ -4,6 +4,7 @@
 //!
 //! Durability: `synchronous = FULL` and one transaction per acknowledged write,
 //! so a `kill -9` at any point loses nothing that a caller was told is stored.
+#![forbid(unsafe_code)]
 
 mod checkpoints;
 mod evaluations;

@@ -148,14 +148,12 @@ impl ObservationMode {
     }
 }
 
-/// The frame the actor's velocity command is expressed in. `World` is the type's default
-/// because a stored config or checkpoint without the field was made in it;
-/// [`TrainConfig::default`] trains in `Platform`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// The frame the actor's velocity command is expressed in ([`TrainConfig::default`] trains
+/// in `Platform`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ActionFrame {
     /// The world frame (III-2, the paper's): the command is the UAV's velocity.
-    #[default]
     World,
     /// Relative to the LP (ours): the command is the UAV's velocity minus the LP's, and the
     /// observation's `lp_velocity_mps` turns it back into a world command (on the aircraft:
@@ -343,8 +341,7 @@ pub struct Mctd3Config {
     /// success unchanged; `td3-acoach` with reflection stopped landing on 3 of 12 seeds
     /// (without: none), so like the Huber loss and the floor it is MCTD3's only
     /// (`docs/results/learning.md`, "Session 9"). Stored configs without the field were
-    /// made without reflection.
-    #[serde(default)]
+    /// made without reflection (`stored_config`'s version 1).
     pub mirror_probability: f64,
 }
 
@@ -442,9 +439,8 @@ pub struct TrainConfig {
     /// The frame of the actor's velocity command: `platform` by default (ours; `world` is the
     /// paper's, see [`ActionFrame`] for the measurements). A stored config without the field
     /// (runs, trainer states and `config.json` files from before it existed) trained in the
-    /// world frame and reads as `world`; a user's partial config gets the default instead
-    /// ([`TrainConfig::resolve_user_json`]).
-    #[serde(default)]
+    /// world frame and reads as `world` (`stored_config`'s version 1); a user's config
+    /// without it gets the default.
     pub action_frame: ActionFrame,
     /// Replaces the scenario's simulator config when set.
     pub sim: Option<SimConfig>,
@@ -496,26 +492,6 @@ impl Default for ValidationConfig {
     }
 }
 
-/// `overrides` laid over `base`: objects merge key by key (unless both carry a different
-/// `kind` tag), other values replace.
-fn merge_json(base: &mut serde_json::Value, overrides: serde_json::Value) {
-    match (base, overrides) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(o))
-            if o.get("kind").is_none_or(|k| b.get("kind") == Some(k)) =>
-        {
-            for (k, v) in o {
-                match b.get_mut(&k) {
-                    Some(slot) => merge_json(slot, v),
-                    None => {
-                        b.insert(k, v);
-                    }
-                }
-            }
-        }
-        (slot, v) => *slot = v,
-    }
-}
-
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
@@ -550,65 +526,6 @@ impl TrainConfig {
             self.sim = Some(self.scenario.sim_config());
         }
         self
-    }
-
-    /// Fields added after configs were first stored, as (JSON pointer of the enclosing
-    /// object, name): absent from a stored config, each means the behaviour from before it
-    /// (a field-level serde default, see the fields); absent from a user's config, the
-    /// current default.
-    const ADDED_FIELDS: [(&'static str, &'static str); 2] =
-        [("", "action_frame"), ("/mctd3", "mirror_probability")];
-
-    /// Prepares a user's partial JSON config (the CLI's `--config`, the API's `POST /api/runs`)
-    /// for deserialisation: each of [`Self::ADDED_FIELDS`] it leaves out takes the default
-    /// (where the enclosing object is absent, the container's default already gives it),
-    /// then a partial `sim` object is laid over the scenario's simulator (`resolve_sim_overrides`).
-    pub fn resolve_user_json(
-        value: &mut serde_json::Value,
-        scenario: Option<Scenario>,
-    ) -> Result<(), ConfigError> {
-        let defaults =
-            serde_json::to_value(TrainConfig::default()).expect("a TrainConfig serialises");
-        for (parent, name) in Self::ADDED_FIELDS {
-            if let Some(serde_json::Value::Object(obj)) = value.pointer_mut(parent) {
-                let default = defaults
-                    .pointer(&format!("{parent}/{name}"))
-                    .expect("the field is in the defaults");
-                obj.entry(name).or_insert_with(|| default.clone());
-            }
-        }
-        Self::resolve_sim_overrides(value, scenario)
-    }
-
-    /// Lays a partial `sim` object of a JSON config over the scenario's simulator config,
-    /// in place, before the config is deserialised: `{"scenario": "b", "sim": {"reward":
-    /// {"landed_gain": 4}}}` means scenario B with that one reward change. Without this,
-    /// serde would fill every field the object leaves out from `SimConfig::default()`, a
-    /// straight line at 0.2 m/s, and quietly drop scenario B's trajectory. Objects merge
-    /// field by field; a tagged object (the trajectory) whose `kind` differs replaces the
-    /// scenario's whole; anything else replaces the value. The scenario is `scenario`
-    /// here, else the config's own, else the default. A `sim` that is not an object is
-    /// left for deserialisation to accept (`null`) or reject.
-    fn resolve_sim_overrides(
-        value: &mut serde_json::Value,
-        scenario: Option<Scenario>,
-    ) -> Result<(), ConfigError> {
-        let Some(obj) = value.as_object_mut() else { return Ok(()) };
-        if !obj.get("sim").is_some_and(serde_json::Value::is_object) {
-            return Ok(());
-        }
-        let scenario = match (scenario, obj.get("scenario")) {
-            (Some(s), _) => s,
-            (None, Some(v)) => serde_json::from_value(v.clone())
-                .map_err(|e| ConfigError::new("scenario", e.to_string()))?,
-            (None, None) => Scenario::default(),
-        };
-        let mut base = serde_json::to_value(scenario.sim_config()).expect("a SimConfig serialises");
-        if let Some(overrides) = obj.remove("sim") {
-            merge_json(&mut base, overrides);
-        }
-        obj.insert("sim".into(), base);
-        Ok(())
     }
 
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -719,69 +636,6 @@ mod tests {
         sim.control_hz = 0.0;
         cfg.sim = Some(sim);
         assert_eq!(cfg.validate().unwrap_err().field, "sim.control_hz");
-    }
-
-    fn parse_resolved(mut v: serde_json::Value, scenario: Option<Scenario>) -> TrainConfig {
-        TrainConfig::resolve_user_json(&mut v, scenario).unwrap();
-        serde_json::from_value(v).unwrap()
-    }
-
-    #[test]
-    fn a_partial_sim_object_changes_only_what_it_names_on_the_scenario() {
-        use landing_sim::trajectory::TrajectorySpec;
-        let cfg =
-            parse_resolved(serde_json::json!({"sim": {"reward": {"landed_gain": 3.0}}}), None);
-        let mut want = Scenario::B.sim_config();
-        want.reward.landed_gain = 3.0;
-        assert_eq!(cfg.sim_config(), want);
-        assert_eq!(
-            Scenario::B.sim_config(),
-            SimConfig {
-                reward: landing_sim::reward::RewardConfig {
-                    landed_gain: TRAINING_LANDED_GAIN,
-                    ..Default::default()
-                },
-                ..SimConfig::scenario_b()
-            }
-        );
-        // the scenario named in the config, or the one given on top of it
-        let cfg = parse_resolved(
-            serde_json::json!({"scenario": "a", "sim": {"time_limit_s": 5.0}}),
-            None,
-        );
-        assert_eq!(cfg.sim_config(), SimConfig { time_limit_s: 5.0, ..Scenario::A.sim_config() });
-        let cfg = parse_resolved(
-            serde_json::json!({"scenario": "b", "sim": {"time_limit_s": 5.0}}),
-            Some(Scenario::A),
-        );
-        assert_eq!(cfg.sim_config(), SimConfig { time_limit_s: 5.0, ..Scenario::A.sim_config() });
-        // inside the trajectory: one field of scenario B's, or another kind altogether
-        let cfg = parse_resolved(
-            serde_json::json!({"sim": {"trajectory": {"speed_max_mps": 1.1}}}),
-            None,
-        );
-        let TrajectorySpec::ScenarioB(b) = cfg.sim_config().trajectory else {
-            panic!("not scenario B")
-        };
-        let TrajectorySpec::ScenarioB(b0) = SimConfig::scenario_b().trajectory else {
-            unreachable!()
-        };
-        assert_eq!(
-            (b.speed_max_mps, b.speed_min_mps, b.redraw_period_s),
-            (1.1, b0.speed_min_mps, b0.redraw_period_s)
-        );
-        let cfg = parse_resolved(
-            serde_json::json!({"sim": {"trajectory": {"kind": "straight", "speed_mps": 0.7}}}),
-            None,
-        );
-        assert_eq!(cfg.sim_config().trajectory, TrajectorySpec::Straight { speed_mps: 0.7 });
-        // no sim object: the scenario's config, untouched
-        assert_eq!(parse_resolved(serde_json::json!({"sim": null}), None).sim, None);
-        let mut bad = serde_json::json!({"scenario": "c", "sim": {}});
-        assert_eq!(
-            TrainConfig::resolve_sim_overrides(&mut bad, None).unwrap_err().field,
-            "scenario"
-        );
     }
 
     #[test]

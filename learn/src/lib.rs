@@ -42,11 +42,13 @@ pub mod adam;
 pub mod advisor;
 pub mod agent;
 pub mod config;
+pub mod driver;
 pub mod linear;
 pub mod nets;
 pub mod policy;
 pub mod replay;
 pub mod state;
+pub mod stored_config;
 pub mod trainer;
 
 pub use advisor::{
@@ -56,6 +58,7 @@ pub use config::{
     AcoachConfig, ActionFrame, Algo, ConfigError, DiscriminatorMode, Mctd3Config, ObservationMode,
     Scenario, Td3Config, TrainConfig, ValidationConfig,
 };
+pub use driver::{drive, DriveEnd, DriveOptions, RunSink};
 pub use policy::{PolicyController, PolicyHeader};
 pub use replay::Transition;
 pub use trainer::{BestPolicy, EpisodeMetrics, Trainer};

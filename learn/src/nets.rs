@@ -173,8 +173,12 @@ impl Critic {
 pub struct ActionScale {
     pub max_mps: [f32; 3],
     /// Absent in checkpoints made before the option existed: the world frame.
-    #[serde(default)]
+    #[serde(default = "world_frame")]
     pub frame: ActionFrame,
+}
+
+fn world_frame() -> ActionFrame {
+    ActionFrame::World
 }
 
 impl ActionScale {

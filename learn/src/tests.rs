@@ -337,16 +337,15 @@ fn the_platform_frame_adds_the_lp_velocity_and_clips_to_the_limits() {
     assert!((a_moving.vy_mps - a_still.vy_mps + 0.3).abs() < 1e-6, "{a_moving:?} {a_still:?}");
     let old: ActionScale = serde_json::from_str(r#"{"max_mps":[2.0,2.0,1.0]}"#).unwrap();
     assert_eq!(old.frame, ActionFrame::World);
-    // The default is the platform frame; a stored config without the field trained in the
-    // world frame; a user's partial config gets the default.
+    // The default is the platform frame; a stored config of version 1 (no field) trained in
+    // the world frame; a user's config without the field gets the default.
     assert_eq!(TrainConfig::default().action_frame, ActionFrame::Platform);
-    assert_eq!(serde_json::from_str::<TrainConfig>("{}").unwrap().action_frame, ActionFrame::World);
+    let v1 = serde_json::json!({});
+    assert_eq!(TrainConfig::from_stored(v1).unwrap().action_frame, ActionFrame::World);
     for (json, want) in
         [("{}", ActionFrame::Platform), (r#"{"action_frame":"world"}"#, ActionFrame::World)]
     {
-        let mut v: serde_json::Value = serde_json::from_str(json).unwrap();
-        TrainConfig::resolve_user_json(&mut v, None).unwrap();
-        assert_eq!(serde_json::from_value::<TrainConfig>(v).unwrap().action_frame, want, "{json}");
+        assert_eq!(serde_json::from_str::<TrainConfig>(json).unwrap().action_frame, want, "{json}");
     }
     assert!(serde_json::from_str::<TrainConfig>(r#"{"action_frame":"body"}"#).is_err());
 }
@@ -373,17 +372,16 @@ fn mirrored_batches_change_the_updates_and_stay_reproducible() {
     let mut cfg = TrainConfig::default();
     cfg.mctd3.mirror_probability = 1.5;
     assert_eq!(cfg.validate().unwrap_err().field, "mctd3.mirror_probability");
-    // A stored mctd3 object without the field trained without reflection; a user's partial
+    // A stored mctd3 object of version 1 (no field) trained without reflection; a user's
     // config gets the default, inside an mctd3 object of its own too.
     assert_eq!(TrainConfig::default().mctd3.mirror_probability, 0.5);
     let stored = r#"{"mctd3":{"bv_copies":3}}"#;
-    assert_eq!(serde_json::from_str::<TrainConfig>(stored).unwrap().mctd3.mirror_probability, 0.0);
+    let v1 = TrainConfig::from_stored(serde_json::from_str(stored).unwrap()).unwrap();
+    assert_eq!(v1.mctd3.mirror_probability, 0.0);
     for (json, want) in
         [("{}", 0.5), (stored, 0.5), (r#"{"mctd3":{"mirror_probability":0.0}}"#, 0.0)]
     {
-        let mut v: serde_json::Value = serde_json::from_str(json).unwrap();
-        TrainConfig::resolve_user_json(&mut v, None).unwrap();
-        let cfg = serde_json::from_value::<TrainConfig>(v).unwrap();
+        let cfg = serde_json::from_str::<TrainConfig>(json).unwrap();
         assert_eq!(
             (cfg.mctd3.mirror_probability, cfg.mctd3.bv_copies == 3),
             (want, json == stored),

@@ -69,6 +69,8 @@ pub struct EpisodeMetrics {
 #[derive(Serialize, Deserialize)]
 struct Meta {
     version: u32,
+    /// Stored with its own version (`stored_config`), so an old state resumes as trained.
+    #[serde(with = "crate::stored_config")]
     config: TrainConfig,
     episodes_done: usize,
     total_steps: u64,

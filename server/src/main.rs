@@ -1,6 +1,6 @@
 //! `landing-lab`: a thin shell over the libraries. Parsing produces the
 //! argument structs of [`cli`]; each subcommand module validates them and calls
-//! into `landing-sim` (and later the learning and storage crates).
+//! into `landing-sim`, `landing-learn` and `landing-db`.
 
 mod api;
 mod app;
@@ -14,6 +14,7 @@ mod ids;
 mod jobs;
 mod serve;
 mod train_cmd;
+mod user_config;
 
 use clap::Parser;
 

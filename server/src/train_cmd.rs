@@ -1,12 +1,15 @@
 //! `landing-lab train`: one training run on the simulator, written to a directory
 //! (config.json, metrics.jsonl, policy.llp, policy_best.llp; state.bin on request).
 
+use std::collections::VecDeque;
 use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context};
 use landing_learn::{
-    default_advisor, ActionFrame, Algo, ObservationMode, Scenario, TrainConfig, Trainer,
+    default_advisor, drive, ActionFrame, Algo, BestPolicy, DriveOptions, EpisodeMetrics,
+    ObservationMode, RunSink, Scenario, TrainConfig, Trainer,
 };
 
 use crate::cli::{ActionFrameArg, AlgoArg, ObservationArg, ScenarioArg, TrainArgs};
@@ -31,9 +34,8 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("cannot read {}", p.display()))?;
             let what = || format!("training config {}", p.display());
-            let mut value: serde_json::Value = serde_json::from_str(&text).with_context(what)?;
-            TrainConfig::resolve_user_json(&mut value, scenario).with_context(what)?;
-            serde_json::from_value(value).with_context(what)?
+            let value: serde_json::Value = serde_json::from_str(&text).with_context(what)?;
+            crate::user_config::parse(value, scenario).with_context(what)?
         }
     };
     if let Some(algo) = args.algo {
@@ -69,58 +71,112 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     Ok(cfg.with_resolved_sim())
 }
 
-fn progress(done: usize, total: usize, success_window: f64, started: &Instant) {
-    let width = 30;
-    let filled = done * width / total.max(1);
-    let bar: String = "#".repeat(filled) + &"-".repeat(width - filled);
-    eprint!(
-        "\r[{bar}] {done}/{total} episodes | success (last 20) {:>5.1}% | {:.0} s",
-        100.0 * success_window,
-        started.elapsed().as_secs_f64()
-    );
-    let _ = std::io::stderr().flush();
+/// The CLI's [`RunSink`]: metrics to `metrics.jsonl` as they come, the best policy to
+/// `policy_best.llp` whenever validation keeps a new one, the last policy (and on request the
+/// trainer state) after the last episode, and a progress line on stderr.
+struct FileSink {
+    out: PathBuf,
+    metrics: std::io::BufWriter<std::fs::File>,
+    save_state: bool,
+    quiet: bool,
+    episodes: usize,
+    started: Instant,
+    /// Successes of the last 20 episodes.
+    recent: VecDeque<bool>,
+    /// The episode count at which the success over 20 episodes first reached 80 %.
+    first_80: Option<usize>,
+}
+
+impl FileSink {
+    fn create(
+        out: &Path,
+        cfg: &TrainConfig,
+        save_state: bool,
+        quiet: bool,
+    ) -> anyhow::Result<Self> {
+        if out.exists() && !out.is_dir() {
+            bail!("--out {} exists and is not a directory", out.display());
+        }
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+        std::fs::write(out.join(CONFIG_FILE), serde_json::to_string_pretty(&cfg.to_stored())?)?;
+        let path = out.join(METRICS_FILE);
+        let file = std::fs::File::create(&path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(FileSink {
+            out: out.to_path_buf(),
+            metrics: std::io::BufWriter::new(file),
+            save_state,
+            quiet,
+            episodes: cfg.episodes,
+            started: Instant::now(),
+            recent: VecDeque::new(),
+            first_80: None,
+        })
+    }
+
+    fn success_rate(&self) -> f64 {
+        self.recent.iter().filter(|s| **s).count() as f64 / self.recent.len().max(1) as f64
+    }
+
+    fn progress(&self, done: usize) {
+        let width = 30;
+        let filled = done * width / self.episodes.max(1);
+        let bar: String = "#".repeat(filled) + &"-".repeat(width - filled);
+        eprint!(
+            "\r[{bar}] {done}/{} episodes | success (last 20) {:>5.1}% | {:.0} s",
+            self.episodes,
+            100.0 * self.success_rate(),
+            self.started.elapsed().as_secs_f64()
+        );
+        let _ = std::io::stderr().flush();
+    }
+}
+
+impl RunSink for FileSink {
+    type Error = anyhow::Error;
+
+    fn episode(&mut self, m: &EpisodeMetrics) -> anyhow::Result<()> {
+        serde_json::to_writer(&mut self.metrics, m)?;
+        self.metrics.write_all(b"\n")?;
+        self.recent.push_back(m.success);
+        if self.recent.len() > 20 {
+            self.recent.pop_front();
+        }
+        if self.first_80.is_none() && self.recent.len() == 20 && self.success_rate() >= 0.8 {
+            self.first_80 = Some(m.episode_idx + 1);
+        }
+        if !self.quiet {
+            self.progress(m.episode_idx + 1);
+        }
+        Ok(())
+    }
+
+    fn best_policy(&mut self, best: &BestPolicy) -> anyhow::Result<()> {
+        std::fs::write(self.out.join(BEST_POLICY_FILE), &best.checkpoint)?;
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, trainer: &Trainer) -> anyhow::Result<()> {
+        self.metrics.flush()?;
+        std::fs::write(self.out.join(POLICY_FILE), trainer.policy_checkpoint())?;
+        if self.save_state {
+            std::fs::write(self.out.join(STATE_FILE), trainer.save_state())?;
+        }
+        Ok(())
+    }
 }
 
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let cfg = build_config(&args)?;
-    if args.out.exists() && !args.out.is_dir() {
-        bail!("--out {} exists and is not a directory", args.out.display());
-    }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
-    std::fs::write(args.out.join(CONFIG_FILE), serde_json::to_string_pretty(&cfg)?)?;
-    let metrics_path = args.out.join(METRICS_FILE);
-    let mut metrics = std::io::BufWriter::new(
-        std::fs::File::create(&metrics_path)
-            .with_context(|| format!("cannot create {}", metrics_path.display()))?,
-    );
+    let mut sink = FileSink::create(&args.out, &cfg, args.save_state, args.quiet)?;
     let mut trainer = Trainer::new(cfg.clone(), default_advisor(&cfg))?;
-    let started = Instant::now();
-    let mut recent = std::collections::VecDeque::new();
-    let mut first_80: Option<usize> = None;
-    while !trainer.is_finished() {
-        let m = trainer.run_episode();
-        serde_json::to_writer(&mut metrics, &m)?;
-        metrics.write_all(b"\n")?;
-        recent.push_back(m.success);
-        if recent.len() > 20 {
-            recent.pop_front();
-        }
-        let rate = recent.iter().filter(|s| **s).count() as f64 / recent.len() as f64;
-        if first_80.is_none() && recent.len() == 20 && rate >= 0.8 {
-            first_80 = Some(m.episode_idx + 1);
-        }
-        if !args.quiet {
-            progress(trainer.episodes_done(), cfg.episodes, rate, &started);
-        }
-    }
+    // Files are written after the last episode only (`checkpoint_every: None`); the best
+    // policy whenever validation keeps one.
+    drive(&mut trainer, &mut sink, DriveOptions::default())?;
     if !args.quiet {
         eprintln!();
     }
-    metrics.flush()?;
-    std::fs::write(args.out.join(POLICY_FILE), trainer.policy_checkpoint())?;
     if let Some(best) = trainer.best_policy() {
-        std::fs::write(args.out.join(BEST_POLICY_FILE), &best.checkpoint)?;
         println!(
             "best policy by validation: after {} episodes, {:.1} % mean validation success{} -> {}",
             best.episodes,
@@ -131,9 +187,6 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             args.out.join(BEST_POLICY_FILE).display()
         );
     }
-    if args.save_state {
-        std::fs::write(args.out.join(STATE_FILE), trainer.save_state())?;
-    }
     println!(
         "trained {} on scenario {:?}, seed {}: {} episodes, {} updates in {:.1} s; 80% success over 20 episodes first reached at episode {}",
         cfg.algo.as_str(),
@@ -141,8 +194,8 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         cfg.seed,
         cfg.episodes,
         trainer.updates_done(),
-        started.elapsed().as_secs_f64(),
-        first_80.map_or("never".to_string(), |e| e.to_string())
+        sink.started.elapsed().as_secs_f64(),
+        sink.first_80.map_or("never".to_string(), |e| e.to_string())
     );
     println!("wrote {}", args.out.display());
     Ok(())
@@ -193,8 +246,9 @@ mod tests {
         super::run(a).unwrap();
         let metrics = std::fs::read_to_string(out.join(super::METRICS_FILE)).unwrap();
         assert_eq!(metrics.lines().count(), 3);
-        let written: landing_learn::TrainConfig =
-            serde_json::from_str(&std::fs::read_to_string(out.join(super::CONFIG_FILE)).unwrap())
+        let written = std::fs::read_to_string(out.join(super::CONFIG_FILE)).unwrap();
+        let written =
+            landing_learn::TrainConfig::from_stored(serde_json::from_str(&written).unwrap())
                 .unwrap();
         assert_eq!((written.seed, written.episodes, written.td3.actor_hidden), (4, 3, [16, 8]));
         // the partial `sim` object changed the time limit of scenario B, not the scenario

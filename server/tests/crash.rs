@@ -16,6 +16,9 @@ const EPISODES: u64 = 30;
 
 #[test]
 fn kill_nine_mid_training_loses_nothing() {
+    if common::skip_slow("kill_nine_mid_training_loses_nothing") {
+        return;
+    }
     let dir = temp_dir("crash");
     let db = dir.join("runs.db");
     let config =

@@ -128,6 +128,9 @@ fn query(rng: &mut StdRng) -> String {
 
 #[test]
 fn random_input_never_gets_a_5xx() {
+    if common::skip_slow("random_input_never_gets_a_5xx") {
+        return;
+    }
     let seed: u64 =
         std::env::var("FUZZ_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
             std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos()

@@ -2,6 +2,7 @@
 //! the golden hash (to prove wasm32 == native), a step-rate benchmark, and
 //! `LiveView` (wasm32 only), which flies an episode in real time and draws it with three-d into
 //! a page's canvas. The page's JavaScript owns the animation loop.
+#![forbid(unsafe_code)]
 
 #[cfg(target_arch = "wasm32")]
 mod canvas;

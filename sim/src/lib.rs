@@ -13,6 +13,7 @@
 //! and in wasm32: rapier runs with `enhanced-determinism`, randomness comes from
 //! seeded ChaCha streams, and every transcendental function in the loop is from
 //! `libm` (see [`fmath`]).
+#![forbid(unsafe_code)]
 
 pub mod baseline;
 pub mod config;

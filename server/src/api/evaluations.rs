@@ -69,8 +69,8 @@ pub async fn start_evaluation(
                 ApiError::Conflict(format!("run {id} has no policy checkpoint yet"))
             })?,
         };
-    let cfg: TrainConfig =
-        serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
+    let cfg = TrainConfig::from_stored(run.config.clone())
+        .map_err(|e| ApiError::Internal(anyhow::anyhow!("run {}'s stored config: {e}", run.id)))?;
     let settings_json = serde_json::json!({
         "speeds_mps": speeds, "trials": trials, "seed": req.seed.unwrap_or(0), "checkpoint_id": meta.id,
         "checkpoint_episode": meta.episode_idx, "checkpoint_source": meta.source,

@@ -210,8 +210,8 @@ pub async fn submit_advice(
     if req.advised.len() != req.actions.len() {
         return Err(invalid("advised", "needs one flag per action"));
     }
-    let cfg: TrainConfig =
-        serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
+    let cfg = TrainConfig::from_stored(run.config.clone())
+        .map_err(|e| ApiError::Internal(anyhow::anyhow!("run {}'s stored config: {e}", run.id)))?;
     let sim = req.config.clone().unwrap_or_else(|| cfg.sim_config());
     let checkpoint = match s.db.get_checkpoint(req.policy_checkpoint_id).await? {
         Some((m, bytes)) if m.run_id == run_id && m.kind == "policy" => bytes,

@@ -44,21 +44,16 @@ pub struct CreateRun {
     pub config: serde_json::Value,
 }
 
+/// A config error as the API names it: the field inside the request's `config`.
+fn config_error(e: landing_learn::ConfigError) -> ApiError {
+    let field = if e.field.is_empty() { "config".into() } else { format!("config.{}", e.field) };
+    invalid(field, e.message)
+}
+
 /// Parses and validates a run request into what is stored.
 pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
-    let mut config_value = if req.config.is_null() { serde_json::json!({}) } else { req.config };
-    // Absent fields are the defaults; a partial `sim` object means "the scenario's simulator
-    // with these changes".
-    TrainConfig::resolve_user_json(&mut config_value, None)
-        .map_err(|e| invalid(format!("config.{}", e.field), e.message))?;
-    let cfg: TrainConfig = serde_path_to_error::deserialize(config_value).map_err(|e| {
-        let path = e.path().to_string();
-        invalid(
-            if path == "." { "config".into() } else { format!("config.{path}") },
-            e.into_inner().to_string(),
-        )
-    })?;
-    cfg.validate().map_err(|e| invalid(format!("config.{}", e.field), e.message))?;
+    let cfg = crate::user_config::parse(req.config, None).map_err(config_error)?;
+    cfg.validate().map_err(config_error)?;
     // Stored in full: the browser flies the run's own simulator, and later defaults leave it be.
     let cfg = cfg.with_resolved_sim();
     if let Some(name) = &req.name {
@@ -87,7 +82,7 @@ pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
         algo,
         scenario,
         seed: cfg.seed,
-        config_json: serde_json::to_string(&cfg).map_err(|e| ApiError::Internal(e.into()))?,
+        config_json: cfg.to_stored().to_string(),
         episodes_total: cfg.episodes as u32,
         accepts_web_advice: req.accepts_web_advice,
         tags: req.tags,

@@ -31,7 +31,7 @@ pub use evaluate::EvaluationJob;
 pub enum RunEvent {
     /// A committed episode and its replay link id.
     Episode {
-        metrics: serde_json::Value,
+        metrics: Box<serde_json::value::RawValue>,
         recording_id: Option<String>,
     },
     Status {
@@ -164,9 +164,7 @@ impl Jobs {
         }
         for status in [RunStatus::Running, RunStatus::Queued] {
             for run in self.db().runs_with_status(status).await? {
-                let cfg = match serde_json::from_value::<landing_learn::TrainConfig>(
-                    run.config.clone(),
-                ) {
+                let cfg = match landing_learn::TrainConfig::from_stored(run.config.clone()) {
                     Ok(cfg) => cfg,
                     Err(e) => {
                         self.set_status(

@@ -1,13 +1,16 @@
-//! Training jobs: the learning library's loop on a blocking thread, each
-//! episode committed before it is published.
+//! Training jobs: the learning library's one training loop (`landing_learn::drive`) on a
+//! blocking thread, with a sink that commits each episode before it is published.
 
 use std::collections::{BTreeMap, HashSet};
+use std::num::NonZeroUsize;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 use anyhow::Context;
 use landing_db::{CheckpointKind, NewRecording, RunStatus, StoredAdvice, ValidationFigures};
-use landing_learn::{TrainConfig, Trainer};
+use landing_learn::{
+    drive, BestPolicy, DriveEnd, DriveOptions, EpisodeMetrics, RunSink, TrainConfig, Trainer,
+    Transition,
+};
 
 use super::{Jobs, QueuedAdvice, RunEvent};
 use crate::ids::new_recording_id;
@@ -73,6 +76,142 @@ enum Ended {
     Unresumable(String),
 }
 
+/// Why the store sink stopped a run.
+enum SinkError {
+    /// The run was deleted while training (its rows are gone, so writes fail).
+    Deleted,
+    Failed(anyhow::Error),
+}
+
+/// The job runner's [`RunSink`]: every episode is committed with its recording before it
+/// is published on the run's event stream; checkpoints (policy and full trainer state)
+/// every `--checkpoint-every` episodes and after the last; each new best policy stored as a
+/// checkpoint of source `validation`; web advice in from the store and the live queue.
+struct StoreSink<'a> {
+    jobs: &'a Jobs,
+    rt: &'a tokio::runtime::Handle,
+    run_id: i64,
+    cancel: &'a AtomicBool,
+    advice: AdviceFeed,
+    /// The simulator every training recording replays under.
+    sim_config_json: String,
+}
+
+impl StoreSink<'_> {
+    /// Runs one store call to completion on the runtime.
+    fn store<T>(
+        &self,
+        call: impl std::future::Future<Output = Result<T, landing_db::DbError>>,
+    ) -> Result<T, SinkError> {
+        self.rt.block_on(call).map_err(|e| self.failed(e.into()))
+    }
+
+    /// A write that failed: the run was deleted meanwhile, or a real error.
+    fn failed(&self, e: anyhow::Error) -> SinkError {
+        match self.rt.block_on(self.jobs.db().get_run(self.run_id)) {
+            Ok(None) => SinkError::Deleted,
+            _ => SinkError::Failed(e),
+        }
+    }
+}
+
+impl RunSink for StoreSink<'_> {
+    type Error = SinkError;
+
+    fn stop_requested(&mut self) -> bool {
+        self.cancel.load(Ordering::SeqCst)
+    }
+
+    fn advice(&mut self, episodes_done: usize) -> Result<Vec<Transition>, SinkError> {
+        let done = episodes_done as u32;
+        let feed = self.advice.next(done, || self.jobs.take_advice(self.run_id));
+        if feed.is_empty() {
+            return Ok(Vec::new());
+        }
+        let ids: Vec<i64> = feed.iter().map(|a| a.id).collect();
+        let transitions: Vec<Transition> = feed.into_iter().flat_map(|a| a.transitions).collect();
+        self.store(self.jobs.db().set_advice_fed(&ids, done))?;
+        tracing::info!(
+            "run {}: taking in {} advised episodes, {} transitions",
+            self.run_id,
+            ids.len(),
+            transitions.len()
+        );
+        Ok(transitions)
+    }
+
+    fn episode(&mut self, m: &EpisodeMetrics) -> Result<(), SinkError> {
+        // One serialisation for the row and the event (f32 in shortest form, as the CLI's
+        // metrics.jsonl).
+        let metrics =
+            serde_json::value::to_raw_value(m).map_err(|e| SinkError::Failed(e.into()))?;
+        let actions_json =
+            serde_json::to_string(&m.actions_mps).map_err(|e| SinkError::Failed(e.into()))?;
+        let recording = NewRecording {
+            id: new_recording_id(),
+            run_id: Some(self.run_id),
+            kind: "training".into(),
+            seed: m.seed,
+            sim_config_json: self.sim_config_json.clone(),
+            policy_checkpoint_id: None,
+            actions_json,
+            final_state_hash: m.final_state_hash.clone(),
+            outcome: Some(m.outcome.clone()),
+            episode_idx: Some(m.episode_idx as u32),
+            evaluation_id: None,
+        };
+        let db = self.jobs.db();
+        let recording_id = self.store(db.insert_episode(
+            self.run_id,
+            m.episode_idx as u32,
+            m.episode_return as f64,
+            m.success,
+            metrics.get(),
+            Some(&recording),
+        ))?;
+        self.jobs.publish(self.run_id, RunEvent::Episode { metrics, recording_id });
+        Ok(())
+    }
+
+    fn best_policy(&mut self, best: &BestPolicy) -> Result<(), SinkError> {
+        let figures = ValidationFigures {
+            episodes: best.episodes as u32,
+            success_rate: best.mean_success_rate,
+            landing_distance_m: best.mean_landing_distance_m,
+        };
+        let db = self.jobs.db();
+        let checkpoint_id =
+            self.store(db.insert_validation_policy(self.run_id, figures, &best.checkpoint))?;
+        let event = RunEvent::BestPolicy {
+            checkpoint_id,
+            episode_idx: figures.episodes,
+            validation_success_rate: figures.success_rate,
+        };
+        self.jobs.publish(self.run_id, event);
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, trainer: &Trainer) -> Result<(), SinkError> {
+        let episode_idx = trainer.episodes_done() as u32;
+        let (policy, state) = (trainer.policy_checkpoint(), trainer.save_state());
+        let db = self.jobs.db();
+        let checkpoint_id = self.store(db.insert_checkpoint(
+            self.run_id,
+            episode_idx,
+            CheckpointKind::Policy,
+            &policy,
+        ))?;
+        self.store(db.insert_checkpoint(
+            self.run_id,
+            episode_idx,
+            CheckpointKind::TrainerState,
+            &state,
+        ))?;
+        self.jobs.publish(self.run_id, RunEvent::Checkpoint { checkpoint_id, episode_idx });
+        Ok(())
+    }
+}
+
 impl Jobs {
     /// Queues a training run; `resume` is a trainer state to continue from.
     pub fn submit_training(&self, run_id: i64, cfg: TrainConfig, resume: Option<Vec<u8>>) {
@@ -123,141 +262,59 @@ impl Jobs {
         });
     }
 
+    /// Opens (or resumes) the run's trainer and drives it with a [`StoreSink`].
     fn train_blocking(
         &self,
         rt: &tokio::runtime::Handle,
         run_id: i64,
         cfg: TrainConfig,
         resume: Option<Vec<u8>>,
-        cancel: &Arc<AtomicBool>,
+        cancel: &AtomicBool,
     ) -> anyhow::Result<Ended> {
-        let db = self.db();
         let advisor = landing_learn::default_advisor(&cfg);
         let mut trainer = match resume {
             Some(bytes) => match Trainer::resume(cfg, advisor, &bytes) {
                 Ok(t) => t,
                 Err(e) => {
-                    return Ok(Ended::Unresumable(format!(
-                        "cannot resume from the last checkpoint: {e}"
-                    )))
+                    let why = format!("cannot resume from the last checkpoint: {e}");
+                    return Ok(Ended::Unresumable(why));
                 }
             },
             None => Trainer::new(cfg, advisor).context("cannot start training")?,
         };
-        let Some(run) = rt.block_on(db.get_run(run_id))? else {
+        let sim_config_json = serde_json::to_string(&trainer.config().sim_config())?;
+        let db = self.db();
+        let loaded = rt.block_on(async {
+            let Some(run) = db.get_run(run_id).await? else { return anyhow::Ok(None) };
+            let advice = db.advice_to_feed(run_id, trainer.episodes_done() as u32).await?;
+            // The best policy already stored: only a later one is stored again (a resumed run
+            // recomputes the bests after its state deterministically).
+            let best = db.validation_policy(run_id).await?.map(|c| c.episode_idx as usize);
+            db.set_run_status(run_id, RunStatus::Running, None).await?;
+            Ok(Some((run.episodes_done, advice, best)))
+        })?;
+        let Some((episodes_stored, stored_advice, best)) = loaded else {
             return Ok(Ended::Deleted);
         };
-        let mut advice = AdviceFeed::load(
-            rt.block_on(db.advice_to_feed(run_id, trainer.episodes_done() as u32))?,
-            run.episodes_done,
-        )?;
-        rt.block_on(db.set_run_status(run_id, RunStatus::Running, None))?;
         self.publish(run_id, RunEvent::Status { status: RunStatus::Running, error: None });
-        let every = self.0.checkpoint_every as usize;
-        let sim_config_json = serde_json::to_string(&trainer.config().sim_config())?;
-        // Episodes of the best policy already stored. A later best has more episodes;
-        // a resumed run recomputes the bests after its state deterministically.
-        let mut stored_best =
-            rt.block_on(db.validation_policy(run_id))?.map(|c| c.episode_idx as usize);
-        while !trainer.is_finished() {
-            if cancel.load(Ordering::SeqCst) {
-                return Ok(Ended::Cancelled);
-            }
-            let done = trainer.episodes_done() as u32;
-            let feed = advice.next(done, || self.take_advice(run_id));
-            if !feed.is_empty() {
-                let ids: Vec<i64> = feed.iter().map(|a| a.id).collect();
-                let transitions: Vec<landing_learn::Transition> =
-                    feed.into_iter().flat_map(|a| a.transitions).collect();
-                let coached = trainer.ingest_advised_transitions(&transitions);
-                rt.block_on(db.set_advice_fed(&ids, done))?;
-                tracing::info!("run {run_id}: ingested {} advised episodes, {} transitions ({coached} coached)", ids.len(), transitions.len());
-            }
-            let m = trainer.run_episode();
-            // Stored as the CLI writes metrics.jsonl (f32 in shortest form).
-            let text = serde_json::to_string(&m)?;
-            let metrics: serde_json::Value = serde_json::from_str(&text)?;
-            let recording = NewRecording {
-                id: new_recording_id(),
-                run_id: Some(run_id),
-                kind: "training".into(),
-                seed: m.seed,
-                sim_config_json: sim_config_json.clone(),
-                policy_checkpoint_id: None,
-                actions_json: serde_json::to_string(&m.actions_mps)?,
-                final_state_hash: m.final_state_hash.clone(),
-                outcome: Some(m.outcome.clone()),
-                episode_idx: Some(m.episode_idx as u32),
-                evaluation_id: None,
-            };
-            let stored = rt.block_on(db.insert_episode(
-                run_id,
-                m.episode_idx as u32,
-                m.episode_return as f64,
-                m.success,
-                &text,
-                Some(&recording),
-            ));
-            let recording_id = match stored {
-                Ok(id) => id,
-                Err(e) => {
-                    if rt.block_on(db.get_run(run_id))?.is_none() {
-                        return Ok(Ended::Deleted);
-                    }
-                    return Err(e.into());
-                }
-            };
-            self.publish(run_id, RunEvent::Episode { metrics, recording_id });
-            if let Some(best) =
-                trainer.best_policy().filter(|b| stored_best.is_none_or(|s| b.episodes > s))
-            {
-                let figures = ValidationFigures {
-                    episodes: best.episodes as u32,
-                    success_rate: best.mean_success_rate,
-                    landing_distance_m: best.mean_landing_distance_m,
-                };
-                let checkpoint_id = match rt.block_on(db.insert_validation_policy(
-                    run_id,
-                    figures,
-                    &best.checkpoint,
-                )) {
-                    Ok(id) => id,
-                    Err(_) if rt.block_on(db.get_run(run_id))?.is_none() => {
-                        return Ok(Ended::Deleted)
-                    }
-                    Err(e) => return Err(e.into()),
-                };
-                stored_best = Some(best.episodes);
-                self.publish(
-                    run_id,
-                    RunEvent::BestPolicy {
-                        checkpoint_id,
-                        episode_idx: figures.episodes,
-                        validation_success_rate: figures.success_rate,
-                    },
-                );
-            }
-            let done = trainer.episodes_done();
-            if done % every == 0 || trainer.is_finished() {
-                let episode_idx = done as u32;
-                let policy = trainer.policy_checkpoint();
-                let state = trainer.save_state();
-                let checkpoint_id = rt.block_on(db.insert_checkpoint(
-                    run_id,
-                    episode_idx,
-                    CheckpointKind::Policy,
-                    &policy,
-                ))?;
-                rt.block_on(db.insert_checkpoint(
-                    run_id,
-                    episode_idx,
-                    CheckpointKind::TrainerState,
-                    &state,
-                ))?;
-                self.publish(run_id, RunEvent::Checkpoint { checkpoint_id, episode_idx });
-            }
+        let mut sink = StoreSink {
+            jobs: self,
+            rt,
+            run_id,
+            cancel,
+            advice: AdviceFeed::load(stored_advice, episodes_stored)?,
+            sim_config_json,
+        };
+        let options = DriveOptions {
+            checkpoint_every: NonZeroUsize::new(self.0.checkpoint_every as usize),
+            best_stored_after: best,
+        };
+        match drive(&mut trainer, &mut sink, options) {
+            Ok(DriveEnd::Finished) => Ok(Ended::Completed),
+            Ok(DriveEnd::Stopped) => Ok(Ended::Cancelled),
+            Err(SinkError::Deleted) => Ok(Ended::Deleted),
+            Err(SinkError::Failed(e)) => Err(e),
         }
-        Ok(Ended::Completed)
     }
 }
 

@@ -8,6 +8,16 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// True when slow tests are to be skipped (`bash scripts/test.sh --quick` sets
+/// `LANDING_LAB_QUICK`); the test then says so on stderr and returns.
+pub fn skip_slow(test: &str) -> bool {
+    let skip = std::env::var_os("LANDING_LAB_QUICK").is_some_and(|v| !v.is_empty() && v != "0");
+    if skip {
+        eprintln!("skipping the slow test {test}: LANDING_LAB_QUICK is set");
+    }
+    skip
+}
+
 pub fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_landing-lab"))
 }
