@@ -128,7 +128,8 @@ pub(crate) fn to_vec(t: Tensor<2>) -> Vec<f32> {
 /// `|e| <= delta`, `delta (2 |e| - delta)` outside (gradient `2 delta sign(e)`).
 /// burn's `nn::loss::HuberLoss` is half this function, but its masked two-branch form
 /// rounds the critics' gradients differently (a 12-episode `lcs` run flies differently from
-/// its first episode after updates on), and session 7's measured runs were made with this one.
+/// its first episode after updates on), and the runs behind the default were made with this
+/// one (docs/decisions/0017-huber-critic-loss.md).
 pub(crate) fn huber(e: Tensor<2>, delta: f64) -> Tensor<2> {
     let abs = e.abs();
     let inside = abs.clone().clamp_max(delta);

@@ -1,22 +1,12 @@
 //! The training configuration: one struct per subsystem, with the paper's
 //! values (Table II, VI-B) as defaults and the source of each in a comment.
 //!
-//! # The paper's inconsistencies, and what we chose
-//! - **Discount factor**: Table II lists gamma = 5e-3, the same value as tau; a
-//!   discount that small makes the critic a one-step reward model and cannot
-//!   propagate the terminal landing reward back over a ~7 s (140-step) episode.
-//!   It is read as a copy error; we use TD3's 0.99 (Fujimoto et al. 2018).
-//! - **Batch and updates**: Table II says N_batch = 16 and N_update = 100; VI-B
-//!   says a batch of 32 with 10 iterations "whenever the UAV landed". 10 updates
-//!   per episode is 4,000 updates in 400 episodes, too few to learn anything from
-//!   scratch in our simulator, so we keep Table II's N_update = 100 updates per
-//!   episode, add `updates_per_step` (updates per environment step of the finished
-//!   episode) on top, and use a batch of 64 (VI-B's 32 until session 4, when 64
-//!   measured better); see [`Td3Config`].
-//! - **Learning rates**: Table II's actor rate of 1e-4 and critic-1 rate of 1e-4
-//!   are replaced by 1e-5 and 1e-3 after measurement (see [`Td3Config::actor_lr`]).
-//! - **Exploration noise** N(0, 0.2) (Table II N_t, VI-B) is applied in the
-//!   policy's normalised action space [-1, 1]^3, i.e. 0.4 m/s horizontally.
+//! Where a default departs from the paper or fills a gap in it, its field says so
+//! and names the decision record in `docs/decisions/` that holds the reasons and
+//! the evidence. The departures from Table II: the discount (0.99 where Table II
+//! repeats tau's 5e-3), the updates (N_update = 100 per episode plus
+//! `updates_per_step`), the batch (64 where Table II says 16 and VI-B 32) and the
+//! actor and critic-1 learning rates; see [`Td3Config`].
 
 use landing_sim::SimConfig;
 use serde::{Deserialize, Serialize};
@@ -98,12 +88,10 @@ pub enum Scenario {
 }
 
 /// The factor on eq. 9's landing reward that training uses (`reward.landed_gain`; the
-/// simulator's own default is the paper's 1). Measured (session 4, scenario B, 400
-/// episodes, six seeds each, `lcs`): with 1 the learner finds that hovering near the LP
-/// centre pays up to ~2 per step (eq. 7-8, at any height), worth more at gamma 0.99 than
-/// the at most 50 of landing, and three of six runs stopped landing; with 4 a centred
-/// landing is worth ~200, the -200 of a failure is unchanged, and the mean test success of
-/// the last policy rose from 41.9 % to 85.6 % (best by validation 87.1 % -> 95.2 %).
+/// simulator's own default is the paper's 1). Ours: eq. 7-8 pay up to ~2 per step for
+/// hovering near the LP centre at any height, worth more at gamma 0.99 than the at most 50
+/// of a landing; with 4 a centred landing is worth ~200 while the -200 of a failure stays.
+/// See docs/decisions/0014-landed-gain-4.md.
 pub const TRAINING_LANDED_GAIN: f32 = 4.0;
 
 impl Scenario {
@@ -129,6 +117,7 @@ pub enum ObservationMode {
     /// state has no memory of the UGV's speed, so a memoryless policy following a
     /// 1 m/s UGV must hold a position offset; the previous command gives it the
     /// feed-forward the PD baseline computes internally. Actor 9-150-75-3, critics 12-200-150-1.
+    /// Ours; see docs/decisions/0015-observation-previous-action.md.
     #[default]
     PreviousAction,
 }
@@ -161,13 +150,9 @@ pub enum ActionFrame {
     /// observation's `lp_velocity_mps` turns it back into a world command (on the aircraft:
     /// its own velocity estimate minus the state's relative velocity, or the vision system's
     /// velocity estimator; exact in simulation). Following a UGV at any constant speed is then
-    /// the same task. Measured (session 8, scenario B, 400 episodes, best policy by
-    /// validation): in the world frame the landing point moved 10-27 cm backwards between a
-    /// UGV at rest and one at 1 m/s (a learned feed-forward gain short of 1), in this frame
-    /// 0.2-3.3 cm on 17 of 18 policies;
-    /// `lcs`, 12 seeds: 97.9 % -> 99.9 % mean test success, 92.8 % -> 99.9 % at 1.0 m/s,
-    /// 6.4 -> 5.9 cm from the LP centre at 0.5 m/s; `td3-acoach`, 6 seeds: 99.0 % -> 99.7 %,
-    /// 4.1 -> 2.7 cm. `docs/results/learning.md`, "Session 8".
+    /// the same task: in the world frame a memoryless actor must learn a feed-forward gain of
+    /// exactly 1 from its previous command, and short of it lags a moving LP in proportion to
+    /// its speed. See docs/decisions/0016-action-frame-platform.md.
     Platform,
 }
 
@@ -188,43 +173,46 @@ pub struct Td3Config {
     pub actor_hidden: [usize; 2],
     /// Critic hidden layers: Table I, 200 and 150.
     pub critic_hidden: [usize; 2],
-    /// Discount: TD3's 0.99 (Table II's 5e-3 is read as a copy of tau, see the module docs).
+    /// Discount: TD3's 0.99. Table II's 5e-3 is read as a copy of tau: a discount that small
+    /// cannot carry the landing reward back over an approach. See
+    /// docs/decisions/0001-discount-0.99.md.
     pub gamma: f64,
     /// Soft-update rate of eq. 6: Table II, 5e-3.
     pub tau: f64,
-    /// Actor learning rate. Table II alpha is 1e-4; we use 1e-5 (measured: with
-    /// 1e-4 the policy gradient of a still-untrained critic erases what ACOACH taught
-    /// within 2-5 episodes after the advice stops, and every run collapses to
-    /// diving off-centre or flying away; with 1e-5 the LCS keeps landing).
+    /// Actor learning rate: 1e-5, ours (Table II alpha: 1e-4, at which the policy gradient of
+    /// a still-untrained critic erases what ACOACH taught once the advice stops).
+    /// See docs/decisions/0004-learning-rates.md.
     pub actor_lr: f64,
     /// Critic 1 learning rate. Table II alpha_1 is 1e-4 and alpha_2 1e-3; we use 1e-3
-    /// for both (Q1 drives the actor, so it must be the better-trained one).
+    /// for both (Q1 drives the actor, so it must be the better-trained one). See
+    /// docs/decisions/0004-learning-rates.md.
     pub critic1_lr: f64,
     /// Critic 2 learning rate: Table II alpha_2, 1e-3.
     pub critic2_lr: f64,
-    /// Mini-batch: 64, ours (VI-B says 32, Table II 16). Measured (session 4, scenario B,
-    /// `lcs`, 12 seeds each, the same number of updates): the best policies' mean test success
-    /// rose from 90.6 % to 98.3 %, and from 73.2 % to 94.2 % at 1.0 m/s
-    /// (`docs/results/learning.md`, "Session 4").
+    /// Mini-batch: 64, ours (VI-B says 32, Table II 16), with the same number of updates.
+    /// See docs/decisions/0003-batch-size-64.md.
     pub batch_size: usize,
-    /// Updates after every episode: Table II N_update, 100.
+    /// Updates after every episode: Table II N_update, 100 (VI-B's 10 per landing are too
+    /// few to learn from scratch).
     pub updates_per_episode: usize,
     /// Extra updates per environment step of the finished episode (0.5 doubles the
-    /// data reuse of a ~150-step episode). Ours, not the paper's.
+    /// data reuse of a ~150-step episode). Ours, not the paper's; see
+    /// docs/decisions/0002-updates-per-episode-and-per-step.md.
     pub updates_per_step: f64,
     /// Policy (and target) update delay: Table II N_policy, 2.
     pub policy_delay: usize,
-    /// Exploration noise std, normalised action units: Table II N_t / VI-B, 0.2.
+    /// Exploration noise std: Table II N_t / VI-B, 0.2, in the policy's normalised action
+    /// space [-1, 1]^3 (0.4 m/s horizontally); see docs/decisions/0005-exploration-noise.md.
     pub exploration_std: f64,
     /// When set, the exploration std falls linearly from `exploration_std` to this over the
-    /// run's episodes (ours; unset = constant, the paper's).
+    /// run's episodes (ours; unset = constant, the paper's, and the default).
     pub exploration_final_std: Option<f64>,
     /// Target policy smoothing noise std and clip: TD3's 0.2 and 0.5.
     pub target_noise_std: f64,
     pub target_noise_clip: f64,
     /// Rewards are multiplied by this before the critics see them (ours: eq. 9's
     /// +-200 terminal rewards make Q values of several hundred, which slows Adam's
-    /// critics; scaling changes no optimal policy).
+    /// critics; scaling changes no optimal policy; docs/decisions/0006-reward-scale.md).
     pub reward_scale: f64,
     /// Replay buffer B size: Table II N, 1.6e5.
     pub buffer_size: usize,
@@ -294,12 +282,12 @@ pub struct Mctd3Config {
     /// Copies of each terminal transition put into B_v: Table II N_Bv, 5.
     pub bv_copies: usize,
     /// Share of each batch drawn from B_v (the text: "drawn from both buffers"; the share is
-    /// ours): 0.1, measured (session 3; 0.25 made terminal transitions a quarter of every
-    /// batch and LCS collapsed more often, 0.05 was worse again).
+    /// ours, 0.1: B_v holds only terminal transitions, and with a quarter of every batch
+    /// drawn from it LCS collapsed more often). See
+    /// docs/decisions/0009-mandatory-sampling-share.md.
     pub bv_fraction: f64,
     /// PER exponents (Schaul et al. 2016, the paper's [11]): beta annealed from 0.4 to 1 as
-    /// there; alpha 0.3 instead of their 0.6, measured with the rest of these defaults
-    /// (`docs/results/learning.md`, session 3).
+    /// there; alpha 0.3 instead of their 0.6 (docs/decisions/0010-per-alpha-0.3.md).
     pub per_alpha: f64,
     pub per_beta_start: f64,
     /// Added to |TD error| so no transition gets zero priority.
@@ -308,31 +296,24 @@ pub struct Mctd3Config {
     /// (scaled reward units): `e^2` inside, `delta (2 |e| - delta)` outside, so no
     /// transition's gradient exceeds 2 delta. PER's authors (the paper's [11]) trained with
     /// DQN's error clipping, which this is; PER replays the largest TD errors most, and
-    /// squared they dominate the critics' steps. Unset = eq. 4's squared error. Ours, 0.3,
-    /// measured (session 7, scenario B, `lcs`, 12 seeds each): with the squared error four
-    /// runs collapsed once the discriminator's pull was gone and never landed again; with
-    /// 0.3 every run kept landing, and the best policies' mean test success rose from
-    /// 92.7 % to 97.9 % (81.2 % to 92.8 % at 1.0 m/s), the last policies' from 67.1 % to
-    /// 92.7 %; 1.0 clipped too little (93.5 %). `docs/results/learning.md`, "Session 7".
+    /// squared they dominate the critics' steps. Unset = eq. 4's squared error. Ours, 0.3;
+    /// see docs/decisions/0017-huber-critic-loss.md.
     pub critic_huber_delta: Option<f64>,
     /// Weight of the TD-error discriminator (eq. 13) in the actor loss, relative to
-    /// the mean |Q| of the batch (0.4 would be TD3+BC's alpha of 2.5; 2.0 measured better).
+    /// the mean |Q| of the batch (0.4 would be TD3+BC's alpha of 2.5); ours, 2.0.
+    /// See docs/decisions/0008-td-error-discriminator-pull.md.
     pub discriminator_weight: f64,
     /// What that weight does: pull (the default) or weigh the actor's update.
     pub discriminator_mode: DiscriminatorMode,
     /// The discriminator's weight falls linearly to `discriminator_final_weight` over this
     /// many episodes (0: constant). Ours, 200: a pull towards replayed actions steadies early
-    /// learning but, with world-frame commands, also caps the policy at the commands it has
-    /// seen, e.g. below what a 1.0 m/s UGV needs (session 2: 0 % at 1.0 m/s with a constant
-    /// weight; sessions 3 and 5: floors of 0.1-0.5 under the weight did the same).
+    /// learning, but at full weight throughout it anchors the policy to the noisy commands it
+    /// has replayed (docs/decisions/0018-discriminator-annealing.md).
     pub discriminator_anneal_episodes: usize,
     /// Where the annealed weight ends (0: the pull vanishes). Ours, 0.5: without any pull the
-    /// actor can drift away from landing once the weight is gone (session 2; session 8, in the
-    /// platform frame: 5 of 12 `lcs` runs stopped landing for good within 50 episodes of the
-    /// weight reaching 0). With commands relative to the LP a floor no longer caps the fast
-    /// UGV (1.0 m/s is the same task as 0), and 0.5 kept all 12 runs landing: best policies
-    /// 99.9 % -> 100.0 % mean test success, 5.9 -> 4.8 cm at 0.5 m/s; last policies 53.4 % ->
-    /// 100.0 % (`docs/results/learning.md`, "Session 8").
+    /// actor can drift away from landing once the weight is gone, and with commands relative to
+    /// the LP a floor does not hold the policy below what a fast UGV needs (1.0 m/s is the same
+    /// task as 0). See docs/decisions/0019-discriminator-floor.md.
     pub discriminator_final_weight: f64,
     /// Each transition drawn into a mini-batch is reflected y -> -y
     /// (`Transition::mirrored_y`) with this probability (ours, 0.5; 0 = never, the paper's).
@@ -389,15 +370,14 @@ pub struct AcoachConfig {
     /// learning rate": the actor's, 1e-4 (Table II).
     pub bias: f64,
     /// Eq. 14's scale of |A_e| (the correction's norm in normalised action units); ours.
+    /// See docs/decisions/0011-acoach-actor-step.md.
     pub gain: f64,
-    /// Eq. 15's xi ~ N(mu, sigma^2); the paper gives no values. Measured with the
-    /// scripted expert on an untrained policy (20 advised episodes, scenario B):
-    /// mu = 0.2 or 0.5 amplifies consecutive corrections and the expert lands 0-30 %,
-    /// mu = 0 lands 85-100 %.
+    /// Eq. 15's xi ~ N(mu, sigma^2); the paper gives no values. Ours, mu 0 and sigma 0.1:
+    /// a mean above 0 amplifies consecutive corrections (docs/decisions/0012-action-smoother.md).
     pub smoother_mu: f64,
     pub smoother_sigma: f64,
     /// Eq. 15's eta ~ dz / H, kept at least this large so advice near the LP still
-    /// acts (eta_min 0.5: the expert lands 10-20 %, 0.7: 85 %, 1.0: 95 %).
+    /// acts (ours, 0.7; docs/decisions/0012-action-smoother.md).
     pub eta_min: f64,
     /// Episodes with advice: VI-B, "the initial ten training episodes".
     pub advised_episodes: usize,
@@ -406,8 +386,8 @@ pub struct AcoachConfig {
     pub expert_threshold_mps: f64,
     /// ...and then only on this fraction of such steps (sparse).
     pub expert_rate: f64,
-    /// Scripted expert: reaction delay, control steps (0.15 s at 20 Hz; 0.2 s makes
-    /// the delayed PD oscillate and land under 20 %).
+    /// Scripted expert: reaction delay, control steps (0.15 s at 20 Hz; much later, the
+    /// delayed PD law oscillates). See docs/decisions/0013-scripted-expert.md.
     pub expert_delay_steps: usize,
     /// Scripted expert: std of the noise on its commands, m/s.
     pub expert_noise_mps: f64,
@@ -460,6 +440,7 @@ pub struct TrainConfig {
 /// with training (`TRAIN_SEED_SALT`) or testing (`EVAL_SEED_SALT` with the test
 /// seed); the best policy so far is kept as well as the last one. Training curves of
 /// TD3-family learners often peak and then fall; the last policy is what the paper reports.
+/// See docs/decisions/0021-validation-and-best-policy.md.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ValidationConfig {
@@ -471,21 +452,20 @@ pub struct ValidationConfig {
     /// than this below the best's, the networks, target networks and optimizer moments go
     /// back to what they were at the best validation; the replay buffers, the counters and
     /// the random streams carry on, so training continues from the best policy with the
-    /// experience gathered since.
+    /// experience gathered since. Off by default: docs/decisions/0023-no-rollback.md.
     pub rollback_drop: f64,
     /// Validation success rates this close to the highest one seen count as equal when the
     /// best policy is chosen, and the smaller mean landing distance decides (ours; 0 = the
     /// highest success wins, distance only breaks exact ties). Default 0.025: 20 trials at 4
-    /// speeds resolve success to 1.25 %, and its noise is about 2.5 % near 95 %; measured
-    /// (session 4, six seeds) it kept policies landing 3-7 cm closer on two seeds at the same
-    /// test success, and the same policy on the others.
+    /// speeds resolve success to 1.25 %, and its noise is about 2.5 % near 95 %
+    /// (docs/decisions/0022-validation-success-tolerance.md).
     pub success_tolerance: f64,
 }
 
 impl Default for ValidationConfig {
     fn default() -> Self {
-        // Every 10 episodes with 20 trials per speed: with 10 trials, the choice was noisy
-        // (session 2: a "best" of 67.5 % in validation that tested at 68 %).
+        // Every 10 episodes with 20 trials per speed: with 10 trials the choice of the best
+        // policy is noisy (docs/decisions/0021-validation-and-best-policy.md).
         Self {
             every_episodes: 10,
             trials_per_speed: 20,

@@ -3,7 +3,7 @@
 //!
 //! burn-flex's matmul allocates every output zeroed, as a byte vector that its buffer type
 //! then copies once more to reach its 64-byte alignment; with Table I's layers at batch 256
-//! that zeroing and copying cost about as much as a sixth of a TD3 update (`perf`, session 5).
+//! that zeroing and copying cost about as much as a sixth of a TD3 update (`perf`).
 //! This backend extension computes the same products with the same `gemm` call flex makes
 //! (same shapes, strides and parameters, one thread), into an `f32` vector that `gemm`
 //! fills without reading it, and adds the bias in the same pass order as flex's broadcast
@@ -14,14 +14,14 @@
 //! The Leaky ReLU of Table I's hidden layers rides along. burn 0.22's autodiff backend has
 //! none of its own: the backend trait's default lowers it to a comparison, a
 //! multiplication and a `mask_where`, and its backward pass to two more masked ops and a
-//! sum, a fifth of a TD3 update with these small layers (`perf`, session 2). Here the
+//! sum, a fifth of a TD3 update with these small layers (`perf`). Here the
 //! forward applies flex's Leaky ReLU formula (`v >= 0 ? v : slope v`) in the bias pass,
 //! and the backward scales the incoming gradient where the output is negative (`slope g`,
 //! else `g`) before the products, summing the bias gradient in the same pass: the values of
 //! burn's `Linear` followed by its `leaky_relu`, bit for bit (tested below), with one pass
-//! over the output forward, one backward, and one graph node fewer (session 10; until then
-//! a separate operation, `leaky.rs`). The passes are compiled for AVX-512 too and chosen at
-//! run time (the build targets baseline x86-64).
+//! over the output forward, one backward, and one graph node fewer. The passes are compiled
+//! for AVX-512 too and chosen at run time (the build targets baseline x86-64). Figures:
+//! docs/decisions/0026-fused-linear-layer.md.
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
