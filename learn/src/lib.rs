@@ -27,8 +27,10 @@
 //!   for the first `acoach.advised_episodes` episodes) and [`ChannelAdvisor`]
 //!   (fed through an `std::sync::mpsc` channel). Advice is used only by the
 //!   `td3-acoach` and `lcs` algorithms.
-//! - [`Trainer::ingest_advised_transitions`] feeds externally recorded
-//!   [`Transition`]s (a browser episode replayed natively) into B/B_v and ACOACH.
+//! - [`advice::verify`] checks an advised episode from a browser against its run (replayed
+//!   under the run's own simulator, the reported hash, every non-advised step equal to the
+//!   policy checkpoint's command) and gives its [`Transition`]s, or an [`AdviceError`];
+//!   [`Trainer::ingest_advised_transitions`] feeds them into B/B_v and ACOACH.
 //!
 //! [`Trainer`] is `Send`. Training episode seeds use [`trainer::TRAIN_SEED_SALT`],
 //! which differs from [`landing_sim::evaluate::EVAL_SEED_SALT`].
@@ -39,6 +41,7 @@
 //! thread, so the same config and seed give the same run.
 
 pub mod adam;
+pub mod advice;
 pub mod advisor;
 pub mod agent;
 pub mod config;
@@ -49,6 +52,7 @@ pub mod replay;
 pub mod state;
 pub mod trainer;
 
+pub use advice::{AdviceError, AdviceSubmission, VerifiedAdvice, POLICY_ACTION_TOLERANCE_MPS};
 pub use advisor::{
     gaussian, ActionSmoother, AdviceRequest, Advisor, ChannelAdvisor, NoAdvisor, ScriptedAdvisor,
 };
