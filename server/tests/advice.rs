@@ -47,6 +47,12 @@ fn advised_episode(cfg: &SimConfig, seed: u64, policy_checkpoint_id: i64) -> ser
     json!({"seed": seed, "policy_checkpoint_id": policy_checkpoint_id, "actions": actions, "advised": advised, "final_state_hash": hash})
 }
 
+/// The hash the native replay of `actions` ends in.
+fn replayed_hash(cfg: &SimConfig, seed: u64, actions: &serde_json::Value) -> String {
+    let actions: Vec<[f32; 3]> = serde_json::from_value(actions.clone()).unwrap();
+    landing_sim::replay::replay(cfg, seed, &actions).unwrap().final_state_hash
+}
+
 #[test]
 fn recordings_replay_and_reject_tampering() {
     let dir = temp_dir("recordings");
@@ -70,6 +76,10 @@ fn recordings_replay_and_reject_tampering() {
     let r = server.post("/api/recordings", &tampered.to_string());
     assert_eq!(r.status, 422, "{}", r.body);
     assert!(r.body.contains("does not replay"), "{}", r.body);
+    // The hash the tampered log replays to is not given away: a retry with it would pass.
+    let tampered_hash = replayed_hash(&cfg, 4, &tampered["actions"]);
+    assert_ne!(tampered_hash, hash);
+    assert!(!r.body.contains(&tampered_hash), "{}", r.body);
     let mut wrong_seed = body.clone();
     wrong_seed["seed"] = json!(5);
     assert_eq!(server.post("/api/recordings", &wrong_seed.to_string()).status, 422);

@@ -1,7 +1,8 @@
 //! Recorded episodes (replay links) and advised episodes from web users.
 //! The server never trusts a state or reward sent by a browser: it replays the
 //! action log with the native simulator, rejects the episode if the replay does
-//! not reproduce the reported final-state hash, and derives everything else.
+//! not reproduce the reported final-state hash (without saying which hash it
+//! got), and derives everything else.
 
 use axum::extract::State;
 use axum::http::StatusCode;
@@ -11,7 +12,7 @@ use landing_db::{NewRecording, RecordingRow};
 use landing_learn::nets::ActionScale;
 use landing_learn::{PolicyController, TrainConfig, Transition};
 use landing_sim::env::Action;
-use landing_sim::replay::{replay_verified, Replay};
+use landing_sim::replay::{replay_verified, Replay, ReplayError};
 use landing_sim::SimConfig;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -74,7 +75,15 @@ async fn replay_checked(
     tokio::task::spawn_blocking(move || replay_verified(&config, seed, &actions, &hash))
         .await
         .map_err(|e| ApiError::Internal(e.into()))?
-        .map_err(|e| invalid("final_state_hash", format!("the episode does not replay: {e}")))
+        .map_err(|e| match e {
+            // The replayed hash is not sent: a client must not learn it by retrying.
+            ReplayError::HashMismatch { .. } => invalid(
+                "final_state_hash",
+                "the episode does not replay: the actions, replayed from this seed under this \
+                 config, do not end in this hash",
+            ),
+            e => invalid("final_state_hash", format!("the episode does not replay: {e}")),
+        })
 }
 
 #[utoipa::path(post, path = "/api/recordings", request_body = NewRecordingRequest, tag = "recordings",
