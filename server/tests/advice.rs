@@ -6,8 +6,9 @@ mod common;
 use std::time::Duration;
 
 use common::{temp_dir, Server};
+use landing_learn::PolicyController;
 use landing_sim::evaluate::Controller;
-use landing_sim::{Action, LandingEnv, PdLander, SimConfig};
+use landing_sim::{Action, LandingEnv, PdLander, SimConfig, TrajectorySpec};
 use serde_json::json;
 
 /// Flies an episode natively: `pick(step, obs)` gives the action and whether it was advice.
@@ -32,17 +33,48 @@ fn fly(
     (actions, advised, env.state_hash())
 }
 
-/// The body of an advised episode from a "user" who gives the PD lander's action as advice on
-/// every third step; otherwise half its horizontal command.
-fn advised_episode(cfg: &SimConfig, seed: u64, policy_checkpoint_id: i64) -> serde_json::Value {
-    let mut pd = PdLander::default();
-    let (actions, advised, hash) = fly(cfg, seed, |i, o| {
-        let a = pd.act(o);
-        if i % 3 == 0 {
-            (a, true)
-        } else {
-            (Action::new(a.vx_mps * 0.5, a.vy_mps * 0.5, a.vz_mps), false)
+/// Flies an episode as the browser's live view does: the policy checkpoint's own command on
+/// every step, except where `advise(step, obs)` gives the (already smoothed) advice.
+fn fly_policy(
+    cfg: &SimConfig,
+    seed: u64,
+    checkpoint: &[u8],
+    mut advise: impl FnMut(u32, &landing_sim::Observation) -> Option<Action>,
+) -> (Vec<[f32; 3]>, Vec<bool>, String) {
+    let mut policy = PolicyController::from_checkpoint(checkpoint).unwrap();
+    let scale = policy.header().action_scale;
+    let mut env = LandingEnv::new(cfg.clone()).unwrap();
+    let mut obs = env.reset(seed);
+    let (mut actions, mut advised, mut prev) = (vec![], vec![], [0.0f32; 3]);
+    for i in 0.. {
+        let advice = advise(i, &obs);
+        let a =
+            advice.unwrap_or_else(|| scale.to_action(policy.normalised_action(&obs, &prev), &obs));
+        actions.push([a.vx_mps, a.vy_mps, a.vz_mps]);
+        advised.push(advice.is_some());
+        let r = env.step(a).unwrap();
+        let c = r.info.commanded_velocity_mps;
+        prev = scale.to_normalised(&Action::new(c[0], c[1], c[2]), &obs);
+        obs = r.observation;
+        if r.terminated || r.truncated {
+            break;
         }
+    }
+    (actions, advised, env.state_hash())
+}
+
+/// The body of an advised episode from a "user" who gives the PD lander's action as advice on
+/// every third step; the policy flies the others.
+fn advised_episode(
+    cfg: &SimConfig,
+    seed: u64,
+    checkpoint: &[u8],
+    policy_checkpoint_id: i64,
+) -> serde_json::Value {
+    let mut pd = PdLander::default();
+    let (actions, advised, hash) = fly_policy(cfg, seed, checkpoint, |i, o| {
+        let a = pd.act(o);
+        (i % 3 == 0).then_some(a)
     });
     json!({"seed": seed, "policy_checkpoint_id": policy_checkpoint_id, "actions": actions, "advised": advised, "final_state_hash": hash})
 }
@@ -51,6 +83,25 @@ fn advised_episode(cfg: &SimConfig, seed: u64, policy_checkpoint_id: i64) -> ser
 fn replayed_hash(cfg: &SimConfig, seed: u64, actions: &serde_json::Value) -> String {
     let actions: Vec<[f32; 3]> = serde_json::from_value(actions.clone()).unwrap();
     landing_sim::replay::replay(cfg, seed, &actions).unwrap().final_state_hash
+}
+
+/// Starts a run that takes web advice and waits for its first policy checkpoint: the run's
+/// id, its stored simulator config, the checkpoint's id and bytes.
+fn advised_run(server: &Server, config: serde_json::Value) -> (i64, SimConfig, i64, Vec<u8>) {
+    let r = server
+        .post("/api/runs", &json!({"accepts_web_advice": true, "config": config}).to_string());
+    assert_eq!(r.status, 201, "{}", r.body);
+    let run = r.json();
+    let id = run["id"].as_i64().unwrap();
+    let ck =
+        server.wait_for(&format!("/api/runs/{id}/checkpoints"), Duration::from_secs(120), |v| {
+            !v.as_array().unwrap().is_empty()
+        });
+    let ck_id = ck[0]["id"].as_i64().unwrap();
+    // The browser flies the run's own simulator, stored in full with the run.
+    let cfg: SimConfig = serde_json::from_value(run["config"]["sim"].clone())
+        .expect("a run stores its whole sim config");
+    (id, cfg, ck_id, server.get_bytes(&format!("/api/checkpoints/{ck_id}")))
 }
 
 #[test]
@@ -90,31 +141,16 @@ fn recordings_replay_and_reject_tampering() {
 fn web_advice_is_replayed_counted_and_fed_to_the_run() {
     let dir = temp_dir("advice");
     let server = Server::start(&dir.join("runs.db"), &["--checkpoint-every", "1"]);
-    let run = server
-        .post("/api/runs", &json!({"accepts_web_advice": true, "config": {"algo": "lcs", "scenario": "b", "episodes": 60, "seed": 3}}).to_string())
-        .json();
-    let id = run["id"].as_i64().unwrap();
+    let (id, cfg, ck_id, ck) =
+        advised_run(&server, json!({"algo": "lcs", "scenario": "b", "episodes": 60, "seed": 3}));
     let closed = server
         .post(
             "/api/runs",
             &json!({"config": {"algo": "td3", "episodes": 60, "seed": 3}}).to_string(),
         )
         .json();
-    let ck =
-        server.wait_for(&format!("/api/runs/{id}/checkpoints"), Duration::from_secs(120), |v| {
-            !v.as_array().unwrap().is_empty()
-        });
-    let ck_id = ck[0]["id"].as_i64().unwrap();
-    assert_eq!(
-        server.get(&format!("/api/checkpoints/{ck_id}")).status,
-        200,
-        "the browser can fetch the policy"
-    );
-    // The browser flies the run's own simulator, stored in full with the run.
-    let cfg: SimConfig = serde_json::from_value(run["config"]["sim"].clone())
-        .expect("a run stores its whole sim config");
     // Two users at once.
-    let (a, b) = (advised_episode(&cfg, 100, ck_id), advised_episode(&cfg, 101, ck_id));
+    let (a, b) = (advised_episode(&cfg, 100, &ck, ck_id), advised_episode(&cfg, 101, &ck, ck_id));
     let port = server.port;
     let t1 = std::thread::spawn({
         let a = a.to_string();
@@ -144,6 +180,106 @@ fn web_advice_is_replayed_counted_and_fed_to_the_run() {
     server.post(&format!("/api/runs/{id}/cancel"), "");
 }
 
+/// Advice is replayed under the run's own simulator and must keep to its policy: each way of
+/// poisoning a run found so far is refused with a 422 naming the field, counted as rejected and
+/// never fed to the trainer; the honest episode, with or without the run's config, is accepted.
+#[test]
+fn forged_advice_is_refused_and_not_counted() {
+    let dir = temp_dir("advice-forged");
+    let server = Server::start(&dir.join("runs.db"), &["--checkpoint-every", "1"]);
+    let (id, cfg, ck_id, ck) =
+        advised_run(&server, json!({"algo": "lcs", "scenario": "a", "episodes": 400, "seed": 8}));
+    let advice = format!("/api/runs/{id}/advice");
+    let refused = |body: &serde_json::Value, field: &str| {
+        let r = server.post(&advice, &body.to_string());
+        assert_eq!(r.status, 422, "{}", r.body);
+        assert_eq!(r.json()["field"], field, "{}", r.body);
+        r.body
+    };
+    let honest = advised_episode(&cfg, 300, &ck, ck_id);
+    let true_hash = honest["final_state_hash"].as_str().unwrap().to_string();
+
+    // 1. The run's own actions, with a landing reward of 1000 in the config sent along.
+    let mut gain = cfg.clone();
+    gain.reward.landed_gain = 1000.0;
+    let mut body = honest.clone();
+    body["config"] = json!(gain);
+    body["final_state_hash"] = json!(replayed_hash(&gain, 300, &honest["actions"]));
+    let msg = refused(&body, "config");
+    assert!(msg.contains("reward.landed_gain"), "{msg}");
+
+    // 2. A world of its own: 0.3 m above the pad, the UGV parked, no wind; flown by the
+    //    policy there, so every non-advised step is the policy's.
+    let mut own = cfg.clone();
+    own.start.height_above_lp_m = 0.3;
+    (own.start.behind_min_m, own.start.behind_max_m, own.start.lateral_max_m) = (0.0, 0.0, 0.0);
+    own.trajectory = TrajectorySpec::Straight { speed_mps: 0.0 };
+    own.wind.enabled = false;
+    let (actions, advised, hash) = fly_policy(&own, 301, &ck, |_, _| None);
+    let mut body = json!({"seed": 301, "config": own, "policy_checkpoint_id": ck_id, "actions": actions, "advised": advised, "final_state_hash": hash});
+    refused(&body, "config");
+    // Without the config it replays under the run's world, where it does not end that way.
+    body.as_object_mut().unwrap().remove("config");
+    let r = server.post(&advice, &body.to_string());
+    assert_eq!(r.status, 422, "{}", r.body);
+
+    // 3. Scenario B's world on a scenario-A run.
+    let mut b = SimConfig::scenario_b();
+    b.reward = cfg.reward.clone();
+    let (actions, advised, hash) = fly_policy(&b, 302, &ck, |_, _| None);
+    let body = json!({"seed": 302, "config": b, "policy_checkpoint_id": ck_id, "actions": actions, "advised": advised, "final_state_hash": hash});
+    let msg = refused(&body, "config");
+    assert!(msg.contains("`trajectory`"), "{msg}");
+
+    // 4. A step not marked advised that is not the policy's command, with the hash the
+    //    altered actions really replay to.
+    let flags: Vec<bool> = serde_json::from_value(honest["advised"].clone()).unwrap();
+    let step = (1..flags.len()).find(|&i| !flags[i]).unwrap();
+    let mut body = honest.clone();
+    let vx = body["actions"][step][0].as_f64().unwrap();
+    body["actions"][step][0] = json!(vx + 0.05);
+    body["final_state_hash"] = json!(replayed_hash(&cfg, 300, &body["actions"]));
+    let msg = refused(&body, &format!("actions[{step}]"));
+    assert!(msg.contains("not marked advised"), "{msg}");
+
+    // 5. A wrong hash: the answer does not give the right one away.
+    let mut body = honest.clone();
+    body["final_state_hash"] = json!("0123456789abcdef");
+    let msg = refused(&body, "final_state_hash");
+    assert!(!msg.contains(&true_hash), "{msg}");
+
+    // Shape errors name their field (and are not episodes).
+    let mut body = honest.clone();
+    body["seed"] = json!(-1);
+    refused(&body, "seed");
+    let mut body = honest.clone();
+    body["policy_checkpoint_id"] = json!(ck_id + 1_000_000);
+    refused(&body, "policy_checkpoint_id");
+
+    let counts = server.json(&advice);
+    assert_eq!(
+        (counts["accepted_episodes"].as_u64(), counts["rejected_episodes"].as_u64()),
+        (Some(0), Some(6)),
+        "{counts}"
+    );
+
+    // The honest episode, without a config and with the run's own.
+    let r = server.post(&advice, &honest.to_string());
+    assert_eq!(r.status, 202, "{}", r.body);
+    let mut with_config = honest.clone();
+    with_config["config"] = json!(cfg);
+    let r = server.post(&advice, &with_config.to_string());
+    assert_eq!(r.status, 202, "{}", r.body);
+    assert_eq!(r.json()["accepted_episodes"], 2);
+    let counts = server.json(&advice);
+    assert_eq!(
+        (counts["accepted_episodes"].as_u64(), counts["rejected_episodes"].as_u64()),
+        (Some(2), Some(6)),
+        "{counts}"
+    );
+    server.post(&format!("/api/runs/{id}/cancel"), "");
+}
+
 /// Advice taken in after the last trainer state is not lost by a crash: the restarted job
 /// feeds it again where it was first taken in, so the episodes it recomputes are the ones
 /// already stored (which were trained with it).
@@ -156,18 +292,10 @@ fn advice_survives_a_kill_nine_and_the_resumed_run_recomputes_the_same_episodes(
     let args = ["--checkpoint-every", "1000"];
     let server = Server::start(&db, &args);
     let config = json!({"algo": "lcs", "scenario": "b", "episodes": 40, "seed": 5, "validation": {"every_episodes": 2, "trials_per_speed": 2}});
-    let run = server
-        .post("/api/runs", &json!({"accepts_web_advice": true, "config": config}).to_string())
-        .json();
-    let id = run["id"].as_i64().unwrap();
-    let ck =
-        server.wait_for(&format!("/api/runs/{id}/checkpoints"), Duration::from_secs(120), |v| {
-            !v.as_array().unwrap().is_empty()
-        });
-    let cfg: SimConfig = serde_json::from_value(run["config"]["sim"].clone()).unwrap();
+    let (id, cfg, ck_id, ck) = advised_run(&server, config);
     let r = server.post(
         &format!("/api/runs/{id}/advice"),
-        &advised_episode(&cfg, 200, ck[0]["id"].as_i64().unwrap()).to_string(),
+        &advised_episode(&cfg, 200, &ck, ck_id).to_string(),
     );
     assert_eq!(r.status, 202, "{}", r.body);
     server.wait_for(&format!("/api/runs/{id}/advice"), Duration::from_secs(60), |v| {

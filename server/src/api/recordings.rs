@@ -2,16 +2,16 @@
 //! The server never trusts a state or reward sent by a browser: it replays the
 //! action log with the native simulator, rejects the episode if the replay does
 //! not reproduce the reported final-state hash (without saying which hash it
-//! got), and derives everything else.
+//! got), and derives everything else. Advice is checked by `landing_learn::advice`
+//! against the run's own simulator config and policy checkpoint.
 
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::IntoResponse;
 use axum::Json;
 use landing_db::{NewRecording, RecordingRow};
-use landing_learn::nets::ActionScale;
-use landing_learn::{PolicyController, TrainConfig, Transition};
-use landing_sim::env::Action;
+use landing_learn::advice::{self, AdviceError, AdviceSubmission};
+use landing_learn::TrainConfig;
 use landing_sim::replay::{replay_verified, Replay, ReplayError};
 use landing_sim::SimConfig;
 use serde::{Deserialize, Serialize};
@@ -145,16 +145,22 @@ pub async fn get_recording(
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AdvisedEpisode {
+    /// The episode's seed (any u64).
     pub seed: u64,
-    /// The simulator config the browser flew (default: the run's).
+    /// Optional: the simulator config the browser flew. The server always replays under the
+    /// run's own stored simulator config; a config sent here must equal it (missing fields
+    /// take landing-sim's defaults before the comparison) or the episode is refused.
     #[schema(value_type = Option<Object>)]
     pub config: Option<SimConfig>,
-    /// The policy checkpoint the browser flew.
+    /// The policy checkpoint of this run the browser flew.
     pub policy_checkpoint_id: i64,
-    /// Executed (vx, vy, vz) per step in m/s: the policy's action, or the smoothed advice where `advised`.
+    /// Executed (vx, vy, vz) per step in m/s: the policy's command, or the smoothed advice
+    /// where `advised`. On a step not advised it must be the checkpoint's own command (within
+    /// `landing_learn::POLICY_ACTION_TOLERANCE_MPS`, 1e-4 m/s per component).
     pub actions: Vec<[f32; 3]>,
     /// Per step: whether advice replaced the policy's action.
     pub advised: Vec<bool>,
+    /// The state hash after the last step; the native replay must end in it.
     pub final_state_hash: String,
 }
 
@@ -165,37 +171,6 @@ pub struct AdviceAccepted {
     pub transitions: usize,
     /// Advised episodes this run has received so far.
     pub accepted_episodes: u64,
-}
-
-/// Builds the transitions of a verified replay; the policy's own actions are
-/// recomputed natively from the checkpoint, for eq. 14's |A_e|.
-fn transitions(
-    r: &Replay,
-    advised: &[bool],
-    policy: &mut PolicyController,
-    scale: &ActionScale,
-) -> Vec<Transition> {
-    let mut out = Vec::with_capacity(r.steps.len());
-    let mut obs = r.initial_observation;
-    let mut prev = [0.0f32; 3];
-    for (i, step) in r.steps.iter().enumerate() {
-        let c = step.info.commanded_velocity_mps;
-        let action = scale.to_normalised(&Action::new(c[0], c[1], c[2]), &obs);
-        let policy_action = policy.normalised_action(&obs, &prev);
-        out.push(Transition {
-            obs: obs.values,
-            prev_action: prev,
-            action,
-            reward: step.reward,
-            next_obs: step.observation.values,
-            done: step.terminated || step.truncated,
-            advised: advised[i],
-            policy_action,
-        });
-        prev = action;
-        obs = step.observation;
-    }
-    out
 }
 
 #[utoipa::path(post, path = "/api/runs/{id}/advice", params(("id" = i64, Path)), request_body = AdvisedEpisode, tag = "recordings",
@@ -221,7 +196,6 @@ pub async fn submit_advice(
     }
     let cfg: TrainConfig =
         serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
-    let sim = req.config.clone().unwrap_or_else(|| cfg.sim_config());
     let checkpoint = match s.db.get_checkpoint(req.policy_checkpoint_id).await? {
         Some((m, bytes)) if m.run_id == run_id && m.kind == "policy" => bytes,
         _ => {
@@ -231,33 +205,35 @@ pub async fn submit_advice(
             ))
         }
     };
-    let replayed = match replay_checked(
-        sim.clone(),
-        req.seed,
-        req.actions.clone(),
-        req.final_state_hash.clone(),
-    )
+    let sim = cfg.sim_config();
+    let (verified, req) = tokio::task::spawn_blocking(move || {
+        let submission = AdviceSubmission {
+            seed: req.seed,
+            config: req.config.as_ref(),
+            actions: &req.actions,
+            advised: &req.advised,
+            final_state_hash: &req.final_state_hash,
+        };
+        (advice::verify(&cfg, &checkpoint, &submission), req)
+    })
     .await
-    {
-        Ok(r) => r,
+    .map_err(|e| ApiError::Internal(e.into()))?;
+    let verified = match verified {
+        Ok(v) => v,
+        Err(AdviceError::RunConfig(e)) => {
+            return Err(ApiError::Internal(anyhow::anyhow!("run {run_id}'s stored config: {e}")))
+        }
         Err(e) => {
+            let e = invalid(e.field(), e.to_string());
             s.db.insert_advice(run_id, None, 0, false, Some(&e.to_string()), None).await?;
             return Err(e);
         }
     };
-    let advised = req.advised.clone();
-    let outcome = replayed.outcome.map(|o| o.as_str().to_string());
-    let scale = ActionScale::new(&sim.action_limits, cfg.action_frame);
-    let ts = tokio::task::spawn_blocking(
-        move || -> Result<Vec<Transition>, landing_learn::LearnError> {
-            let mut policy = PolicyController::from_checkpoint(&checkpoint)?;
-            Ok(transitions(&replayed, &advised, &mut policy, &scale))
-        },
-    )
-    .await
-    .map_err(|e| ApiError::Internal(e.into()))?
-    .map_err(|e| ApiError::Internal(e.into()))?;
-    let advised_steps = req.advised.iter().filter(|a| **a).count() as u32;
+    tracing::debug!(
+        run_id,
+        max_policy_deviation_mps = verified.max_policy_deviation_mps,
+        "advised episode verified"
+    );
     let recording_id = new_id();
     s.db.insert_recording(&NewRecording {
         id: recording_id.clone(),
@@ -269,17 +245,18 @@ pub async fn submit_advice(
         actions_json: serde_json::to_string(&req.actions)
             .map_err(|e| ApiError::Internal(e.into()))?,
         final_state_hash: req.final_state_hash,
-        outcome,
+        outcome: Some(verified.outcome.as_str().to_string()),
         episode_idx: None,
         evaluation_id: None,
     })
     .await?;
+    let ts = verified.transitions;
     let transitions_json = serde_json::to_string(&ts).map_err(|e| ApiError::Internal(e.into()))?;
     let advice_id =
         s.db.insert_advice(
             run_id,
             Some(&recording_id),
-            advised_steps,
+            verified.advised_steps,
             true,
             None,
             Some(&transitions_json),
@@ -290,7 +267,12 @@ pub async fn submit_advice(
     let (accepted_episodes, _) = s.db.advice_counts(run_id).await?;
     Ok((
         StatusCode::ACCEPTED,
-        Json(AdviceAccepted { recording_id, advised_steps, transitions: n, accepted_episodes }),
+        Json(AdviceAccepted {
+            recording_id,
+            advised_steps: verified.advised_steps,
+            transitions: n,
+            accepted_episodes,
+        }),
     ))
 }
 
