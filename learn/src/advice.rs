@@ -22,7 +22,11 @@ use crate::LearnError;
 /// FMA) in wasm32 than with the native AVX kernels. That is the rounding of one pass, not
 /// a drift that accumulates along the episode (the next step's inputs come from the replay,
 /// not from the recomputed action): a few f32 ulps of the actor's output times the velocity
-/// limit, well under 1e-5 m/s. 1e-4 m/s leaves a wide margin and is physically nothing
+/// limit. Measured on five committed policy checkpoints (`docs/results/learning-runs`, 150-75
+/// actors, 25,000 steps flown natively, the same inputs through a wasm32 build of
+/// `PolicyController` under node): 13-67 % of the output components differ, by at most
+/// 1.9e-7 (normalised), 3.9e-7 m/s (native on AVX2+FMA kernels; AVX-512 ones, which sum in
+/// yet another order, were not measured). 1e-4 m/s is 250 times that, and physically nothing
 /// (2 mm over a 20 s episode), while any real change of a command is far larger.
 pub const POLICY_ACTION_TOLERANCE_MPS: f32 = 1e-4;
 
