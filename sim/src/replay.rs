@@ -2,6 +2,10 @@
 //! Determinism makes this exact: the final state hash of a replay equals the
 //! recorder's, on any platform. The server uses it to derive transitions from
 //! a browser's episode without trusting any state or reward the browser sent.
+//! A replay's cost is known before it starts ([`check_replay_cost`]) and it can be
+//! stopped between control steps (the `stop` flag of [`replay_verified_until`]).
+
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::config::{ConfigError, SimConfig};
 use crate::env::{Action, LandingEnv, Observation, Outcome, StepResult};
@@ -18,6 +22,32 @@ pub enum ReplayError {
     Step { index: usize, message: String },
     #[error("the replay ends with state hash {replayed}, the recording says {recorded}")]
     HashMismatch { replayed: String, recorded: String },
+    #[error("replaying this log takes {physics_steps} physics steps (actions times physics_hz / control_hz); at most {limit} are replayed")]
+    TooCostly { physics_steps: u64, limit: u64 },
+    #[error("the replay was stopped before action {index}")]
+    Stopped { index: usize },
+}
+
+/// The most physics steps one replay may take: 20,000 control steps at the default
+/// 10 physics steps each (1,000 s of flight at 20 Hz, about half a second of one core).
+/// A config with a high `physics_hz` or a low `control_hz` gets proportionally fewer
+/// control steps.
+pub const MAX_REPLAY_PHYSICS_STEPS: u64 = 200_000;
+
+/// Physics steps a replay of `n_actions` control steps takes under `cfg`.
+pub fn replay_cost(cfg: &SimConfig, n_actions: usize) -> u64 {
+    n_actions as u64 * u64::from(cfg.substeps())
+}
+
+/// Validates `cfg` and checks, before any simulation, that replaying `n_actions`
+/// under it stays within [`MAX_REPLAY_PHYSICS_STEPS`]; returns the cost.
+pub fn check_replay_cost(cfg: &SimConfig, n_actions: usize) -> Result<u64, ReplayError> {
+    cfg.validate()?;
+    let physics_steps = replay_cost(cfg, n_actions);
+    if physics_steps > MAX_REPLAY_PHYSICS_STEPS {
+        return Err(ReplayError::TooCostly { physics_steps, limit: MAX_REPLAY_PHYSICS_STEPS });
+    }
+    Ok(physics_steps)
 }
 
 #[derive(Clone, Debug)]
@@ -30,6 +60,17 @@ pub struct Replay {
 
 /// Replays `actions` (m/s, world frame, as given to `step`) from `seed`.
 pub fn replay(cfg: &SimConfig, seed: u64, actions: &[[f32; 3]]) -> Result<Replay, ReplayError> {
+    replay_until(cfg, seed, actions, &AtomicBool::new(false))
+}
+
+/// [`replay`], stopped with [`ReplayError::Stopped`] before the next control step once
+/// `stop` is set (by a caller whose answer is no longer wanted).
+pub fn replay_until(
+    cfg: &SimConfig,
+    seed: u64,
+    actions: &[[f32; 3]],
+    stop: &AtomicBool,
+) -> Result<Replay, ReplayError> {
     if actions.is_empty() {
         return Err(ReplayError::Empty);
     }
@@ -39,6 +80,9 @@ pub fn replay(cfg: &SimConfig, seed: u64, actions: &[[f32; 3]]) -> Result<Replay
     for (index, a) in actions.iter().enumerate() {
         if env.is_done() {
             return Err(ReplayError::AfterEnd { index, ended_at: index });
+        }
+        if stop.load(Ordering::Relaxed) {
+            return Err(ReplayError::Stopped { index });
         }
         let r = env
             .step(Action::new(a[0], a[1], a[2]))
@@ -57,7 +101,18 @@ pub fn replay_verified(
     actions: &[[f32; 3]],
     recorded_hash: &str,
 ) -> Result<Replay, ReplayError> {
-    let r = replay(cfg, seed, actions)?;
+    replay_verified_until(cfg, seed, actions, recorded_hash, &AtomicBool::new(false))
+}
+
+/// [`replay_verified`] that stops once `stop` is set (see [`replay_until`]).
+pub fn replay_verified_until(
+    cfg: &SimConfig,
+    seed: u64,
+    actions: &[[f32; 3]],
+    recorded_hash: &str,
+    stop: &AtomicBool,
+) -> Result<Replay, ReplayError> {
+    let r = replay_until(cfg, seed, actions, stop)?;
     if r.final_state_hash != recorded_hash {
         return Err(ReplayError::HashMismatch {
             replayed: r.final_state_hash,
@@ -104,5 +159,29 @@ mod tests {
             replay(&cfg, 12, &[[f32::NAN, 0.0, 0.0]]),
             Err(ReplayError::Step { index: 0, .. })
         ));
+        let stopped = AtomicBool::new(true);
+        assert_eq!(
+            replay_verified_until(&cfg, 12, &actions, &hash, &stopped).unwrap_err(),
+            ReplayError::Stopped { index: 0 }
+        );
+    }
+
+    #[test]
+    fn a_replay_costs_its_actions_times_the_physics_steps_per_action() {
+        let cfg = SimConfig::default(); // 200 Hz physics, 20 Hz control
+        assert_eq!(check_replay_cost(&cfg, 20_000), Ok(200_000));
+        assert!(matches!(
+            check_replay_cost(&cfg, 20_001),
+            Err(ReplayError::TooCostly { physics_steps: 200_010, limit: MAX_REPLAY_PHYSICS_STEPS })
+        ));
+        // The expensive config of a hostile client: 5000 physics steps per action.
+        let costly =
+            SimConfig { physics_hz: 5000.0, control_hz: 1.0, time_limit_s: 3600.0, ..cfg.clone() };
+        assert!(matches!(
+            check_replay_cost(&costly, 3600),
+            Err(ReplayError::TooCostly { physics_steps: 18_000_000, .. })
+        ));
+        let bad = SimConfig { control_hz: 0.0, ..cfg };
+        assert!(matches!(check_replay_cost(&bad, 1), Err(ReplayError::Config(_))));
     }
 }

@@ -8,6 +8,7 @@ pub mod evaluations;
 pub mod extract;
 pub mod meta;
 pub mod recordings;
+pub mod replay;
 pub mod runs;
 
 use utoipa::OpenApi;

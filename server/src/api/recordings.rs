@@ -11,7 +11,7 @@ use landing_db::{NewRecording, RecordingRow};
 use landing_learn::nets::ActionScale;
 use landing_learn::{PolicyController, TrainConfig, Transition};
 use landing_sim::env::Action;
-use landing_sim::replay::{replay_verified, Replay};
+use landing_sim::replay::Replay;
 use landing_sim::SimConfig;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -64,17 +64,15 @@ fn check_log(actions: &[[f32; 3]], hash: &str) -> ApiResult<()> {
     Ok(())
 }
 
-/// Replays on a blocking thread (a long episode is ~10 ms of CPU).
+/// Replays on a blocking thread (a long episode is ~10 ms of CPU), bounded in cost
+/// and stopped when the request ends.
 async fn replay_checked(
     config: SimConfig,
     seed: u64,
     actions: Vec<[f32; 3]>,
     hash: String,
 ) -> ApiResult<Replay> {
-    tokio::task::spawn_blocking(move || replay_verified(&config, seed, &actions, &hash))
-        .await
-        .map_err(|e| ApiError::Internal(e.into()))?
-        .map_err(|e| invalid("final_state_hash", format!("the episode does not replay: {e}")))
+    super::replay::replay_bounded(config, seed, actions, hash).await
 }
 
 #[utoipa::path(post, path = "/api/recordings", request_body = NewRecordingRequest, tag = "recordings",
