@@ -214,10 +214,10 @@ fn bad_input_gets_4xx_with_a_message() {
         Some("algo=td3"),
         &[("Content-Type", "text/plain")],
     );
-    assert_eq!(r.status, 400);
+    assert_eq!(r.status, 415);
     let big = format!(r#"{{"name": "{}", "config": {{}}}}"#, "x".repeat(2 << 20));
     let r = server.post("/api/runs", &big);
-    assert!(r.status == 413 || r.status == 400, "{}", r.status);
+    assert_eq!(r.status, 413, "{}", r.body);
     // An evaluation needs a checkpoint.
     let id = server.post("/api/runs", &small_run("td3", 9, 400)).json()["id"].as_i64().unwrap();
     server.post(&format!("/api/runs/{id}/cancel"), "");
