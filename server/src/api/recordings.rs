@@ -12,7 +12,7 @@ use axum::Json;
 use landing_db::{NewRecording, RecordingRow};
 use landing_learn::advice::{self, AdviceError, AdviceSubmission};
 use landing_learn::TrainConfig;
-use landing_sim::replay::{replay_verified, Replay, ReplayError};
+use landing_sim::replay::Replay;
 use landing_sim::SimConfig;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -65,25 +65,15 @@ fn check_log(actions: &[[f32; 3]], hash: &str) -> ApiResult<()> {
     Ok(())
 }
 
-/// Replays on a blocking thread (a long episode is ~10 ms of CPU).
+/// Replays on a blocking thread (a long episode is ~10 ms of CPU), bounded in cost
+/// and stopped when the request ends.
 async fn replay_checked(
     config: SimConfig,
     seed: u64,
     actions: Vec<[f32; 3]>,
     hash: String,
 ) -> ApiResult<Replay> {
-    tokio::task::spawn_blocking(move || replay_verified(&config, seed, &actions, &hash))
-        .await
-        .map_err(|e| ApiError::Internal(e.into()))?
-        .map_err(|e| match e {
-            // The replayed hash is not sent: a client must not learn it by retrying.
-            ReplayError::HashMismatch { .. } => invalid(
-                "final_state_hash",
-                "the episode does not replay: the actions, replayed from this seed under this \
-                 config, do not end in this hash",
-            ),
-            e => invalid("final_state_hash", format!("the episode does not replay: {e}")),
-        })
+    super::replay::replay_bounded(config, seed, actions, hash).await
 }
 
 #[utoipa::path(post, path = "/api/recordings", request_body = NewRecordingRequest, tag = "recordings",
