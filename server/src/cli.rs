@@ -42,9 +42,13 @@ pub struct ServeArgs {
     /// The SQLite database file (created if missing).
     #[arg(long, default_value = "data/landing-lab.db")]
     pub db: PathBuf,
-    /// When set, every mutating request needs `Authorization: Bearer <token>`.
+    /// When set, every mutating request needs `Authorization: Bearer <token>`. A value
+    /// given here shows in `ps`: prefer the environment variable or --token-file.
     #[arg(long, env = "LANDING_LAB_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// Read the token from this file (its first line, surrounding whitespace ignored).
+    #[arg(long, conflicts_with = "token")]
+    pub token_file: Option<PathBuf>,
     /// Jobs (training runs, evaluations) running at once; default: one per core.
     #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
     pub max_jobs: usize,

@@ -2,6 +2,7 @@
 //! serves the application until SIGINT/SIGTERM.
 
 use std::net::SocketAddr;
+use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::{bail, Context};
@@ -11,7 +12,7 @@ use crate::app::{self, AppState};
 use crate::cli::ServeArgs;
 use crate::jobs::Jobs;
 
-pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+pub fn run(mut args: ServeArgs) -> anyhow::Result<()> {
     let index = args.web_dir.join("index.html");
     if !index.is_file() {
         bail!(
@@ -25,8 +26,13 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     if args.max_jobs == 0 {
         bail!("--max-jobs must be at least 1");
     }
+    if let Some(path) = &args.token_file {
+        args.token = Some(read_token_file(path)?);
+    } else if args.token.is_some() && std::env::var_os("LANDING_LAB_TOKEN").is_none() {
+        eprintln!("warning: a token on the command line shows in `ps`; prefer LANDING_LAB_TOKEN or --token-file");
+    }
     if args.token.as_deref().is_some_and(|t| t.len() < 8) {
-        bail!("--token must be at least 8 characters");
+        bail!("the token must be at least 8 characters");
     }
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -44,13 +50,18 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         .with_context(|| format!("cannot open the database {}", args.db.display()))?;
     let jobs = Jobs::new(db.clone(), args.max_jobs, args.checkpoint_every);
     jobs.recover().await.context("cannot recover the jobs of the last session")?;
-    let state =
-        AppState { db, jobs, web_dir: args.web_dir.clone(), token: args.token.map(Arc::from) };
-    let app = app::build(state);
     let listener = tokio::net::TcpListener::bind(SocketAddr::new(args.host, args.port))
         .await
         .with_context(|| format!("cannot bind {}:{}", args.host, args.port))?;
     let addr = listener.local_addr()?;
+    let state = AppState {
+        db,
+        jobs,
+        web_dir: args.web_dir.clone(),
+        token: args.token.map(Arc::from),
+        listen_addr: addr,
+    };
+    let app = app::build(state);
     // Tests and scripts read this line to find the port.
     println!("listening on http://{addr}");
     use std::io::Write;
@@ -58,6 +69,27 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     tracing::info!("database {}", args.db.display());
     axum::serve(listener, app).with_graceful_shutdown(shutdown_signal()).await?;
     Ok(())
+}
+
+/// The token's file: its first line, without surrounding whitespace.
+fn read_token_file(path: &Path) -> anyhow::Result<String> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read --token-file {}", path.display()))?;
+    let token = text.lines().next().unwrap_or("").trim();
+    if token.is_empty() {
+        bail!("--token-file {}: the first line is empty", path.display());
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        if std::fs::metadata(path).is_ok_and(|m| m.permissions().mode() & 0o077 != 0) {
+            eprintln!(
+                "warning: --token-file {} can be read by other users (chmod 600 it)",
+                path.display()
+            );
+        }
+    }
+    Ok(token.to_string())
 }
 
 async fn shutdown_signal() {

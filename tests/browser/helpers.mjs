@@ -54,11 +54,11 @@ export async function launchBrowser() {
   });
 }
 
-/** JSON over HTTP against the test server. */
+/** JSON over HTTP against the test server (a mutating request says JSON even without a body, as the server requires). */
 export async function apiCall(baseUrl, method, path, body) {
   const response = await fetch(`${baseUrl}${path}`, {
     method,
-    headers: body === undefined ? {} : { 'Content-Type': 'application/json' },
+    headers: body === undefined && method === 'GET' ? {} : { 'Content-Type': 'application/json' },
     body: body === undefined ? undefined : JSON.stringify(body),
   });
   const text = await response.text();

@@ -38,10 +38,11 @@ export function setToken(value) {
 }
 
 // `body` is an object to serialise, or a string that already is JSON (the wasm
-// simulator's logs, sent byte for byte so no float is re-printed on the way).
+// simulator's logs, sent byte for byte so no float is re-printed on the way). The server
+// takes a mutating request (POST, DELETE) only when it says JSON, with a body or without.
 async function request(method, path, body) {
   const headers = {};
-  if (body !== undefined) headers['Content-Type'] = 'application/json';
+  if (body !== undefined || method !== 'GET') headers['Content-Type'] = 'application/json';
   if (token()) headers.Authorization = `Bearer ${token()}`;
   const payload = body === undefined ? undefined : typeof body === 'string' ? body : JSON.stringify(body);
   const response = await fetch(path, { method, headers, body: payload });

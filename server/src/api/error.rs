@@ -19,10 +19,18 @@ pub enum ApiError {
     Conflict(String),
     #[error("this endpoint needs the server's token: send `Authorization: Bearer <token>`")]
     Unauthorized,
+    /// A request from another site, or a page that does not come from this server.
+    #[error("{0}")]
+    Forbidden(String),
+    /// A `Host` that is not this server's (DNS rebinding).
+    #[error("{0}")]
+    MisdirectedRequest(String),
     #[error("the request body is larger than {limit_bytes} bytes")]
     PayloadTooLarge { limit_bytes: usize },
     #[error("{0}")]
     UnsupportedMediaType(String),
+    #[error("the request path is longer than {limit_bytes} bytes")]
+    UriTooLong { limit_bytes: usize },
     #[error("internal error")]
     Internal(#[from] anyhow::Error),
 }
@@ -52,10 +60,13 @@ impl IntoResponse for ApiError {
             ApiError::NotFound(_) => (StatusCode::NOT_FOUND, None),
             ApiError::Conflict(_) => (StatusCode::CONFLICT, None),
             ApiError::Unauthorized => (StatusCode::UNAUTHORIZED, None),
+            ApiError::Forbidden(_) => (StatusCode::FORBIDDEN, None),
+            ApiError::MisdirectedRequest(_) => (StatusCode::MISDIRECTED_REQUEST, None),
             ApiError::PayloadTooLarge { .. } => (StatusCode::PAYLOAD_TOO_LARGE, None),
             ApiError::UnsupportedMediaType(_) => {
                 (StatusCode::UNSUPPORTED_MEDIA_TYPE, Some("content-type".to_string()))
             }
+            ApiError::UriTooLong { .. } => (StatusCode::URI_TOO_LONG, None),
             ApiError::Internal(e) => {
                 tracing::error!("internal error: {e:#}");
                 (StatusCode::INTERNAL_SERVER_ERROR, None)

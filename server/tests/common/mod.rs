@@ -29,15 +29,26 @@ pub struct Server {
     pub port: u16,
 }
 
+/// `landing-lab serve` on a free loopback port with a database and extra arguments.
+pub fn serve_command(db: &Path, extra: &[&str]) -> Command {
+    let mut cmd = bin();
+    cmd.args(["serve", "--port", "0", "--web-dir"])
+        .arg(repo_root().join("web"))
+        .arg("--db")
+        .arg(db)
+        .args(extra)
+        .env_remove("LANDING_LAB_TOKEN");
+    cmd
+}
+
 impl Server {
     pub fn start(db: &Path, extra: &[&str]) -> Server {
-        let mut child = bin()
-            .args(["serve", "--port", "0", "--web-dir"])
-            .arg(repo_root().join("web"))
-            .arg("--db")
-            .arg(db)
-            .args(extra)
-            .env_remove("LANDING_LAB_TOKEN")
+        Server::spawn(serve_command(db, extra))
+    }
+
+    /// Starts a server from a command that prints the listening line, as `serve` does.
+    pub fn spawn(mut cmd: Command) -> Server {
+        let mut child = cmd
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
             .spawn()
@@ -122,14 +133,21 @@ pub fn request(
 ) -> Response {
     let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
     s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
-    let mut req = format!("{method} {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n");
+    let mut req = format!("{method} {path} HTTP/1.1\r\nConnection: close\r\n");
+    if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("host")) {
+        req.push_str("Host: localhost\r\n");
+    }
     for (k, v) in headers {
         req.push_str(&format!("{k}: {v}\r\n"));
     }
+    // As the dashboard does: every mutating request says JSON, with a body or without.
+    let mutating = !matches!(method, "GET" | "HEAD" | "OPTIONS");
+    if (body.is_some() || mutating)
+        && !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("content-type"))
+    {
+        req.push_str("Content-Type: application/json\r\n");
+    }
     if let Some(b) = body {
-        if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("content-type")) {
-            req.push_str("Content-Type: application/json\r\n");
-        }
         req.push_str(&format!("Content-Length: {}\r\n\r\n{b}", b.len()));
     } else {
         req.push_str("\r\n");

@@ -1,0 +1,173 @@
+//! Hostile clients against a real `landing-lab serve` on loopback: cross-site and
+//! DNS-rebinding requests, content types, long paths, large bodies, costly replays,
+//! and where the token comes from.
+//! Every socket goes to 127.0.0.1; every wait is bounded.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::{request, serve_command, temp_dir, Server};
+use serde_json::json;
+
+fn long_run(seed: u64) -> String {
+    json!({"config": {"algo": "td3", "scenario": "b", "episodes": 400, "seed": seed}}).to_string()
+}
+
+#[test]
+fn cross_site_and_rebinding_requests_change_nothing() {
+    let dir = temp_dir("hostile-origin");
+    let server = Server::start(&dir.join("runs.db"), &["--max-jobs", "1"]);
+    let port = server.port;
+    let r = server.post("/api/runs", &long_run(1));
+    assert_eq!(r.status, 201, "{}", r.body);
+    let id = r.json()["id"].as_i64().unwrap();
+    let cancel = format!("/api/runs/{id}/cancel");
+    let own = format!("127.0.0.1:{port}");
+    let own_origin = format!("http://{own}");
+    let evil_host = format!("evil.example:{port}");
+    let evil_origin = format!("http://{evil_host}");
+    let refused: [(&[(&str, &str)], u16); 6] = [
+        // The issue's probe: a cross-site "simple" request.
+        (&[("Content-Type", "text/plain"), ("Origin", "http://evil.example")], 403),
+        (&[("Content-Type", "text/plain")], 415),
+        (&[("Content-Type", "application/jsonx")], 415),
+        (&[("Content-Type", "application/json"), ("Origin", "http://evil.example")], 403),
+        (&[("Content-Type", "application/json"), ("Origin", "null")], 403),
+        // DNS rebinding: the attacker's name resolves to 127.0.0.1, so Origin matches Host.
+        (
+            &[("Content-Type", "application/json"), ("Host", &evil_host), ("Origin", &evil_origin)],
+            421,
+        ),
+    ];
+    for (headers, want) in refused {
+        let r = request(port, "POST", &cancel, None, headers);
+        assert_eq!(r.status, want, "{headers:?}: {}", r.body);
+        assert!(r.json()["error"].is_string(), "{}", r.body);
+    }
+    assert_ne!(server.json(&format!("/api/runs/{id}"))["status"], "cancelled");
+    // Reading through a rebound name is refused too; the server's own names are fine.
+    assert_eq!(request(port, "GET", "/api/health", None, &[("Host", &evil_host)]).status, 421);
+    for host in [own.as_str(), &format!("localhost:{port}"), &format!("[::1]:{port}"), "localhost"]
+    {
+        assert_eq!(
+            request(port, "GET", "/api/health", None, &[("Host", host)]).status,
+            200,
+            "{host}"
+        );
+    }
+    // The dashboard's own request: same origin, JSON.
+    let r = request(
+        port,
+        "POST",
+        &cancel,
+        None,
+        &[("Host", &own), ("Origin", &own_origin), ("Content-Type", "application/json")],
+    );
+    assert_eq!(r.status, 202, "{}", r.body);
+    // The media type's case and parameters do not matter; its name does.
+    let r = request(
+        port,
+        "POST",
+        "/api/runs",
+        Some(&long_run(2)),
+        &[("Content-Type", "Application/JSON; charset=utf-8")],
+    );
+    assert_eq!(r.status, 201, "{}", r.body);
+    server.post(&format!("/api/runs/{}/cancel", r.json()["id"]), "");
+}
+
+#[test]
+fn long_paths_big_bodies_and_costly_replays_get_a_4xx_at_once() {
+    let dir = temp_dir("hostile-limits");
+    let server = Server::start(&dir.join("runs.db"), &[]);
+    let long = "a".repeat(256);
+    for path in [format!("/{long}"), format!("/api/runs/{long}"), format!("/replay/{long}")] {
+        let r = server.get(&path);
+        assert_eq!(r.status, 404, "{path}: {}", r.body);
+        assert!(r.json()["error"].is_string());
+    }
+    let r = server.get(&"/a".repeat(1500));
+    assert_eq!(r.status, 414, "{}", r.body);
+    let big = format!(r#"{{"kind": "live", "seed": 1, "x": "{}"}}"#, "x".repeat(2 << 20));
+    assert_eq!(server.post("/api/recordings", &big).status, 413);
+    // 3,600 actions at 5000 physics steps each: refused before any simulation.
+    let costly = json!({
+        "kind": "live",
+        "config": {"physics_hz": 5000.0, "control_hz": 1.0, "time_limit_s": 3600.0},
+        "seed": 1,
+        "actions": vec![[0.0f32; 3]; 3600],
+        "final_state_hash": "0123456789abcdef",
+    });
+    let started = Instant::now();
+    let r = server.post("/api/recordings", &costly.to_string());
+    assert_eq!(r.status, 422, "{}", r.body);
+    assert_eq!(r.json()["field"], "actions");
+    assert!(started.elapsed() < Duration::from_secs(5), "took {:?}", started.elapsed());
+    assert_eq!(server.get("/api/health").status, 200);
+}
+
+#[test]
+fn the_token_comes_from_a_file_or_the_environment_not_the_command_line() {
+    let dir = temp_dir("hostile-token");
+    let token = "file-token-0123456789";
+    let file = dir.join("token");
+    std::fs::write(&file, format!("{token}\n")).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    let file_arg = file.to_str().unwrap();
+    let server = Server::start(&dir.join("runs.db"), &["--token-file", file_arg]);
+    let cmdline = std::fs::read(format!("/proc/{}/cmdline", server.child.id())).unwrap_or_default();
+    assert!(!String::from_utf8_lossy(&cmdline).contains(token), "the token is not in `ps`");
+    assert_eq!(server.json("/api/health")["auth_required"], true);
+    assert_eq!(server.post("/api/runs", &long_run(1)).status, 401);
+    let bearer = format!("Bearer {token}");
+    // With the token, a request needs no same-origin Origin, but it still says JSON.
+    let r = request(
+        server.port,
+        "POST",
+        "/api/runs",
+        Some(&long_run(1)),
+        &[("Authorization", &bearer), ("Content-Type", "text/plain")],
+    );
+    assert_eq!(r.status, 415);
+    let r = request(
+        server.port,
+        "POST",
+        "/api/runs",
+        Some(&long_run(1)),
+        &[("Authorization", &bearer), ("Origin", "http://tool.example")],
+    );
+    assert_eq!(r.status, 201, "{}", r.body);
+    let id = r.json()["id"].as_i64().unwrap();
+    let r = request(
+        server.port,
+        "POST",
+        &format!("/api/runs/{id}/cancel"),
+        None,
+        &[("Authorization", &bearer)],
+    );
+    assert_eq!(r.status, 202, "{}", r.body);
+    let doc = server.json("/api/openapi.json");
+    assert_eq!(doc["components"]["securitySchemes"]["bearer"]["scheme"], "bearer");
+    let security = &doc["paths"]["/api/runs"]["post"]["security"];
+    assert_eq!(security, &json!([{}, {"bearer": []}]), "the token is optional per server");
+    drop(server);
+
+    let mut cmd = serve_command(&dir.join("runs.db"), &[]);
+    cmd.env("LANDING_LAB_TOKEN", "env-token-0123456789");
+    let server = Server::spawn(cmd);
+    assert_eq!(server.post("/api/runs", &long_run(1)).status, 401);
+    drop(server);
+
+    let both =
+        serve_command(&dir.join("runs.db"), &["--token", "x-0123456789", "--token-file", file_arg])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .unwrap();
+    assert!(!both.success(), "--token and --token-file together are refused");
+}
