@@ -49,6 +49,19 @@ pub struct ServeArgs {
     /// Read the token from this file (its first line, surrounding whitespace ignored).
     #[arg(long, conflicts_with = "token")]
     pub token_file: Option<PathBuf>,
+    /// Open connections at most (fewer when the open-file limit is lower); when full, the
+    /// connection idle longest is closed to make room for a new one.
+    #[arg(long, default_value_t = 512)]
+    pub max_connections: usize,
+    /// Seconds a connection may take to send a request's head; this also closes a
+    /// keep-alive connection that waits this long for its next request.
+    #[arg(long, default_value_t = 10)]
+    pub header_timeout_s: u64,
+    /// Seconds without a byte moving either way before an open request's connection is
+    /// closed (a client that stops reading or sending); at least 20, since a live stream
+    /// sends only every 15 s.
+    #[arg(long, default_value_t = 60)]
+    pub idle_timeout_s: u64,
     /// Jobs (training runs, evaluations) running at once; default: one per core.
     #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
     pub max_jobs: usize,

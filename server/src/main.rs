@@ -12,6 +12,7 @@ mod cli;
 mod evaluate_cmd;
 mod ids;
 mod jobs;
+mod listen;
 mod serve;
 mod train_cmd;
 

@@ -4,6 +4,7 @@
 use std::net::SocketAddr;
 use std::path::Path;
 use std::sync::Arc;
+use std::time::Duration;
 
 use anyhow::{bail, Context};
 use landing_db::Db;
@@ -11,6 +12,7 @@ use landing_db::Db;
 use crate::app::{self, AppState};
 use crate::cli::ServeArgs;
 use crate::jobs::Jobs;
+use crate::listen;
 
 pub fn run(mut args: ServeArgs) -> anyhow::Result<()> {
     let index = args.web_dir.join("index.html");
@@ -25,6 +27,16 @@ pub fn run(mut args: ServeArgs) -> anyhow::Result<()> {
     }
     if args.max_jobs == 0 {
         bail!("--max-jobs must be at least 1");
+    }
+    if !(1..=3600).contains(&args.header_timeout_s) {
+        bail!("--header-timeout-s must be within [1, 3600]");
+    }
+    // Above the live streams' 15 s keep-alive, so that a quiet stream is not cut.
+    if !(20..=3600).contains(&args.idle_timeout_s) {
+        bail!("--idle-timeout-s must be within [20, 3600]");
+    }
+    if args.max_connections == 0 {
+        bail!("--max-connections must be at least 1");
     }
     if let Some(path) = &args.token_file {
         args.token = Some(read_token_file(path)?);
@@ -62,12 +74,23 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         listen_addr: addr,
     };
     let app = app::build(state);
+    let max_connections = listen::connection_limit(args.max_connections);
+    if max_connections < args.max_connections {
+        tracing::warn!(
+            "at most {max_connections} connections (the open-file limit allows no more than that)"
+        );
+    }
+    let limits = listen::Limits {
+        max_connections,
+        header_timeout: Duration::from_secs(args.header_timeout_s),
+        idle_timeout: Duration::from_secs(args.idle_timeout_s),
+    };
     // Tests and scripts read this line to find the port.
     println!("listening on http://{addr}");
     use std::io::Write;
     std::io::stdout().flush().ok();
     tracing::info!("database {}", args.db.display());
-    axum::serve(listener, app).with_graceful_shutdown(shutdown_signal()).await?;
+    listen::serve(listener, app, limits, shutdown_signal()).await;
     Ok(())
 }
 

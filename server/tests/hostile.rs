@@ -1,10 +1,12 @@
 //! Hostile clients against a real `landing-lab serve` on loopback: cross-site and
 //! DNS-rebinding requests, content types, long paths, large bodies, costly replays,
-//! and where the token comes from.
+//! slow and idle sockets, a low open-file limit, and where the token comes from.
 //! Every socket goes to 127.0.0.1; every wait is bounded.
 
 mod common;
 
+use std::io::{ErrorKind, Read, Write};
+use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
 use common::{request, serve_command, temp_dir, Server};
@@ -170,4 +172,111 @@ fn the_token_comes_from_a_file_or_the_environment_not_the_command_line() {
             .status()
             .unwrap();
     assert!(!both.success(), "--token and --token-file together are refused");
+}
+
+/// Reads until the server closes the connection (or `limit` passes); how long it took.
+fn time_to_close(
+    s: &mut TcpStream,
+    limit: Duration,
+    mut between: impl FnMut(&mut TcpStream),
+) -> Option<Duration> {
+    let start = Instant::now();
+    s.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    let mut buf = [0u8; 4096];
+    while start.elapsed() < limit {
+        match s.read(&mut buf) {
+            Ok(0) => return Some(start.elapsed()),
+            Ok(_) => {}
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => between(s),
+            Err(_) => return Some(start.elapsed()), // reset
+        }
+    }
+    None
+}
+
+fn health_answers_within(port: u16, limit: Duration) {
+    let start = Instant::now();
+    let r = request(port, "GET", "/api/health", None, &[]);
+    assert_eq!(r.status, 200, "{}", r.body);
+    assert!(start.elapsed() < limit, "health took {:?}", start.elapsed());
+}
+
+#[test]
+fn slow_and_idle_clients_are_cut_off_and_do_not_starve_health() {
+    let dir = temp_dir("hostile-slow");
+    let server = Server::start(
+        &dir.join("runs.db"),
+        &["--max-connections", "8", "--header-timeout-s", "1", "--max-jobs", "1"],
+    );
+    let port = server.port;
+
+    // A head sent a line at a time, never finished: closed after the header timeout.
+    let mut slow = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    slow.write_all(b"GET /api/health HTTP/1.1\r\nHost: localhost\r\n").unwrap();
+    let closed = time_to_close(&mut slow, Duration::from_secs(10), |s| {
+        let _ = s.write_all(b"X-Slow: 1\r\n");
+    });
+    assert!(
+        closed.is_some_and(|t| t < Duration::from_secs(4)),
+        "slow head closed after {closed:?}"
+    );
+
+    // A keep-alive connection that asks nothing more: closed after the same timeout.
+    let mut idle = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    idle.write_all(b"GET /api/health HTTP/1.1\r\nHost: localhost\r\n\r\n").unwrap();
+    let mut first = [0u8; 12];
+    idle.read_exact(&mut first).unwrap();
+    assert_eq!(&first, b"HTTP/1.1 200");
+    let closed = time_to_close(&mut idle, Duration::from_secs(10), |_| {});
+    assert!(closed.is_some_and(|t| t < Duration::from_secs(4)), "idle closed after {closed:?}");
+
+    // Five times the connection limit in silent and half-sent sockets: health still answers.
+    let mut held = Vec::new();
+    for i in 0..40 {
+        let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+        if i % 2 == 1 {
+            s.write_all(b"GET /api/runs HTTP/1.1\r\nHost: loc").unwrap();
+        }
+        held.push(s);
+    }
+    for _ in 0..3 {
+        health_answers_within(port, Duration::from_secs(3));
+    }
+
+    // A live stream is a request in progress: neither timeout nor the limit cuts it.
+    let id = server.post("/api/runs", &long_run(3)).json()["id"].as_i64().unwrap();
+    server.post(&format!("/api/runs/{id}/cancel"), "");
+    let mut sse = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    write!(sse, "GET /api/runs/{id}/events HTTP/1.1\r\nHost: localhost\r\n\r\n").unwrap();
+    let mut head = [0u8; 12];
+    sse.read_exact(&mut head).unwrap();
+    assert_eq!(&head, b"HTTP/1.1 200");
+    for _ in 0..20 {
+        held.push(TcpStream::connect(("127.0.0.1", port)).unwrap());
+    }
+    health_answers_within(port, Duration::from_secs(3));
+    let closed = time_to_close(&mut sse, Duration::from_secs(3), |_| {});
+    assert_eq!(closed, None, "the live stream stayed open past the header timeout");
+    drop(held);
+}
+
+#[test]
+fn a_low_open_file_limit_lowers_the_connection_limit_and_health_still_answers() {
+    let dir = temp_dir("hostile-nofile");
+    let db = dir.join("runs.db");
+    let serve = serve_command(&db, &["--header-timeout-s", "30"]);
+    // The same command under `ulimit -n 96`: 32 connections (64 descriptors are kept free).
+    let mut cmd = std::process::Command::new("sh");
+    cmd.arg("-c").arg(r#"ulimit -n 96 && exec "$0" "$@""#).arg(serve.get_program());
+    cmd.args(serve.get_args());
+    cmd.env_remove("LANDING_LAB_TOKEN");
+    let server = Server::spawn(cmd);
+    let mut held = Vec::new();
+    for _ in 0..100 {
+        held.push(TcpStream::connect(("127.0.0.1", server.port)).unwrap());
+    }
+    for _ in 0..3 {
+        health_answers_within(server.port, Duration::from_secs(3));
+    }
+    drop(held);
 }
