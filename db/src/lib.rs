@@ -21,7 +21,7 @@ use sqlx::sqlite::{
 pub use checkpoints::{CheckpointKind, CheckpointMeta, ValidationFigures};
 pub use evaluations::EvaluationRow;
 pub use recordings::{NewRecording, RecordingRow, RecordingSummary, StoredAdvice};
-pub use runs::{EpisodeRow, NewRun, RunFilter, RunRow, RunStatus};
+pub use runs::{EpisodeRow, NewRun, RunErrorKind, RunFilter, RunRow, RunStatus};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DbError {
@@ -33,6 +33,26 @@ pub enum DbError {
     Dir { path: String, source: std::io::Error },
     #[error("stored value is corrupt: {0}")]
     Corrupt(String),
+}
+
+impl DbError {
+    /// Whether the database could not be read or written for a reason of the
+    /// storage under it (disk full, an I/O error, a file that cannot be opened),
+    /// not of the data: the same write can succeed once the storage is back.
+    pub fn is_storage_fault(&self) -> bool {
+        // SQLite's primary result codes (the low byte of an extended code).
+        const SQLITE_IOERR: i64 = 10;
+        const SQLITE_FULL: i64 = 13;
+        const SQLITE_CANTOPEN: i64 = 14;
+        match self {
+            DbError::Sqlx(sqlx::Error::Io(_)) => true,
+            DbError::Sqlx(sqlx::Error::Database(e)) => e
+                .code()
+                .and_then(|c| c.parse::<i64>().ok())
+                .is_some_and(|c| matches!(c & 0xff, SQLITE_IOERR | SQLITE_FULL | SQLITE_CANTOPEN)),
+            _ => false,
+        }
+    }
 }
 
 pub type DbResult<T> = Result<T, DbError>;

@@ -51,6 +51,30 @@ impl RunStatus {
     }
 }
 
+/// Why a failed run failed, where that decides what can be done with it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum RunErrorKind {
+    /// The database could not be written (disk full, an I/O error): nothing stored was
+    /// lost, and the run can be resumed from its last trainer state once the storage is back.
+    Storage,
+}
+
+impl RunErrorKind {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            RunErrorKind::Storage => "storage",
+        }
+    }
+    pub fn parse(s: &str) -> Option<RunErrorKind> {
+        match s {
+            "storage" => Some(RunErrorKind::Storage),
+            _ => None,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct NewRun {
     pub name: String,
@@ -78,6 +102,8 @@ pub struct RunRow {
     pub episodes_done: u32,
     pub accepts_web_advice: bool,
     pub error: Option<String>,
+    /// Set on a failed run whose failure says what can be done (`storage`: resumable).
+    pub error_kind: Option<RunErrorKind>,
     pub tags: Vec<String>,
     /// Success rate over the last 20 stored episodes (null before the first).
     pub recent_success_rate: Option<f64>,
@@ -113,7 +139,7 @@ pub struct EpisodeRow {
 macro_rules! run_columns {
     () => {
         "id, name, algo, scenario, seed, config_json, status, episodes_total, episodes_done, \
-     accepts_web_advice, error, created_at, started_at, finished_at, updated_at, \
+     accepts_web_advice, error, error_kind, created_at, started_at, finished_at, updated_at, \
      (SELECT group_concat(tag, char(31)) FROM run_tags t WHERE t.run_id = runs.id) AS tags, \
      (SELECT avg(success) FROM episodes e WHERE e.run_id = runs.id AND e.episode_idx >= runs.episodes_done - 20) AS recent_success_rate"
     };
@@ -129,6 +155,7 @@ fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
     let status: String = row.try_get("status")?;
     let config: String = row.try_get("config_json")?;
     let tags: Option<String> = row.try_get("tags")?;
+    let error_kind: Option<String> = row.try_get("error_kind")?;
     let mut tags: Vec<String> =
         tags.map(|t| t.split('\u{1f}').map(str::to_string).collect()).unwrap_or_default();
     tags.sort();
@@ -146,6 +173,12 @@ fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
         episodes_done: row.try_get::<i64, _>("episodes_done")? as u32,
         accepts_web_advice: row.try_get::<i64, _>("accepts_web_advice")? != 0,
         error: row.try_get("error")?,
+        error_kind: error_kind
+            .map(|k| {
+                RunErrorKind::parse(&k)
+                    .ok_or_else(|| DbError::Corrupt(format!("runs.error_kind {k}")))
+            })
+            .transpose()?,
         tags,
         recent_success_rate: row.try_get("recent_success_rate")?,
         created_at: row.try_get("created_at")?,
@@ -234,15 +267,35 @@ impl Db {
         rows.iter().map(run_from_row).collect()
     }
 
-    /// Moves a run to `status`; stamps started_at / finished_at as fitting.
+    /// Moves a run to `status` (clearing any error kind); stamps started_at / finished_at as fitting.
     pub async fn set_run_status(
         &self,
         id: i64,
         status: RunStatus,
         error: Option<&str>,
     ) -> DbResult<()> {
+        self.set_run_status_kind(id, status, error, None).await
+    }
+
+    /// Marks a run failed with `error`, of `kind` (a storage fault: resumable).
+    pub async fn set_run_failed(
+        &self,
+        id: i64,
+        error: &str,
+        kind: Option<RunErrorKind>,
+    ) -> DbResult<()> {
+        self.set_run_status_kind(id, RunStatus::Failed, Some(error), kind).await
+    }
+
+    async fn set_run_status_kind(
+        &self,
+        id: i64,
+        status: RunStatus,
+        error: Option<&str>,
+        kind: Option<RunErrorKind>,
+    ) -> DbResult<()> {
         sqlx::query(
-            "UPDATE runs SET status = ?2, error = ?3, \
+            "UPDATE runs SET status = ?2, error = ?3, error_kind = ?4, \
                started_at = CASE WHEN ?2 = 'running' AND started_at IS NULL THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE started_at END, \
                finished_at = CASE WHEN ?2 IN ('completed', 'failed', 'cancelled', 'interrupted') THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE NULL END, \
                updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
@@ -250,9 +303,24 @@ impl Db {
         .bind(id)
         .bind(status.as_str())
         .bind(error)
+        .bind(kind.map(|k| k.as_str()))
         .execute(&self.pool)
         .await?;
         Ok(())
+    }
+
+    /// Moves a run that failed for a storage fault back to `queued`, atomically: true
+    /// if it was such a run (so that of two requests to resume it, one wins).
+    pub async fn requeue_after_storage_fault(&self, id: i64) -> DbResult<bool> {
+        let r = sqlx::query(
+            "UPDATE runs SET status = 'queued', error = NULL, error_kind = NULL, finished_at = NULL, \
+               updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
+             WHERE id = ?1 AND status = 'failed' AND error_kind = 'storage'",
+        )
+        .bind(id)
+        .execute(&self.pool)
+        .await?;
+        Ok(r.rows_affected() == 1)
     }
 
     pub async fn delete_run(&self, id: i64) -> DbResult<bool> {

@@ -1,7 +1,7 @@
 //! Storage round trips against a real SQLite file.
 
 use landing_db::{
-    parse_version, CheckpointKind, Db, NewRecording, NewRun, RunFilter, RunStatus,
+    parse_version, CheckpointKind, Db, NewRecording, NewRun, RunErrorKind, RunFilter, RunStatus,
     ValidationFigures, MIN_SQLITE_VERSION,
 };
 
@@ -31,6 +31,34 @@ async fn opens_with_wal_and_a_recent_sqlite() {
     assert!(parse_version(&v).unwrap() >= MIN_SQLITE_VERSION, "bundled SQLite {v} is too old");
     assert_eq!(db.journal_mode().await.unwrap(), "wal");
     assert_eq!(db.integrity_check().await.unwrap(), "ok");
+}
+
+#[tokio::test]
+async fn a_run_failed_for_a_storage_fault_is_requeued_once() {
+    let db = Db::open(&temp_db_path("error-kind")).await.unwrap();
+    let run = db.insert_run(&new_run("td3", &[])).await.unwrap();
+    assert_eq!(run.error_kind, None);
+    assert!(!db.requeue_after_storage_fault(run.id).await.unwrap(), "a queued run is not failed");
+    db.set_run_failed(run.id, "database or disk is full", Some(RunErrorKind::Storage))
+        .await
+        .unwrap();
+    let failed = db.get_run(run.id).await.unwrap().unwrap();
+    assert_eq!(
+        (failed.status, failed.error_kind),
+        (RunStatus::Failed, Some(RunErrorKind::Storage))
+    );
+    assert!(failed.finished_at.is_some());
+    assert!(db.requeue_after_storage_fault(run.id).await.unwrap());
+    assert!(!db.requeue_after_storage_fault(run.id).await.unwrap(), "only once");
+    let queued = db.get_run(run.id).await.unwrap().unwrap();
+    assert_eq!((queued.status, queued.error_kind, queued.error), (RunStatus::Queued, None, None));
+    assert_eq!(queued.finished_at, None);
+    // Any other failure is not resumable, and a later status clears the kind.
+    db.set_run_failed(run.id, "bad config", None).await.unwrap();
+    assert!(!db.requeue_after_storage_fault(run.id).await.unwrap());
+    db.set_run_failed(run.id, "disk full", Some(RunErrorKind::Storage)).await.unwrap();
+    db.set_run_status(run.id, RunStatus::Cancelled, None).await.unwrap();
+    assert_eq!(db.get_run(run.id).await.unwrap().unwrap().error_kind, None);
 }
 
 #[tokio::test]

@@ -275,6 +275,7 @@ fn openapi_document_covers_the_routes() {
         ("/api/runs/{id}/checkpoints", "get"),
         ("/api/checkpoints/{id}", "get"),
         ("/api/runs/{id}/cancel", "post"),
+        ("/api/runs/{id}/resume", "post"),
         ("/api/runs/{id}/events", "get"),
         ("/api/runs/{id}/evaluations", "post"),
         ("/api/runs/{id}/evaluations", "get"),

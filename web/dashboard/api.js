@@ -70,6 +70,7 @@ export const api = {
   getRun: (id) => request('GET', `/api/runs/${id}`),
   createRun: (body) => request('POST', '/api/runs', body),
   cancelRun: (id) => request('POST', `/api/runs/${id}/cancel`),
+  resumeRun: (id) => request('POST', `/api/runs/${id}/resume`),
   deleteRun: (id) => request('DELETE', `/api/runs/${id}`),
   episodes: (id, offset = 0, limit = 5000) => request('GET', `/api/runs/${id}/episodes?offset=${offset}&limit=${limit}`),
   /** Every episode of a run, paging through the API's 5000-row limit. */

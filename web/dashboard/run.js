@@ -64,6 +64,18 @@ export async function mount(root, { id }) {
     if (!FINAL.includes(run.status)) {
       buttons.append(h('button', { type: 'button', id: 'cancel-run', onclick: () => api.cancelRun(id).catch((e) => alert(e.message)) }, 'Cancel'));
     }
+    // A storage fault (disk full, I/O error) lost nothing: the run continues from its last checkpoint.
+    if (run.status === 'failed' && run.error_kind === 'storage') {
+      const resume = async () => {
+        try {
+          run = await api.resumeRun(id);
+          renderHeader();
+        } catch (e) {
+          alert(e.message);
+        }
+      };
+      buttons.append(h('button', { type: 'button', id: 'resume-run', title: 'Continue from the last checkpoint, now that the disk has room', onclick: resume }, 'Resume'));
+    }
     buttons.append(
       h('button', {
         type: 'button',

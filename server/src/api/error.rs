@@ -31,13 +31,20 @@ pub enum ApiError {
     UnsupportedMediaType(String),
     #[error("the request path is longer than {limit_bytes} bytes")]
     UriTooLong { limit_bytes: usize },
+    /// The database cannot be written now (disk full, I/O error); reads may still work.
+    #[error("the server cannot store anything now (its disk is full or failing); try again later")]
+    StorageUnavailable(#[source] landing_db::DbError),
     #[error("internal error")]
     Internal(#[from] anyhow::Error),
 }
 
 impl From<landing_db::DbError> for ApiError {
     fn from(e: landing_db::DbError) -> Self {
-        ApiError::Internal(e.into())
+        if e.is_storage_fault() {
+            ApiError::StorageUnavailable(e)
+        } else {
+            ApiError::Internal(e.into())
+        }
     }
 }
 
@@ -67,6 +74,10 @@ impl IntoResponse for ApiError {
                 (StatusCode::UNSUPPORTED_MEDIA_TYPE, Some("content-type".to_string()))
             }
             ApiError::UriTooLong { .. } => (StatusCode::URI_TOO_LONG, None),
+            ApiError::StorageUnavailable(e) => {
+                tracing::error!("storage fault: {e}");
+                (StatusCode::SERVICE_UNAVAILABLE, None)
+            }
             ApiError::Internal(e) => {
                 tracing::error!("internal error: {e:#}");
                 (StatusCode::INTERNAL_SERVER_ERROR, None)

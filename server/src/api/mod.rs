@@ -82,6 +82,7 @@ pub fn router() -> (axum::Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(runs::list_checkpoints))
         .routes(routes!(runs::get_checkpoint))
         .routes(routes!(runs::cancel_run))
+        .routes(routes!(runs::resume_run))
         .routes(routes!(runs::run_events))
         .routes(routes!(evaluations::start_evaluation, evaluations::list_run_evaluations))
         .routes(routes!(evaluations::get_evaluation))

@@ -1,4 +1,4 @@
-//! Runs: create, list, get, episodes, checkpoints, cancel, delete, live events.
+//! Runs: create, list, get, episodes, checkpoints, cancel, resume, delete, live events.
 
 use std::convert::Infallible;
 
@@ -8,7 +8,7 @@ use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::IntoResponse;
 use axum::Json;
 use landing_db::{
-    CheckpointKind, CheckpointMeta, EpisodeRow, NewRun, RunFilter, RunRow, RunStatus,
+    CheckpointKind, CheckpointMeta, EpisodeRow, NewRun, RunErrorKind, RunFilter, RunRow, RunStatus,
 };
 use landing_learn::TrainConfig;
 use serde::{Deserialize, Serialize};
@@ -231,6 +231,33 @@ pub async fn cancel_run(
     // a stored queued/running run with no job (cannot normally happen) is settled too.
     if run.status == RunStatus::Queued || !had_job {
         s.db.set_run_status(id, RunStatus::Cancelled, None).await?;
+    }
+    Ok((StatusCode::ACCEPTED, Json(find_run(&s, id).await?)))
+}
+
+/// Resumes a run that failed for a storage fault (`error_kind` `storage`: the disk was
+/// full or failing) from its last trainer state; the episodes after it are recomputed,
+/// identical to the stored ones.
+#[utoipa::path(post, path = "/api/runs/{id}/resume", params(("id" = i64, Path)), tag = "runs",
+    responses((status = 202, body = RunRow), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 503, body = ErrorBody)))]
+pub async fn resume_run(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<impl IntoResponse> {
+    let run = find_run(&s, id).await?;
+    let not_resumable = || {
+        ApiError::Conflict(format!(
+            "run {id} is {}; only a run that failed for a storage fault can be resumed",
+            run.status.as_str()
+        ))
+    };
+    if run.status != RunStatus::Failed || run.error_kind != Some(RunErrorKind::Storage) {
+        return Err(not_resumable());
+    }
+    let cfg: TrainConfig =
+        serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
+    if !s.jobs.resume_after_storage_fault(id, cfg).await? {
+        return Err(not_resumable()); // another request resumed it first
     }
     Ok((StatusCode::ACCEPTED, Json(find_run(&s, id).await?)))
 }

@@ -3,7 +3,10 @@
 //! recovery after a restart.
 //!
 //! States: queued -> running -> completed | failed | cancelled (| interrupted
-//! when a restart cannot resume). An episode is *acknowledged* once its row is
+//! when a restart cannot resume). A run that failed for a storage fault (disk
+//! full, I/O error: `error_kind` `storage`) goes back to queued when resumed
+//! (`POST /api/runs/{id}/resume`, or at start-up) and continues from its last
+//! trainer state, like a restart. An episode is *acknowledged* once its row is
 //! committed; only then is it published. Trainer states are checkpointed every
 //! `checkpoint_every` episodes; a restart resumes from the last one and
 //! recomputes the episodes after it, which training's determinism makes
@@ -18,8 +21,9 @@ mod train;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
-use landing_db::{Db, RunStatus};
+use landing_db::{Db, DbError, DbResult, RunErrorKind, RunStatus};
 use serde::Serialize;
 use tokio::sync::{broadcast, Semaphore};
 
@@ -63,6 +67,15 @@ impl RunEvent {
 
 #[derive(Clone)]
 pub struct Jobs(Arc<Inner>);
+
+/// How often, and how long apart, a status write that met a storage fault is tried again.
+const STATUS_STORE_TRIES: u32 = 300;
+const STATUS_STORE_INTERVAL: Duration = Duration::from_secs(2);
+
+/// Whether a job's error comes from the storage (disk full, I/O): such a run is resumable.
+pub fn is_storage_fault(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| c.downcast_ref::<DbError>().is_some_and(DbError::is_storage_fault))
+}
 
 /// An accepted advised episode waiting for the trainer.
 struct QueuedAdvice {
@@ -144,15 +157,83 @@ impl Jobs {
         flag
     }
 
-    fn unregister(&self, run_id: i64) {
-        self.0.active.lock().unwrap_or_else(|p| p.into_inner()).remove(&run_id);
+    /// Forgets a job's cancel flag, unless a newer job of the run (resumed meanwhile) holds the entry.
+    fn unregister(&self, run_id: i64, flag: &Arc<AtomicBool>) {
+        let mut active = self.0.active.lock().unwrap_or_else(|p| p.into_inner());
+        if active.get(&run_id).is_some_and(|f| Arc::ptr_eq(f, flag)) {
+            active.remove(&run_id);
+        }
     }
 
     async fn set_status(&self, run_id: i64, status: RunStatus, error: Option<String>) {
-        if let Err(e) = self.db().set_run_status(run_id, status, error.as_deref()).await {
-            tracing::error!("run {run_id}: cannot store status {}: {e}", status.as_str());
+        self.store_status(run_id, status, error, None).await
+    }
+
+    /// Stores a job's end (the run resumable if `kind` is a storage fault) and publishes it.
+    async fn set_failed(&self, run_id: i64, error: String, kind: Option<RunErrorKind>) {
+        self.store_status(run_id, RunStatus::Failed, Some(error), kind).await
+    }
+
+    /// A storage fault may keep the status itself from being stored: it is tried again
+    /// for a while, since a run left `running` with no job would wait for a restart.
+    async fn store_status(
+        &self,
+        run_id: i64,
+        status: RunStatus,
+        error: Option<String>,
+        kind: Option<RunErrorKind>,
+    ) {
+        let mut tries = 0;
+        loop {
+            let stored = match (status, kind) {
+                (RunStatus::Failed, Some(kind)) => {
+                    self.db()
+                        .set_run_failed(run_id, error.as_deref().unwrap_or(""), Some(kind))
+                        .await
+                }
+                _ => self.db().set_run_status(run_id, status, error.as_deref()).await,
+            };
+            match stored {
+                Ok(()) => break,
+                Err(e) if e.is_storage_fault() && tries < STATUS_STORE_TRIES => {
+                    tries += 1;
+                    tracing::warn!(
+                        "run {run_id}: cannot store status {} yet: {e}",
+                        status.as_str()
+                    );
+                    tokio::time::sleep(STATUS_STORE_INTERVAL).await;
+                }
+                Err(e) => {
+                    tracing::error!("run {run_id}: cannot store status {}: {e}", status.as_str());
+                    break;
+                }
+            }
         }
         self.publish(run_id, RunEvent::Status { status, error });
+    }
+
+    /// Resumes a run that failed for a storage fault from its last trainer state (from
+    /// the start without one); false if it is not, or no longer, such a run.
+    pub async fn resume_after_storage_fault(
+        &self,
+        run_id: i64,
+        cfg: landing_learn::TrainConfig,
+    ) -> DbResult<bool> {
+        let state = self
+            .db()
+            .latest_checkpoint(run_id, landing_db::CheckpointKind::TrainerState)
+            .await?
+            .map(|(_, bytes)| bytes);
+        if !self.db().requeue_after_storage_fault(run_id).await? {
+            return Ok(false);
+        }
+        tracing::info!(
+            "run {run_id}: resuming after a storage fault, {}",
+            if state.is_some() { "from its last checkpoint" } else { "from the start" }
+        );
+        self.publish(run_id, RunEvent::Status { status: RunStatus::Queued, error: None });
+        self.submit_training(run_id, cfg, state);
+        Ok(true)
     }
 
     /// At start-up: resume runs that were running, start queued ones, and mark
@@ -193,6 +274,23 @@ impl Jobs {
                     run.episodes_done
                 );
                 self.submit_training(run.id, cfg, resume);
+            }
+        }
+        // Runs that failed for a storage fault; if the storage is still failing, they wait
+        // for `POST /api/runs/{id}/resume` (or the next start).
+        for run in self.db().runs_with_status(RunStatus::Failed).await? {
+            if run.error_kind != Some(RunErrorKind::Storage) {
+                continue;
+            }
+            let resumed = match serde_json::from_value(run.config.clone()) {
+                Ok(cfg) => self.resume_after_storage_fault(run.id, cfg).await,
+                Err(e) => {
+                    tracing::error!("run {}: stored config cannot be read: {e}", run.id);
+                    continue;
+                }
+            };
+            if let Err(e) = resumed {
+                tracing::warn!("run {}: cannot resume after its storage fault yet: {e}", run.id);
             }
         }
         Ok(())

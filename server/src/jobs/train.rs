@@ -6,7 +6,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::Context;
-use landing_db::{CheckpointKind, NewRecording, RunStatus, StoredAdvice, ValidationFigures};
+use landing_db::{
+    CheckpointKind, NewRecording, RunErrorKind, RunStatus, StoredAdvice, ValidationFigures,
+};
 use landing_learn::{TrainConfig, Trainer};
 
 use super::{Jobs, QueuedAdvice, RunEvent};
@@ -107,7 +109,8 @@ impl Jobs {
                 }
                 Ok(Err(e)) => {
                     tracing::error!("run {run_id} failed: {e:#}");
-                    jobs.set_status(run_id, RunStatus::Failed, Some(format!("{e:#}"))).await
+                    let kind = super::is_storage_fault(&e).then_some(RunErrorKind::Storage);
+                    jobs.set_failed(run_id, format!("{e:#}"), kind).await
                 }
                 Err(join) => {
                     tracing::error!("run {run_id}: training thread panicked: {join}");
@@ -119,7 +122,7 @@ impl Jobs {
                     .await
                 }
             }
-            jobs.unregister(run_id);
+            jobs.unregister(run_id, &cancel);
         });
     }
 
