@@ -154,9 +154,11 @@ pub fn verify(
     let r = replay(&sim, s.seed, s.actions).map_err(|e| match e {
         ReplayError::Config(e) => AdviceError::RunConfig(e),
         ReplayError::Empty => AdviceError::ActionCount { given: 0, max },
-        ReplayError::AfterEnd { index, .. } | ReplayError::Step { index, .. } => {
-            AdviceError::Replay { index, message: e.to_string() }
-        }
+        // The action count is already bounded by the run's episode length.
+        ReplayError::TooCostly { .. } => AdviceError::ActionCount { given: s.actions.len(), max },
+        ReplayError::AfterEnd { index, .. }
+        | ReplayError::Step { index, .. }
+        | ReplayError::Stopped { index } => AdviceError::Replay { index, message: e.to_string() },
         // `replay` does not compare hashes; the check is below.
         ReplayError::HashMismatch { .. } => AdviceError::HashMismatch,
     })?;

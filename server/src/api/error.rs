@@ -19,17 +19,32 @@ pub enum ApiError {
     Conflict(String),
     #[error("this endpoint needs the server's token: send `Authorization: Bearer <token>`")]
     Unauthorized,
+    /// A request from another site, or a page that does not come from this server.
+    #[error("{0}")]
+    Forbidden(String),
+    /// A `Host` that is not this server's (DNS rebinding).
+    #[error("{0}")]
+    MisdirectedRequest(String),
     #[error("the request body is larger than {limit_bytes} bytes")]
     PayloadTooLarge { limit_bytes: usize },
     #[error("{0}")]
     UnsupportedMediaType(String),
+    #[error("the request path is longer than {limit_bytes} bytes")]
+    UriTooLong { limit_bytes: usize },
+    /// The database cannot be written now (disk full, I/O error); reads may still work.
+    #[error("the server cannot store anything now (its disk is full or failing); try again later")]
+    StorageUnavailable(#[source] landing_db::DbError),
     #[error("internal error")]
     Internal(#[from] anyhow::Error),
 }
 
 impl From<landing_db::DbError> for ApiError {
     fn from(e: landing_db::DbError) -> Self {
-        ApiError::Internal(e.into())
+        if e.is_storage_fault() {
+            ApiError::StorageUnavailable(e)
+        } else {
+            ApiError::Internal(e.into())
+        }
     }
 }
 
@@ -52,9 +67,16 @@ impl IntoResponse for ApiError {
             ApiError::NotFound(_) => (StatusCode::NOT_FOUND, None),
             ApiError::Conflict(_) => (StatusCode::CONFLICT, None),
             ApiError::Unauthorized => (StatusCode::UNAUTHORIZED, None),
+            ApiError::Forbidden(_) => (StatusCode::FORBIDDEN, None),
+            ApiError::MisdirectedRequest(_) => (StatusCode::MISDIRECTED_REQUEST, None),
             ApiError::PayloadTooLarge { .. } => (StatusCode::PAYLOAD_TOO_LARGE, None),
             ApiError::UnsupportedMediaType(_) => {
                 (StatusCode::UNSUPPORTED_MEDIA_TYPE, Some("content-type".to_string()))
+            }
+            ApiError::UriTooLong { .. } => (StatusCode::URI_TOO_LONG, None),
+            ApiError::StorageUnavailable(e) => {
+                tracing::error!("storage fault: {e}");
+                (StatusCode::SERVICE_UNAVAILABLE, None)
             }
             ApiError::Internal(e) => {
                 tracing::error!("internal error: {e:#}");
