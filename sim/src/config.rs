@@ -8,7 +8,9 @@ use crate::reward::RewardConfig;
 use crate::trajectory::TrajectorySpec;
 use crate::wind::WindConfig;
 
-/// An invalid configuration value, named by its dotted path (`wind.max_speed_mps`).
+/// An invalid configuration value, named by its dotted path (`wind.max_speed_mps`); the
+/// one configuration error of the simulator and of the configs that hold a `SimConfig`
+/// (`landing_learn` re-exports it: `td3.batch_size`, `sim.control_hz`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("invalid config field `{field}`: {message}")]
 pub struct ConfigError {
@@ -19,6 +21,11 @@ pub struct ConfigError {
 impl ConfigError {
     pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
         Self { field: field.into(), message: message.into() }
+    }
+
+    /// The same error for a config held under `parent`: `control_hz` becomes `sim.control_hz`.
+    pub fn within(self, parent: &str) -> Self {
+        Self { field: format!("{parent}.{}", self.field), message: self.message }
     }
 }
 

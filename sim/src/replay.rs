@@ -4,7 +4,7 @@
 //! a browser's episode without trusting any state or reward the browser sent.
 
 use crate::config::{ConfigError, SimConfig};
-use crate::env::{Action, LandingEnv, Observation, Outcome, StepResult};
+use crate::env::{Action, EnvError, LandingEnv, Observation, Outcome, StepResult};
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ReplayError {
@@ -14,8 +14,8 @@ pub enum ReplayError {
     Empty,
     #[error("action {index} comes after the episode ended at step {ended_at}")]
     AfterEnd { index: usize, ended_at: usize },
-    #[error("action {index}: {message}")]
-    Step { index: usize, message: String },
+    #[error("action {index}: {source}")]
+    Step { index: usize, source: EnvError },
     #[error("the replay ends with state hash {replayed}, the recording says {recorded}")]
     HashMismatch { replayed: String, recorded: String },
 }
@@ -42,7 +42,7 @@ pub fn replay(cfg: &SimConfig, seed: u64, actions: &[[f32; 3]]) -> Result<Replay
         }
         let r = env
             .step(Action::new(a[0], a[1], a[2]))
-            .map_err(|e| ReplayError::Step { index, message: e.to_string() })?;
+            .map_err(|source| ReplayError::Step { index, source })?;
         steps.push(r);
     }
     let last = steps.last().map(|s| (s.info.state_hash.clone(), s.info.outcome));

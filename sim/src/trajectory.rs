@@ -76,35 +76,47 @@ struct RawSegment {
     yaw_rate_rps: f32,
 }
 
+/// A segment that breaks a rule; the message names the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SegmentError {
+    #[error("duration_s must be within (0, 36000] s, got {0}")]
+    Duration(f32),
+    #[error("yaw_rate_rps must be within [-3, 3] rad/s, got {0}")]
+    YawRate(f32),
+    #[error("speed_mps must be within [0, 5] m/s, got {0}")]
+    Speed(f32),
+    #[error("accel_mps2 must be within [-5, 5] m/s^2, got {0}")]
+    Accel(f32),
+    #[error("give either speed_mps or accel_mps2, not both")]
+    BothMotions,
+    #[error("missing field: one of speed_mps or accel_mps2")]
+    NoMotion,
+}
+
 impl TryFrom<RawSegment> for Segment {
-    type Error = String;
-    fn try_from(raw: RawSegment) -> Result<Self, String> {
+    type Error = SegmentError;
+    fn try_from(raw: RawSegment) -> Result<Self, SegmentError> {
         if !raw.duration_s.is_finite() || raw.duration_s <= 0.0 || raw.duration_s > 36_000.0 {
-            return Err(format!("duration_s must be within (0, 36000] s, got {}", raw.duration_s));
+            return Err(SegmentError::Duration(raw.duration_s));
         }
         if !raw.yaw_rate_rps.is_finite() || raw.yaw_rate_rps.abs() > 3.0 {
-            return Err(format!(
-                "yaw_rate_rps must be within [-3, 3] rad/s, got {}",
-                raw.yaw_rate_rps
-            ));
+            return Err(SegmentError::YawRate(raw.yaw_rate_rps));
         }
         let motion = match (raw.speed_mps, raw.accel_mps2) {
             (Some(v), None) => {
                 if !v.is_finite() || !(0.0..=5.0).contains(&v) {
-                    return Err(format!("speed_mps must be within [0, 5] m/s, got {v}"));
+                    return Err(SegmentError::Speed(v));
                 }
                 SegmentMotion::SpeedMps(v)
             }
             (None, Some(a)) => {
                 if !a.is_finite() || a.abs() > 5.0 {
-                    return Err(format!("accel_mps2 must be within [-5, 5] m/s^2, got {a}"));
+                    return Err(SegmentError::Accel(a));
                 }
                 SegmentMotion::AccelMps2(a)
             }
-            (Some(_), Some(_)) => {
-                return Err("give either speed_mps or accel_mps2, not both".into())
-            }
-            (None, None) => return Err("missing field: one of speed_mps or accel_mps2".into()),
+            (Some(_), Some(_)) => return Err(SegmentError::BothMotions),
+            (None, None) => return Err(SegmentError::NoMotion),
         };
         Ok(Segment { duration_s: raw.duration_s, motion, yaw_rate_rps: raw.yaw_rate_rps })
     }
@@ -135,8 +147,17 @@ pub struct TrajectoryFile {
 pub enum TrajectoryFileError {
     #[error("cannot read trajectory file {path}: {source}")]
     Io { path: String, source: std::io::Error },
+    /// Not a trajectory file: a syntax error, an unknown or missing field, or a wrong
+    /// number of segments.
     #[error("trajectory file {path}: {message}")]
     Parse { path: String, message: String },
+    /// A segment that breaks a rule, with its index and the line it starts on.
+    #[error("trajectory file {path}: segments[{index}]{}: {source}", line_note(*.line))]
+    Segment { path: String, index: usize, line: Option<usize>, source: SegmentError },
+}
+
+fn line_note(line: Option<usize>) -> String {
+    line.map(|l| format!(" (line {l})")).unwrap_or_default()
 }
 
 impl TrajectoryFile {
@@ -145,9 +166,9 @@ impl TrajectoryFile {
         let parse_err =
             |message: String| TrajectoryFileError::Parse { path: path.to_string(), message };
         let file: TrajectoryFile = if text.trim_start().starts_with('{') {
-            parse_json(text).map_err(parse_err)?
+            parse_json(text, path)?
         } else {
-            parse_toml(text).map_err(parse_err)?
+            parse_toml(text, path)?
         };
         if file.segments.is_empty() {
             return Err(parse_err("segments: at least one segment is required".into()));
@@ -168,7 +189,7 @@ impl TrajectoryFile {
 
 /// TOML goes through spanned raw segments, so that a bad value inside an array
 /// of tables is reported with its own segment's index and line.
-fn parse_toml(text: &str) -> Result<TrajectoryFile, String> {
+fn parse_toml(text: &str, path: &str) -> Result<TrajectoryFile, TrajectoryFileError> {
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
     struct RawFile {
@@ -176,12 +197,16 @@ fn parse_toml(text: &str) -> Result<TrajectoryFile, String> {
         #[serde(default)]
         repeat: bool,
     }
-    let raw: RawFile = toml::from_str(text).map_err(|e| describe_toml_error(text, &e))?;
+    let raw: RawFile = toml::from_str(text).map_err(|e| TrajectoryFileError::Parse {
+        path: path.to_string(),
+        message: describe_toml_error(text, &e),
+    })?;
     let mut segments = Vec::with_capacity(raw.segments.len());
-    for (i, spanned) in raw.segments.into_iter().enumerate() {
-        let line = line_of(text, spanned.span().start);
-        let seg = Segment::try_from(spanned.into_inner())
-            .map_err(|m| format!("segments[{i}] (line {line}): {m}"))?;
+    for (index, spanned) in raw.segments.into_iter().enumerate() {
+        let line = Some(line_of(text, spanned.span().start));
+        let seg = Segment::try_from(spanned.into_inner()).map_err(|source| {
+            TrajectoryFileError::Segment { path: path.to_string(), index, line, source }
+        })?;
         segments.push(seg);
     }
     Ok(TrajectoryFile { segments, repeat: raw.repeat })
@@ -189,7 +214,7 @@ fn parse_toml(text: &str) -> Result<TrajectoryFile, String> {
 
 /// JSON: structural errors come with serde_json's line; range errors of a
 /// segment name its index and the line where its object starts.
-fn parse_json(text: &str) -> Result<TrajectoryFile, String> {
+fn parse_json(text: &str, path: &str) -> Result<TrajectoryFile, TrajectoryFileError> {
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
     struct RawFile {
@@ -197,13 +222,19 @@ fn parse_json(text: &str) -> Result<TrajectoryFile, String> {
         #[serde(default)]
         repeat: bool,
     }
-    let raw: RawFile = serde_json::from_str(text).map_err(|e| e.to_string())?;
+    let raw: RawFile = serde_json::from_str(text).map_err(|e| TrajectoryFileError::Parse {
+        path: path.to_string(),
+        message: e.to_string(),
+    })?;
     let starts = json_object_starts_at_depth2(text);
     let mut segments = Vec::with_capacity(raw.segments.len());
-    for (i, r) in raw.segments.into_iter().enumerate() {
-        let seg = Segment::try_from(r).map_err(|m| match starts.get(i) {
-            Some(&b) => format!("segments[{i}] (line {}): {m}", line_of(text, b)),
-            None => format!("segments[{i}]: {m}"),
+    for (index, r) in raw.segments.into_iter().enumerate() {
+        let line = starts.get(index).map(|&b| line_of(text, b));
+        let seg = Segment::try_from(r).map_err(|source| TrajectoryFileError::Segment {
+            path: path.to_string(),
+            index,
+            line,
+            source,
         })?;
         segments.push(seg);
     }
@@ -519,14 +550,20 @@ mod tests {
         let err = TrajectoryFile::parse("[[segments]]\nduration_s = 1.0\nspeed_mps = 0.5\n\n[[segments]]\nduration_s = -2.0\nspeed_mps = 1.0\n", "bad.toml")
             .unwrap_err()
             .to_string();
-        assert!(err.contains("duration_s") && err.contains("line 5"), "{err}");
+        assert_eq!(
+            err,
+            "trajectory file bad.toml: segments[1] (line 5): duration_s must be within (0, 36000] s, got -2"
+        );
         let err = TrajectoryFile::parse(
             "{\"segments\": [\n{\"duration_s\": 1.0, \"speed_mps\": 9.0}\n]}",
             "bad.json",
         )
         .unwrap_err()
         .to_string();
-        assert!(err.contains("speed_mps") && err.contains("line 2"), "{err}");
+        assert_eq!(
+            err,
+            "trajectory file bad.json: segments[0] (line 2): speed_mps must be within [0, 5] m/s, got 9"
+        );
         let err =
             TrajectoryFile::parse("[[segments]]\nduration_s = 1.0\nspeed = 1.0\n", "bad.toml")
                 .unwrap_err()
