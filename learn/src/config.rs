@@ -18,22 +18,11 @@
 //! - **Exploration noise** N(0, 0.2) (Table II N_t, VI-B) is applied in the
 //!   policy's normalised action space [-1, 1]^3, i.e. 0.4 m/s horizontally.
 
+/// An invalid value, named by its dotted path (`td3.batch_size`, `sim.control_hz`): the
+/// simulator's error type, so that a training config and its `sim` share one.
+pub use landing_sim::ConfigError;
 use landing_sim::SimConfig;
 use serde::{Deserialize, Serialize};
-
-/// An invalid training configuration value, named by its dotted path (`td3.batch_size`).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("invalid training config field `{field}`: {message}")]
-pub struct ConfigError {
-    pub field: String,
-    pub message: String,
-}
-
-impl ConfigError {
-    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self { field: field.into(), message: message.into() }
-    }
-}
 
 fn check_f(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
     if !v.is_finite() || v < lo || v > hi {
@@ -630,7 +619,7 @@ impl TrainConfig {
             }
         }
         if let Some(sim) = &self.sim {
-            sim.validate().map_err(|e| ConfigError::new(format!("sim.{}", e.field), e.message))?;
+            sim.validate().map_err(|e| e.within("sim"))?;
         }
         let t = &self.td3;
         for (i, h) in t.actor_hidden.iter().enumerate() {

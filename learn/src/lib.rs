@@ -63,10 +63,9 @@ pub use trainer::{BestPolicy, EpisodeMetrics, Trainer};
 /// Errors of the learning crate.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LearnError {
+    /// A bad field of the training config, or of its simulator's (`sim.`...).
     #[error(transparent)]
     Config(#[from] ConfigError),
-    #[error("simulator config: {0}")]
-    Sim(#[from] landing_sim::ConfigError),
     #[error("invalid policy checkpoint: {0}")]
     Checkpoint(String),
     #[error("invalid trainer state: {0}")]

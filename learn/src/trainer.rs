@@ -154,7 +154,7 @@ fn new_buffers(cfg: &TrainConfig) -> (ReplayBuffer, Option<ReplayBuffer>) {
 impl Trainer {
     pub fn new(cfg: TrainConfig, advisor: Box<dyn Advisor + Send>) -> Result<Trainer, LearnError> {
         cfg.validate()?;
-        let env = LandingEnv::new(cfg.sim_config())?;
+        let env = LandingEnv::new(cfg.sim_config()).map_err(|e| e.within("sim"))?;
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, TRAIN_SEED_SALT, u64::MAX));
         let learner = Learner::new(&cfg, &mut rng);
         let (buffer, mandatory) = new_buffers(&cfg);
@@ -570,7 +570,7 @@ impl Trainer {
         };
         let get = |name: &str| c.get(name).map(<[u8]>::to_vec);
         let learner = Learner::restore(&cfg, &get, meta.updates_done)?;
-        let env = LandingEnv::new(cfg.sim_config())?;
+        let env = LandingEnv::new(cfg.sim_config()).map_err(|e| e.within("sim"))?;
         let scale = ActionScale::new(&env.config().action_limits, cfg.action_frame);
         let best = match (c.get("best_meta"), c.get("best_policy")) {
             (Ok(m), Ok(p)) => {
