@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{load_module, to_vec};
-use crate::config::{ObservationMode, TrainConfig};
+use crate::config::{Algo, ObservationMode, TrainConfig};
 use crate::nets::{features, ActionScale, Actor, NetSpec};
 use crate::state::{write_container, Container};
 use crate::LearnError;
@@ -24,7 +24,7 @@ pub struct PolicyHeader {
     pub format_version: u32,
     pub net: NetSpec,
     pub action_scale: ActionScale,
-    pub algo: String,
+    pub algo: Algo,
     pub seed: u64,
     pub episodes: usize,
 }
@@ -38,7 +38,7 @@ pub(crate) fn write_checkpoint(
         format_version: 1,
         net: NetSpec { observation: cfg.observation, actor_hidden: cfg.td3.actor_hidden },
         action_scale: *scale,
-        algo: cfg.algo.as_str().to_string(),
+        algo: cfg.algo,
         seed: cfg.seed,
         episodes: cfg.episodes,
     };

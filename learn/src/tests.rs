@@ -74,7 +74,7 @@ fn every_training_episode_replays_from_its_seed_and_actions() {
             &m.final_state_hash,
         )
         .unwrap_or_else(|e| panic!("episode {}: {e}", m.episode_idx));
-        assert_eq!(r.outcome.map(|o| o.as_str().to_string()), Some(m.outcome.clone()));
+        assert_eq!(r.outcome, Some(m.outcome));
         // Not in metrics.jsonl: the line stays one small record.
         assert!(!serde_json::to_string(&m).unwrap().contains("actions_mps"));
     }

@@ -3,7 +3,7 @@
 //! plus saving and resuming everything it holds.
 
 use landing_sim::rng::derive_seed;
-use landing_sim::{Action, LandingEnv};
+use landing_sim::{Action, LandingEnv, Outcome};
 use rand::distr::Bernoulli;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -34,7 +34,7 @@ pub struct EpisodeMetrics {
     pub seed: u64,
     pub episode_return: f32,
     pub success: bool,
-    pub outcome: String,
+    pub outcome: Outcome,
     /// Where the UAV came down in the LP frame (x along the UGV's heading), if it reached the LP's height.
     pub landing_point_lp_m: Option<[f32; 2]>,
     pub landing_distance_m: Option<f32>,
@@ -377,7 +377,7 @@ impl Trainer {
             seed,
             episode_return: ret,
             success: outcome.is_success(),
-            outcome: outcome.as_str().to_string(),
+            outcome,
             landing_point_lp_m: p,
             landing_distance_m: p.map(|p| (p[0] * p[0] + p[1] * p[1]).sqrt()),
             time_s: last.info.t_s,

@@ -65,7 +65,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
             let h = policy.header();
             let name = format!(
                 "{} (seed {}, {} episodes, {} observation, {} frame)",
-                h.algo,
+                h.algo.as_str(),
                 h.seed,
                 h.episodes,
                 h.net.observation.as_str(),

@@ -2,7 +2,7 @@
 //! a run's policy checkpoint with the user's ACOACH advice), real-time pacing, the HUD
 //! record and the log of actions. Plain Rust (no wasm-bindgen, no GL), so it is tested natively.
 
-use landing_learn::{AcoachConfig, ActionSmoother, PolicyController};
+use landing_learn::{AcoachConfig, ActionSmoother, Algo, PolicyController};
 use landing_sim::baseline::PdConfig;
 use landing_sim::{
     Action, BodyState, Controller, LandingEnv, Observation, Outcome, PdLander, SimConfig, StepInfo,
@@ -56,7 +56,7 @@ struct LoadedPolicy {
 #[derive(Clone, Debug, Serialize)]
 pub struct PolicyInfo {
     pub checkpoint_id: i64,
-    pub algo: String,
+    pub algo: Algo,
     pub episodes: usize,
     pub observation: String,
     /// False when it waits for the current episode to end.
@@ -272,7 +272,7 @@ impl LiveEpisode {
         let h = controller.header();
         let mut info = PolicyInfo {
             checkpoint_id,
-            algo: h.algo.clone(),
+            algo: h.algo,
             episodes: h.episodes,
             observation: format!("{:?}", h.net.observation),
             active: false,
@@ -660,7 +660,7 @@ mod tests {
                 .unwrap();
         assert!(ep.advance(1.0, Pilot::Policy, [0.0; 3]).is_err(), "no policy yet");
         let info = ep.load_policy(&bytes, 42).unwrap();
-        assert!(info.active && info.algo == "td3");
+        assert!(info.active && info.algo == Algo::Td3);
         assert!(ep.load_policy(b"garbage", 43).is_err());
         let dt = f64::from(1.0 / ep.config().control_hz);
         // 10 steps of the policy alone, 10 with a forward correction, then to the end.

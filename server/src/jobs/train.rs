@@ -186,7 +186,7 @@ impl Jobs {
                 policy_checkpoint_id: None,
                 actions_json: serde_json::to_string(&m.actions_mps)?,
                 final_state_hash: m.final_state_hash.clone(),
-                outcome: Some(m.outcome.clone()),
+                outcome: Some(m.outcome.as_str().to_string()),
                 episode_idx: Some(m.episode_idx as u32),
                 evaluation_id: None,
             };
