@@ -6,20 +6,28 @@ use serde::Serialize;
 
 use crate::{Db, DbResult};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+/// What a checkpoint holds; stored as the same snake_case text as in JSON.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, sqlx::Type)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
+#[sqlx(rename_all = "snake_case")]
 pub enum CheckpointKind {
+    /// The actor's record (what the browser and evaluations load).
     Policy,
+    /// Everything needed to resume training.
     TrainerState,
 }
 
-impl CheckpointKind {
-    fn as_str(&self) -> &'static str {
-        match self {
-            CheckpointKind::Policy => "policy",
-            CheckpointKind::TrainerState => "trainer_state",
-        }
-    }
+/// Why a policy checkpoint was stored (migration 0003); a trainer state is always periodic.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, sqlx::Type)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+#[sqlx(rename_all = "snake_case")]
+pub enum CheckpointSource {
+    /// Every `checkpoint_every` episodes; "the latest policy" is the latest of these.
+    Periodic,
+    /// The best policy by validation so far.
+    Validation,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -28,10 +36,9 @@ pub struct CheckpointMeta {
     pub id: i64,
     pub run_id: i64,
     pub episode_idx: u32,
-    pub kind: String,
-    /// "periodic", or "validation" for the best policy by validation so far.
-    pub source: String,
-    /// The validation figures that chose a "validation" policy.
+    pub kind: CheckpointKind,
+    pub source: CheckpointSource,
+    /// The validation figures that chose a `validation` policy.
     pub validation_success_rate: Option<f64>,
     pub validation_landing_distance_m: Option<f64>,
     pub size_bytes: u64,
@@ -55,7 +62,8 @@ macro_rules! meta_columns {
     };
 }
 
-type MetaTuple = (i64, i64, i64, String, String, Option<f64>, Option<f64>, i64, String);
+type MetaTuple =
+    (i64, i64, i64, CheckpointKind, CheckpointSource, Option<f64>, Option<f64>, i64, String);
 
 fn meta(
     (id, run_id, episode_idx, kind, source, rate, dist, size, created_at): MetaTuple,
@@ -74,8 +82,18 @@ fn meta(
 }
 
 /// A metadata row followed by the checkpoint's bytes.
-type MetaBytesTuple =
-    (i64, i64, i64, String, String, Option<f64>, Option<f64>, i64, String, Vec<u8>);
+type MetaBytesTuple = (
+    i64,
+    i64,
+    i64,
+    CheckpointKind,
+    CheckpointSource,
+    Option<f64>,
+    Option<f64>,
+    i64,
+    String,
+    Vec<u8>,
+);
 
 fn meta_bytes((a, b, c, d, e, f, g, h, i, bytes): MetaBytesTuple) -> (CheckpointMeta, Vec<u8>) {
     (meta((a, b, c, d, e, f, g, h, i)), bytes)
@@ -95,7 +113,7 @@ impl Db {
         let id: i64 = sqlx::query_scalar("INSERT INTO checkpoints (run_id, episode_idx, kind, bytes) VALUES (?, ?, ?, ?) RETURNING id")
             .bind(run_id)
             .bind(episode_idx as i64)
-            .bind(kind.as_str())
+            .bind(kind)
             .bind(bytes)
             .fetch_one(&mut *tx)
             .await?;
@@ -154,8 +172,8 @@ impl Db {
             " FROM checkpoints WHERE run_id = ? AND (? IS NULL OR kind = ?) ORDER BY id"
         ))
         .bind(run_id)
-        .bind(kind.map(|k| k.as_str()))
-        .bind(kind.map(|k| k.as_str()))
+        .bind(kind)
+        .bind(kind)
         .fetch_all(&self.pool)
         .await?;
         Ok(rows.into_iter().map(meta).collect())
@@ -169,7 +187,7 @@ impl Db {
     ) -> DbResult<Option<(CheckpointMeta, Vec<u8>)>> {
         let row: Option<MetaBytesTuple> = sqlx::query_as(concat!("SELECT ", meta_columns!(), ", bytes FROM checkpoints WHERE run_id = ? AND kind = ? AND source = 'periodic' ORDER BY id DESC LIMIT 1"))
         .bind(run_id)
-        .bind(kind.as_str())
+        .bind(kind)
         .fetch_optional(&self.pool)
         .await?;
         Ok(row.map(meta_bytes))
@@ -185,5 +203,60 @@ impl Db {
         .fetch_optional(&self.pool)
         .await?;
         Ok(row.map(meta_bytes))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{DbError, NewRun};
+
+    #[tokio::test]
+    async fn kinds_and_sources_are_stored_as_their_json_text_and_unknown_text_is_an_error() {
+        let dir = std::env::temp_dir()
+            .join(format!("landing-db-checkpoint-enums-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let db = Db::open(&dir.join("runs.db")).await.unwrap();
+        let run = db
+            .insert_run(&NewRun {
+                name: "r".into(),
+                algo: "td3".into(),
+                scenario: "b".into(),
+                seed: 1,
+                config_json: "{}".into(),
+                episodes_total: 1,
+                accepts_web_advice: false,
+                tags: vec![],
+            })
+            .await
+            .unwrap();
+        db.insert_checkpoint(run.id, 1, CheckpointKind::TrainerState, b"s").await.unwrap();
+        let figures =
+            ValidationFigures { episodes: 1, success_rate: 1.0, landing_distance_m: None };
+        db.insert_validation_policy(run.id, figures, b"p").await.unwrap();
+
+        let stored: Vec<(String, String)> =
+            sqlx::query_as("SELECT kind, source FROM checkpoints ORDER BY id")
+                .fetch_all(&db.pool)
+                .await
+                .unwrap();
+        let want = [("trainer_state", "periodic"), ("policy", "validation")];
+        assert_eq!(stored.iter().map(|(k, s)| (k.as_str(), s.as_str())).collect::<Vec<_>>(), want);
+        let listed = db.list_checkpoints(run.id, None).await.unwrap();
+        for (meta, (kind, source)) in listed.iter().zip(want) {
+            let json = serde_json::to_value(meta).unwrap();
+            assert_eq!(
+                (json["kind"].as_str(), json["source"].as_str()),
+                (Some(kind), Some(source))
+            );
+        }
+
+        // `source` has no CHECK constraint: text no variant spells is a decode error.
+        sqlx::query("UPDATE checkpoints SET source = 'manual'").execute(&db.pool).await.unwrap();
+        let err = db.list_checkpoints(run.id, None).await.unwrap_err();
+        assert!(matches!(err, DbError::Sqlx(sqlx::Error::ColumnDecode { .. })), "{err:?}");
+        assert!(err.to_string().contains("manual"), "{err}");
+        db.close().await;
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -25,7 +25,7 @@ type EvalTuple = (
     i64,
     Option<i64>,
     Option<i64>,
-    String,
+    RunStatus,
     String,
     Option<String>,
     Option<String>,
@@ -43,8 +43,7 @@ fn row(
         id,
         run_id,
         checkpoint_id,
-        status: RunStatus::parse(&status)
-            .ok_or_else(|| DbError::Corrupt(format!("evaluations.status {status}")))?,
+        status,
         settings: json(&settings, "settings_json")?,
         report: report.as_deref().map(|r| json(r, "report_json")).transpose()?,
         error,
@@ -88,7 +87,7 @@ impl Db {
              WHERE id = ?1",
         )
         .bind(id)
-        .bind(status.as_str())
+        .bind(status)
         .bind(report_json)
         .bind(error)
         .execute(&self.pool)

@@ -18,9 +18,9 @@ use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
 };
 
-pub use checkpoints::{CheckpointKind, CheckpointMeta, ValidationFigures};
+pub use checkpoints::{CheckpointKind, CheckpointMeta, CheckpointSource, ValidationFigures};
 pub use evaluations::EvaluationRow;
-pub use recordings::{NewRecording, RecordingRow, RecordingSummary, StoredAdvice};
+pub use recordings::{NewRecording, RecordingKind, RecordingRow, RecordingSummary, StoredAdvice};
 pub use runs::{EpisodeRow, NewRun, RunFilter, RunRow, RunStatus};
 
 #[derive(Debug, thiserror::Error)]

@@ -4,11 +4,27 @@ use serde::Serialize;
 
 use crate::{Db, DbError, DbResult};
 
+/// What a recorded episode was; stored as the same snake_case text as in JSON.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, sqlx::Type)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+#[sqlx(rename_all = "snake_case")]
+pub enum RecordingKind {
+    /// A training episode (one per run and episode index).
+    Training,
+    /// An evaluation trial (one per evaluation and trial index).
+    Evaluation,
+    /// An episode flown in the browser and shared.
+    Live,
+    /// An episode flown in the browser with a run's policy while a user gave advice.
+    Advised,
+}
+
 #[derive(Clone, Debug)]
 pub struct NewRecording {
     pub id: String,
     pub run_id: Option<i64>,
-    pub kind: String,
+    pub kind: RecordingKind,
     pub seed: u64,
     pub sim_config_json: String,
     pub policy_checkpoint_id: Option<i64>,
@@ -25,7 +41,7 @@ pub struct NewRecording {
 pub struct RecordingRow {
     pub id: String,
     pub run_id: Option<i64>,
-    pub kind: String,
+    pub kind: RecordingKind,
     pub seed: u64,
     #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub sim_config: serde_json::Value,
@@ -44,7 +60,7 @@ pub struct RecordingRow {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RecordingSummary {
     pub id: String,
-    pub kind: String,
+    pub kind: RecordingKind,
     pub seed: u64,
     pub episode_idx: Option<u32>,
     pub outcome: Option<String>,
@@ -63,7 +79,7 @@ pub struct StoredAdvice {
 type RecTuple = (
     String,
     Option<i64>,
-    String,
+    RecordingKind,
     i64,
     String,
     Option<i64>,
@@ -91,7 +107,7 @@ macro_rules! bind_recording {
     ($q:expr, $r:expr) => {
         $q.bind(&$r.id)
             .bind($r.run_id)
-            .bind(&$r.kind)
+            .bind($r.kind)
             .bind($r.seed as i64)
             .bind(&$r.sim_config_json)
             .bind($r.policy_checkpoint_id)
@@ -153,7 +169,7 @@ impl Db {
         evaluation_id: i64,
     ) -> DbResult<Vec<RecordingSummary>> {
         // id, kind, seed, episode_idx, outcome, number of actions
-        type Row = (String, String, i64, Option<i64>, Option<String>, i64);
+        type Row = (String, RecordingKind, i64, Option<i64>, Option<String>, i64);
         let rows: Vec<Row> = sqlx::query_as(
             "SELECT id, kind, seed, episode_idx, outcome, json_array_length(actions_json) FROM recordings \
              WHERE evaluation_id = ? ORDER BY episode_idx",

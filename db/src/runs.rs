@@ -6,9 +6,11 @@ use sqlx::Row;
 use crate::recordings::NewRecording;
 use crate::{Db, DbError, DbResult};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+/// The state of a run or an evaluation; stored as the same snake_case text as in JSON.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, sqlx::Type)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
+#[sqlx(rename_all = "snake_case")]
 pub enum RunStatus {
     Queued,
     Running,
@@ -28,17 +30,6 @@ impl RunStatus {
             RunStatus::Cancelled => "cancelled",
             RunStatus::Interrupted => "interrupted",
         }
-    }
-    pub fn parse(s: &str) -> Option<RunStatus> {
-        Some(match s {
-            "queued" => RunStatus::Queued,
-            "running" => RunStatus::Running,
-            "completed" => RunStatus::Completed,
-            "failed" => RunStatus::Failed,
-            "cancelled" => RunStatus::Cancelled,
-            "interrupted" => RunStatus::Interrupted,
-            _ => return None,
-        })
     }
     pub fn is_final(&self) -> bool {
         matches!(
@@ -126,7 +117,6 @@ macro_rules! run_filter {
 }
 
 fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
-    let status: String = row.try_get("status")?;
     let config: String = row.try_get("config_json")?;
     let tags: Option<String> = row.try_get("tags")?;
     let mut tags: Vec<String> =
@@ -140,8 +130,7 @@ fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
         seed: row.try_get::<i64, _>("seed")? as u64,
         config: serde_json::from_str(&config)
             .map_err(|e| DbError::Corrupt(format!("runs.config_json: {e}")))?,
-        status: RunStatus::parse(&status)
-            .ok_or_else(|| DbError::Corrupt(format!("runs.status {status}")))?,
+        status: row.try_get("status")?,
         episodes_total: row.try_get::<i64, _>("episodes_total")? as u32,
         episodes_done: row.try_get::<i64, _>("episodes_done")? as u32,
         accepts_web_advice: row.try_get::<i64, _>("accepts_web_advice")? != 0,
@@ -194,7 +183,7 @@ impl Db {
 
     /// Runs matching the filter, newest first, and the total count before paging.
     pub async fn list_runs(&self, f: &RunFilter) -> DbResult<(Vec<RunRow>, u64)> {
-        let status = f.status.map(|s| s.as_str());
+        let status = f.status;
         let total: i64 =
             sqlx::query_scalar(concat!("SELECT count(*) FROM runs WHERE ", run_filter!()))
                 .bind(status)
@@ -228,7 +217,7 @@ impl Db {
             run_columns!(),
             " FROM runs WHERE status = ? ORDER BY id"
         ))
-        .bind(status.as_str())
+        .bind(status)
         .fetch_all(&self.pool)
         .await?;
         rows.iter().map(run_from_row).collect()
@@ -248,7 +237,7 @@ impl Db {
                updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
         )
         .bind(id)
-        .bind(status.as_str())
+        .bind(status)
         .bind(error)
         .execute(&self.pool)
         .await?;

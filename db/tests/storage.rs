@@ -1,8 +1,8 @@
 //! Storage round trips against a real SQLite file.
 
 use landing_db::{
-    parse_version, CheckpointKind, Db, NewRecording, NewRun, RunFilter, RunStatus,
-    ValidationFigures, MIN_SQLITE_VERSION,
+    parse_version, CheckpointKind, CheckpointSource, Db, NewRecording, NewRun, RecordingKind,
+    RunFilter, RunStatus, ValidationFigures, MIN_SQLITE_VERSION,
 };
 
 fn temp_db_path(name: &str) -> std::path::PathBuf {
@@ -63,7 +63,7 @@ async fn runs_episodes_checkpoints_round_trip() {
     let training = |i: u32, id: &str, hash: &str| NewRecording {
         id: id.into(),
         run_id: Some(a.id),
-        kind: "training".into(),
+        kind: RecordingKind::Training,
         seed: 100 + i as u64,
         sim_config_json: "{}".into(),
         policy_checkpoint_id: None,
@@ -129,24 +129,24 @@ async fn runs_episodes_checkpoints_round_trip() {
         .unwrap();
     let (latest, bytes) =
         db.latest_checkpoint(a.id, CheckpointKind::Policy).await.unwrap().unwrap();
-    assert_eq!((latest.source.as_str(), bytes.as_slice()), ("periodic", &b"policy"[..]));
+    assert_eq!((latest.source, bytes.as_slice()), (CheckpointSource::Periodic, &b"policy"[..]));
     let current = db.validation_policy(a.id).await.unwrap().unwrap();
-    assert_eq!((current.id, current.episode_idx, current.kind.as_str()), (best, 2, "policy"));
+    assert_eq!((current.id, current.episode_idx, current.kind), (best, 2, CheckpointKind::Policy));
     assert_eq!(
         (current.validation_success_rate, current.validation_landing_distance_m),
         (Some(0.75), Some(0.04))
     );
     let policies = db.list_checkpoints(a.id, Some(CheckpointKind::Policy)).await.unwrap();
     assert_eq!(
-        policies.iter().map(|c| c.source.as_str()).collect::<Vec<_>>(),
-        ["periodic", "validation", "validation"]
+        policies.iter().map(|c| c.source).collect::<Vec<_>>(),
+        [CheckpointSource::Periodic, CheckpointSource::Validation, CheckpointSource::Validation]
     );
     assert_eq!(db.get_checkpoint(best).await.unwrap().unwrap().1, b"best-2");
 
     let e = db.insert_evaluation(Some(a.id), None, r#"{"trials": 5}"#).await.unwrap();
     let trials: Vec<NewRecording> = (0..2)
         .map(|i| NewRecording {
-            kind: "evaluation".into(),
+            kind: RecordingKind::Evaluation,
             evaluation_id: Some(e),
             ..training(i, &format!("eval{i}"), "2222")
         })
@@ -163,7 +163,7 @@ async fn runs_episodes_checkpoints_round_trip() {
     db.insert_recording(&NewRecording {
         id: "abc123".into(),
         run_id: Some(a.id),
-        kind: "live".into(),
+        kind: RecordingKind::Live,
         seed: 3,
         sim_config_json: "{}".into(),
         policy_checkpoint_id: None,

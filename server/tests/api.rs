@@ -186,6 +186,7 @@ fn bad_input_gets_4xx_with_a_message() {
             "landed_gain",
         ),
         ("GET", "/api/runs?status=sleeping", "", 400, "status"),
+        ("POST", "/api/recordings", r#"{"kind": "training"}"#, 422, "kind"),
         ("GET", "/api/runs?limit=0", "", 400, "limit"),
         ("GET", "/api/runs/abc", "", 400, "path"),
         ("GET", "/api/runs/999", "", 404, "run 999"),
@@ -312,5 +313,17 @@ fn openapi_document_covers_the_routes() {
             );
         }
     }
-    assert!(doc["components"]["schemas"]["CreateRun"].is_object());
+    let schemas = &doc["components"]["schemas"];
+    assert!(schemas["CreateRun"].is_object());
+    // The stored rows' enums are documented with the values the JSON carries.
+    for (name, value) in [
+        ("RunStatus", "interrupted"),
+        ("CheckpointKind", "trainer_state"),
+        ("CheckpointSource", "validation"),
+        ("RecordingKind", "advised"),
+        ("ClientRecordingKind", "live"),
+    ] {
+        let values = schemas[name]["enum"].as_array();
+        assert!(values.is_some_and(|v| v.iter().any(|x| x == value)), "{name}: {}", schemas[name]);
+    }
 }

@@ -57,7 +57,7 @@ pub async fn start_evaluation(
     let (meta, bytes) =
         match req.checkpoint_id {
             Some(cid) => match s.db.get_checkpoint(cid).await? {
-                Some((m, b)) if m.run_id == id && m.kind == "policy" => (m, b),
+                Some((m, b)) if m.run_id == id && m.kind == CheckpointKind::Policy => (m, b),
                 _ => {
                     return Err(invalid(
                         "checkpoint_id",

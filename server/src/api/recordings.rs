@@ -7,7 +7,7 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::IntoResponse;
 use axum::Json;
-use landing_db::{NewRecording, RecordingRow};
+use landing_db::{CheckpointKind, NewRecording, RecordingKind, RecordingRow};
 use landing_learn::nets::ActionScale;
 use landing_learn::{PolicyController, TrainConfig, Transition};
 use landing_sim::env::Action;
@@ -25,12 +25,30 @@ use crate::ids::new_recording_id as new_id;
 /// Longest accepted action log (a 30 s episode at 20 Hz is 600 steps).
 const MAX_ACTIONS: usize = 20_000;
 
+/// The kinds of recording a client may store (training and advised episodes are
+/// recorded by the server itself).
+#[derive(Clone, Copy, Debug, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ClientRecordingKind {
+    /// Flown in the browser.
+    Live,
+    Evaluation,
+}
+
+impl From<ClientRecordingKind> for RecordingKind {
+    fn from(kind: ClientRecordingKind) -> Self {
+        match kind {
+            ClientRecordingKind::Live => RecordingKind::Live,
+            ClientRecordingKind::Evaluation => RecordingKind::Evaluation,
+        }
+    }
+}
+
 /// An episode as recorded by a client: enough to re-simulate it exactly.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct NewRecordingRequest {
-    /// `live` (flown in the browser) or `evaluation`.
-    pub kind: String,
+    pub kind: ClientRecordingKind,
     /// The simulator config (landing-sim's SimConfig); missing fields take their defaults.
     #[schema(value_type = Object)]
     pub config: SimConfig,
@@ -83,9 +101,6 @@ pub async fn create_recording(
     State(s): State<AppState>,
     ApiJson(req): ApiJson<NewRecordingRequest>,
 ) -> ApiResult<impl IntoResponse> {
-    if !matches!(req.kind.as_str(), "live" | "evaluation") {
-        return Err(invalid("kind", "must be `live` or `evaluation`"));
-    }
     check_log(&req.actions, &req.final_state_hash)?;
     if let Some(run_id) = req.run_id {
         find_run(&s, run_id).await?;
@@ -100,7 +115,7 @@ pub async fn create_recording(
     s.db.insert_recording(&NewRecording {
         id: id.clone(),
         run_id: req.run_id,
-        kind: req.kind,
+        kind: req.kind.into(),
         seed: req.seed,
         sim_config_json: config_json,
         policy_checkpoint_id: req.policy_checkpoint_id,
@@ -214,7 +229,7 @@ pub async fn submit_advice(
         serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
     let sim = req.config.clone().unwrap_or_else(|| cfg.sim_config());
     let checkpoint = match s.db.get_checkpoint(req.policy_checkpoint_id).await? {
-        Some((m, bytes)) if m.run_id == run_id && m.kind == "policy" => bytes,
+        Some((m, bytes)) if m.run_id == run_id && m.kind == CheckpointKind::Policy => bytes,
         _ => {
             return Err(invalid(
                 "policy_checkpoint_id",
@@ -253,7 +268,7 @@ pub async fn submit_advice(
     s.db.insert_recording(&NewRecording {
         id: recording_id.clone(),
         run_id: Some(run_id),
-        kind: "advised".into(),
+        kind: RecordingKind::Advised,
         seed: req.seed,
         sim_config_json: serde_json::to_string(&sim).map_err(|e| ApiError::Internal(e.into()))?,
         policy_checkpoint_id: Some(req.policy_checkpoint_id),

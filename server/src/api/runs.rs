@@ -111,7 +111,7 @@ pub async fn create_run(
 #[serde(deny_unknown_fields)]
 pub struct ListRunsQuery {
     /// queued, running, completed, failed, cancelled or interrupted.
-    pub status: Option<String>,
+    pub status: Option<RunStatus>,
     pub algo: Option<String>,
     pub scenario: Option<String>,
     pub tag: Option<String>,
@@ -142,17 +142,16 @@ pub async fn list_runs(
     State(s): State<AppState>,
     ApiQuery(q): ApiQuery<ListRunsQuery>,
 ) -> ApiResult<Json<RunPage>> {
-    let status = match q.status.as_deref() {
-        None => None,
-        Some(text) => Some(
-            RunStatus::parse(text)
-                .ok_or_else(|| ApiError::BadRequest(format!("status: unknown status `{text}`")))?,
-        ),
-    };
     let limit = page_limit(q.limit, 50, 500)?;
     let offset = q.offset.unwrap_or(0);
-    let filter =
-        RunFilter { status, algo: q.algo, scenario: q.scenario, tag: q.tag, limit, offset };
+    let filter = RunFilter {
+        status: q.status,
+        algo: q.algo,
+        scenario: q.scenario,
+        tag: q.tag,
+        limit,
+        offset,
+    };
     let (runs, total) = s.db.list_runs(&filter).await?;
     Ok(Json(RunPage { runs, total, limit, offset }))
 }
@@ -209,7 +208,7 @@ pub async fn get_checkpoint(
     ApiPath(id): ApiPath<i64>,
 ) -> ApiResult<impl IntoResponse> {
     match s.db.get_checkpoint(id).await? {
-        Some((meta, bytes)) if meta.kind == "policy" => {
+        Some((meta, bytes)) if meta.kind == CheckpointKind::Policy => {
             Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes))
         }
         _ => Err(ApiError::NotFound(format!("policy checkpoint {id}"))),

@@ -1,6 +1,6 @@
 //! Evaluation jobs: the VI-C test protocol on a stored policy checkpoint.
 
-use landing_db::{NewRecording, RunStatus};
+use landing_db::{NewRecording, RecordingKind, RunStatus};
 use landing_learn::PolicyController;
 use landing_sim::evaluate::{evaluate_with, EvalSettings, TrialRecord};
 use landing_sim::SimConfig;
@@ -59,7 +59,7 @@ impl Jobs {
                             recordings.push(NewRecording {
                                 id: new_recording_id(),
                                 run_id: Some(job.run_id),
-                                kind: "evaluation".into(),
+                                kind: RecordingKind::Evaluation,
                                 seed: t.episode.seed,
                                 sim_config_json: config_json.last().cloned().unwrap_or_default(),
                                 policy_checkpoint_id: Some(job.checkpoint_id),

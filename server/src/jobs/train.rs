@@ -6,7 +6,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::Context;
-use landing_db::{CheckpointKind, NewRecording, RunStatus, StoredAdvice, ValidationFigures};
+use landing_db::{
+    CheckpointKind, NewRecording, RecordingKind, RunStatus, StoredAdvice, ValidationFigures,
+};
 use landing_learn::{TrainConfig, Trainer};
 
 use super::{Jobs, QueuedAdvice, RunEvent};
@@ -180,7 +182,7 @@ impl Jobs {
             let recording = NewRecording {
                 id: new_recording_id(),
                 run_id: Some(run_id),
-                kind: "training".into(),
+                kind: RecordingKind::Training,
                 seed: m.seed,
                 sim_config_json: sim_config_json.clone(),
                 policy_checkpoint_id: None,
