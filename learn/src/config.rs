@@ -106,6 +106,13 @@ impl Scenario {
         sim.reward.landed_gain = TRAINING_LANDED_GAIN;
         sim
     }
+    /// The name on the wire and in output (serde's): `a`, `b`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Scenario::A => "a",
+            Scenario::B => "b",
+        }
+    }
 }
 
 /// What the networks see besides the paper's 6-D state.

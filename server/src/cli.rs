@@ -4,6 +4,7 @@ use std::net::IpAddr;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use landing_learn::{ActionFrame, Algo, ObservationMode, Scenario};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -136,6 +137,9 @@ pub enum BenchWhat {
     },
 }
 
+// The values of these arguments are landing-learn's names (`as_str`, serde's), so a
+// command line, a config file and the API spell each value alike (a test checks it).
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum AlgoArg {
     Td3,
@@ -144,18 +148,48 @@ pub enum AlgoArg {
     Lcs,
 }
 
+impl From<AlgoArg> for Algo {
+    fn from(a: AlgoArg) -> Self {
+        match a {
+            AlgoArg::Td3 => Algo::Td3,
+            AlgoArg::Td3Acoach => Algo::Td3Acoach,
+            AlgoArg::Mctd3 => Algo::Mctd3,
+            AlgoArg::Lcs => Algo::Lcs,
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum ScenarioArg {
     A,
     B,
 }
 
+impl From<ScenarioArg> for Scenario {
+    fn from(s: ScenarioArg) -> Self {
+        match s {
+            ScenarioArg::A => Scenario::A,
+            ScenarioArg::B => Scenario::B,
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum ObservationArg {
     /// The paper's 6-D state.
     Paper,
-    /// The 6-D state plus the previous action (9-D).
+    /// The 6-D state plus the previous action (9-D). `previous-action` is accepted too.
+    #[value(name = "previous_action", alias = "previous-action")]
     PreviousAction,
+}
+
+impl From<ObservationArg> for ObservationMode {
+    fn from(o: ObservationArg) -> Self {
+        match o {
+            ObservationArg::Paper => ObservationMode::Paper,
+            ObservationArg::PreviousAction => ObservationMode::PreviousAction,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -164,6 +198,15 @@ pub enum ActionFrameArg {
     World,
     /// Velocity commands relative to the LP.
     Platform,
+}
+
+impl From<ActionFrameArg> for ActionFrame {
+    fn from(f: ActionFrameArg) -> Self {
+        match f {
+            ActionFrameArg::World => ActionFrame::World,
+            ActionFrameArg::Platform => ActionFrame::Platform,
+        }
+    }
 }
 
 #[derive(Args, Debug)]
@@ -196,4 +239,40 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each argument value is the library's name for it: `as_str` and serde's.
+    fn same_name<A: ValueEnum, T: From<A> + serde::Serialize>(as_str: impl Fn(T) -> &'static str) {
+        for arg in A::value_variants() {
+            let clap_name =
+                arg.to_possible_value().expect("no hidden values").get_name().to_owned();
+            let value = T::from(arg.clone());
+            let serde_name = serde_json::to_value(&value).expect("serialises");
+            let name = as_str(value);
+            assert_eq!((clap_name.as_str(), serde_name.as_str()), (name, Some(name)));
+        }
+    }
+
+    #[test]
+    fn argument_values_are_spelt_as_in_configs_and_the_api() {
+        same_name::<AlgoArg, Algo>(Algo::as_str);
+        same_name::<ScenarioArg, Scenario>(Scenario::as_str);
+        same_name::<ObservationArg, ObservationMode>(ObservationMode::as_str);
+        same_name::<ActionFrameArg, ActionFrame>(ActionFrame::as_str);
+    }
+
+    #[test]
+    fn the_old_observation_spelling_is_still_accepted() {
+        for text in ["previous_action", "previous-action"] {
+            let cli =
+                Cli::try_parse_from(["landing-lab", "train", "--out", "x", "--observation", text])
+                    .expect("parses");
+            let Command::Train(args) = cli.command else { panic!("not a train command") };
+            assert!(matches!(args.observation, Some(ObservationArg::PreviousAction)), "{text}");
+        }
+    }
 }

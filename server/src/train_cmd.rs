@@ -5,11 +5,9 @@ use std::io::Write;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use landing_learn::{
-    default_advisor, ActionFrame, Algo, ObservationMode, Scenario, TrainConfig, Trainer,
-};
+use landing_learn::{default_advisor, Scenario, TrainConfig, Trainer};
 
-use crate::cli::{ActionFrameArg, AlgoArg, ObservationArg, ScenarioArg, TrainArgs};
+use crate::cli::TrainArgs;
 
 /// File names inside `--out`.
 pub const CONFIG_FILE: &str = "config.json";
@@ -21,10 +19,7 @@ pub const STATE_FILE: &str = "state.bin";
 
 /// Turns the parsed arguments into a validated config (parsing never trains).
 pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
-    let scenario = args.scenario.map(|s| match s {
-        ScenarioArg::A => Scenario::A,
-        ScenarioArg::B => Scenario::B,
-    });
+    let scenario = args.scenario.map(Scenario::from);
     let mut cfg = match &args.config {
         None => TrainConfig::default(),
         Some(p) => {
@@ -37,12 +32,7 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
         }
     };
     if let Some(algo) = args.algo {
-        cfg.algo = match algo {
-            AlgoArg::Td3 => Algo::Td3,
-            AlgoArg::Td3Acoach => Algo::Td3Acoach,
-            AlgoArg::Mctd3 => Algo::Mctd3,
-            AlgoArg::Lcs => Algo::Lcs,
-        };
+        cfg.algo = algo.into();
     }
     if let Some(scenario) = scenario {
         cfg.scenario = scenario;
@@ -54,16 +44,10 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
         cfg.seed = seed;
     }
     if let Some(o) = args.observation {
-        cfg.observation = match o {
-            ObservationArg::Paper => ObservationMode::Paper,
-            ObservationArg::PreviousAction => ObservationMode::PreviousAction,
-        };
+        cfg.observation = o.into();
     }
     if let Some(f) = args.action_frame {
-        cfg.action_frame = match f {
-            ActionFrameArg::World => ActionFrame::World,
-            ActionFrameArg::Platform => ActionFrame::Platform,
-        };
+        cfg.action_frame = f.into();
     }
     cfg.validate()?;
     Ok(cfg.with_resolved_sim())
@@ -135,9 +119,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         std::fs::write(args.out.join(STATE_FILE), trainer.save_state())?;
     }
     println!(
-        "trained {} on scenario {:?}, seed {}: {} episodes, {} updates in {:.1} s; 80% success over 20 episodes first reached at episode {}",
+        "trained {} on scenario {}, seed {}: {} episodes, {} updates in {:.1} s; 80% success over 20 episodes first reached at episode {}",
         cfg.algo.as_str(),
-        cfg.scenario,
+        cfg.scenario.as_str(),
         cfg.seed,
         cfg.episodes,
         trainer.updates_done(),

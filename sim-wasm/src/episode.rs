@@ -2,7 +2,7 @@
 //! a run's policy checkpoint with the user's ACOACH advice), real-time pacing, the HUD
 //! record and the log of actions. Plain Rust (no wasm-bindgen, no GL), so it is tested natively.
 
-use landing_learn::{AcoachConfig, ActionSmoother, Algo, PolicyController};
+use landing_learn::{AcoachConfig, ActionSmoother, Algo, ObservationMode, PolicyController};
 use landing_sim::baseline::PdConfig;
 use landing_sim::{
     Action, BodyState, Controller, LandingEnv, Observation, Outcome, PdLander, SimConfig, StepInfo,
@@ -58,7 +58,7 @@ pub struct PolicyInfo {
     pub checkpoint_id: i64,
     pub algo: Algo,
     pub episodes: usize,
-    pub observation: String,
+    pub observation: ObservationMode,
     /// False when it waits for the current episode to end.
     pub active: bool,
 }
@@ -274,7 +274,7 @@ impl LiveEpisode {
             checkpoint_id,
             algo: h.algo,
             episodes: h.episodes,
-            observation: format!("{:?}", h.net.observation),
+            observation: h.net.observation,
             active: false,
         };
         let loaded = LoadedPolicy { controller, checkpoint_id };

@@ -78,10 +78,7 @@ pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
         }
     }
     let algo = cfg.algo.as_str().to_string();
-    let scenario = serde_json::to_value(cfg.scenario)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_string))
-        .unwrap_or_default();
+    let scenario = cfg.scenario.as_str().to_string();
     let run = NewRun {
         name: req.name.unwrap_or_else(|| format!("{algo} scenario {scenario} seed {}", cfg.seed)),
         algo,
