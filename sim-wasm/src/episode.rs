@@ -11,6 +11,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use crate::error::ViewError;
+
 /// Trail points are kept at this spacing in simulated time.
 const TRAIL_SAMPLE_S: f32 = 0.1;
 /// Longest trail kept per body (a 5-minute episode at the spacing above).
@@ -34,14 +36,13 @@ pub enum Pilot {
 }
 
 impl Pilot {
-    pub fn parse(name: &str) -> Result<Self, String> {
+    /// The page's pilot names (the replay pilot is never asked for).
+    pub fn parse(name: &str) -> Result<Self, ViewError> {
         match name {
             "baseline" => Ok(Pilot::Baseline),
             "keyboard" => Ok(Pilot::Keyboard),
             "policy" => Ok(Pilot::Policy),
-            other => {
-                Err(format!("unknown pilot `{other}`: expected `baseline`, `keyboard` or `policy`"))
-            }
+            other => Err(ViewError::UnknownPilot(other.to_string())),
         }
     }
 }
@@ -219,8 +220,8 @@ fn norm3(v: [f32; 3]) -> f32 {
 }
 
 impl LiveEpisode {
-    pub fn new(config: SimConfig, seed: u64) -> Result<Self, String> {
-        let env = LandingEnv::new(config.clone()).map_err(|e| e.to_string())?;
+    pub fn new(config: SimConfig, seed: u64) -> Result<Self, ViewError> {
+        let env = LandingEnv::new(config.clone())?;
         let baseline = baseline_for(&env);
         let mut episode = Self {
             config,
@@ -257,8 +258,8 @@ impl LiveEpisode {
     }
 
     /// Replaces the configuration and restarts with the current seed.
-    pub fn set_config(&mut self, config: SimConfig) -> Result<(), String> {
-        self.env = LandingEnv::new(config.clone()).map_err(|e| e.to_string())?;
+    pub fn set_config(&mut self, config: SimConfig) -> Result<(), ViewError> {
+        self.env = LandingEnv::new(config.clone())?;
         self.baseline = baseline_for(&self.env);
         self.config = config;
         self.reset(self.seed);
@@ -267,8 +268,12 @@ impl LiveEpisode {
 
     /// Loads a policy checkpoint (the bytes of `GET /api/checkpoints/{id}`). It flies
     /// at once if the episode has not started, else from the next episode on.
-    pub fn load_policy(&mut self, bytes: &[u8], checkpoint_id: i64) -> Result<PolicyInfo, String> {
-        let controller = PolicyController::from_checkpoint(bytes).map_err(|e| e.to_string())?;
+    pub fn load_policy(
+        &mut self,
+        bytes: &[u8],
+        checkpoint_id: i64,
+    ) -> Result<PolicyInfo, ViewError> {
+        let controller = PolicyController::from_checkpoint(bytes)?;
         let h = controller.header();
         let mut info = PolicyInfo {
             checkpoint_id,
@@ -330,15 +335,15 @@ impl LiveEpisode {
         dt_s: f64,
         pilot: Pilot,
         keyboard_mps: [f32; 3],
-    ) -> Result<u32, String> {
+    ) -> Result<u32, ViewError> {
         if pilot == Pilot::Replay {
-            return Err("the replay pilot cannot fly a live episode".into());
+            return Err(ViewError::ReplayPilot);
         }
         if pilot == Pilot::Policy && self.policy.is_none() {
-            return Err("no policy checkpoint is loaded".into());
+            return Err(ViewError::NoPolicy);
         }
         if keyboard_mps.iter().any(|v| !v.is_finite()) {
-            return Err("the keyboard command must be finite".into());
+            return Err(ViewError::NonFiniteCommand);
         }
         self.last_pilot = pilot;
         if self.done || dt_s.is_nan() || dt_s <= 0.0 {
@@ -396,8 +401,8 @@ impl LiveEpisode {
         (scale.to_action(normalised, &self.observation), smoothed.is_some())
     }
 
-    fn step(&mut self, action: Action) -> Result<(), String> {
-        let result = self.env.step(action).map_err(|e| e.to_string())?;
+    fn step(&mut self, action: Action) -> Result<(), ViewError> {
+        let result = self.env.step(action)?;
         self.actions.push([action.vx_mps, action.vy_mps, action.vz_mps]);
         let commanded_on = std::mem::replace(&mut self.observation, result.observation);
         self.last_reward = result.reward;
@@ -472,9 +477,9 @@ impl LiveEpisode {
     }
 
     /// The finished episode as a `POST /api/recordings` body (kind `live`).
-    pub fn recording_json(&self) -> Result<String, String> {
+    pub fn recording_json(&self) -> Result<String, ViewError> {
         if !self.done {
-            return Err("the episode has not ended yet".into());
+            return Err(ViewError::NotEnded);
         }
         let log = RecordingLog {
             kind: "live",
@@ -488,17 +493,17 @@ impl LiveEpisode {
                 .filter(|_| self.policy_only)
                 .map(|p| p.checkpoint_id),
         };
-        serde_json::to_string(&log).map_err(|e| e.to_string())
+        Ok(serde_json::to_string(&log)?)
     }
 
     /// The finished, policy-flown episode as a `POST /api/runs/{id}/advice` body.
-    pub fn advised_episode_json(&self) -> Result<String, String> {
-        let policy = self.policy.as_ref().ok_or("no policy checkpoint is loaded")?;
+    pub fn advised_episode_json(&self) -> Result<String, ViewError> {
+        let policy = self.policy.as_ref().ok_or(ViewError::NoPolicy)?;
         if !self.done {
-            return Err("the episode has not ended yet".into());
+            return Err(ViewError::NotEnded);
         }
         if !self.policy_only {
-            return Err("another pilot flew part of this episode; only policy-flown episodes can be sent as advice".into());
+            return Err(ViewError::NotPolicyOnly);
         }
         let log = AdvisedEpisodeLog {
             seed: self.seed,
@@ -508,7 +513,7 @@ impl LiveEpisode {
             advised: &self.advised,
             final_state_hash: &self.info.state_hash,
         };
-        serde_json::to_string(&log).map_err(|e| e.to_string())
+        Ok(serde_json::to_string(&log)?)
     }
 }
 
@@ -539,8 +544,8 @@ pub(crate) fn start_info(config: &SimConfig, obs: &Observation) -> StepInfo {
 
 /// Control steps per second of wall-clock time (`now_ms` is a millisecond clock)
 /// for the baseline flying default-config episodes back to back.
-pub fn bench_steps_per_second(n_steps: u32, now_ms: impl Fn() -> f64) -> Result<f64, String> {
-    let env = LandingEnv::new(SimConfig::default()).map_err(|e| e.to_string())?;
+pub fn bench_steps_per_second(n_steps: u32, now_ms: impl Fn() -> f64) -> Result<f64, ViewError> {
+    let env = LandingEnv::new(SimConfig::default())?;
     let mut pilot = baseline_for(&env);
     bench_with(env, &mut pilot, n_steps, now_ms)
 }
@@ -550,9 +555,9 @@ pub fn bench_policy_steps_per_second(
     checkpoint: &[u8],
     n_steps: u32,
     now_ms: impl Fn() -> f64,
-) -> Result<f64, String> {
-    let env = LandingEnv::new(SimConfig::default()).map_err(|e| e.to_string())?;
-    let mut policy = PolicyController::from_checkpoint(checkpoint).map_err(|e| e.to_string())?;
+) -> Result<f64, ViewError> {
+    let env = LandingEnv::new(SimConfig::default())?;
+    let mut policy = PolicyController::from_checkpoint(checkpoint)?;
     bench_with(env, &mut policy, n_steps, now_ms)
 }
 
@@ -561,9 +566,9 @@ fn bench_with(
     pilot: &mut dyn Controller,
     n_steps: u32,
     now_ms: impl Fn() -> f64,
-) -> Result<f64, String> {
+) -> Result<f64, ViewError> {
     let start_ms = now_ms();
-    landing_sim::evaluate::fly_steps(&mut env, pilot, n_steps).map_err(|e| e.to_string())?;
+    landing_sim::evaluate::fly_steps(&mut env, pilot, n_steps)?;
     let elapsed_s = (now_ms() - start_ms) / 1000.0;
     Ok(f64::from(n_steps) / elapsed_s.max(1e-9))
 }
@@ -574,9 +579,9 @@ mod tests {
 
     #[test]
     fn pilot_names_parse_and_unknown_names_are_errors() {
-        assert_eq!(Pilot::parse("baseline"), Ok(Pilot::Baseline));
-        assert_eq!(Pilot::parse("keyboard"), Ok(Pilot::Keyboard));
-        let err = Pilot::parse("autopilot").unwrap_err();
+        assert_eq!(Pilot::parse("baseline").unwrap(), Pilot::Baseline);
+        assert_eq!(Pilot::parse("keyboard").unwrap(), Pilot::Keyboard);
+        let err = Pilot::parse("autopilot").unwrap_err().to_string();
         assert!(err.contains("autopilot"), "{err}");
     }
 
@@ -724,7 +729,7 @@ mod tests {
             ep.advance(1.0, Pilot::Policy, [0.0; 3]).unwrap();
         }
         assert!(!ep.hud().policy_only);
-        assert!(ep.advised_episode_json().unwrap_err().contains("another pilot"));
+        assert!(ep.advised_episode_json().unwrap_err().to_string().contains("another pilot"));
         // It is still a recording (without a policy version).
         let rec: serde_json::Value = serde_json::from_str(&ep.recording_json().unwrap()).unwrap();
         assert_eq!(rec["kind"], "live");

@@ -6,6 +6,7 @@
 #[cfg(target_arch = "wasm32")]
 mod canvas;
 mod episode;
+mod error;
 #[cfg(target_arch = "wasm32")]
 mod live_view;
 mod playback;
@@ -16,6 +17,7 @@ use landing_sim::SimConfig;
 use wasm_bindgen::prelude::*;
 
 pub use episode::{Hud, LiveEpisode, Pilot, PolicyInfo};
+pub use error::ViewError;
 #[cfg(target_arch = "wasm32")]
 pub use live_view::{LiveView, ReplayView};
 pub use playback::Playback;
@@ -29,24 +31,22 @@ pub fn golden_episode_hash(seed: u64) -> String {
 /// Control steps per second of the baseline flying default-config episodes here.
 #[wasm_bindgen]
 pub fn bench_steps_per_second(n_steps: u32) -> Result<f64, JsError> {
-    episode::bench_steps_per_second(n_steps, now_ms).map_err(|e| JsError::new(&e))
+    Ok(episode::bench_steps_per_second(n_steps, now_ms)?)
 }
 
 /// Control steps per second here with a policy checkpoint (its bytes) flying.
 #[wasm_bindgen]
 pub fn bench_policy_steps_per_second(checkpoint: &[u8], n_steps: u32) -> Result<f64, JsError> {
-    episode::bench_policy_steps_per_second(checkpoint, n_steps, now_ms)
-        .map_err(|e| JsError::new(&e))
+    Ok(episode::bench_policy_steps_per_second(checkpoint, n_steps, now_ms)?)
 }
 
 /// The page's scenario names, as a JSON `SimConfig`: `a`, `b`, `speed-<m/s>`.
 #[wasm_bindgen]
 pub fn scenario_config_json(name: &str) -> Result<String, JsError> {
-    let config = scenario_config(name).map_err(|e| JsError::new(&e))?;
-    serde_json::to_string(&config).map_err(|e| JsError::new(&e.to_string()))
+    Ok(serde_json::to_string(&scenario_config(name)?)?)
 }
 
-fn scenario_config(name: &str) -> Result<SimConfig, String> {
+fn scenario_config(name: &str) -> Result<SimConfig, ViewError> {
     match name {
         "a" => Ok(SimConfig::scenario_a()),
         "b" => Ok(SimConfig::scenario_b()),
@@ -55,9 +55,7 @@ fn scenario_config(name: &str) -> Result<SimConfig, String> {
                 .strip_prefix("speed-")
                 .and_then(|s| s.parse::<f32>().ok())
                 .filter(|v| v.is_finite() && *v >= 0.0)
-                .ok_or_else(|| {
-                    format!("unknown scenario `{name}`: expected `a`, `b` or `speed-<m/s>`")
-                })?;
+                .ok_or_else(|| ViewError::UnknownScenario(name.to_string()))?;
             Ok(SimConfig::test_speed(speed))
         }
     }
@@ -89,7 +87,7 @@ mod tests {
         assert_eq!(scenario_config("speed-0.5").unwrap(), SimConfig::test_speed(0.5));
         assert_eq!(scenario_config("speed-0").unwrap(), SimConfig::test_speed(0.0));
         assert!(scenario_config("speed--1").is_err());
-        assert!(scenario_config("c").unwrap_err().contains("`c`"));
+        assert!(scenario_config("c").unwrap_err().to_string().contains("`c`"));
     }
 
     #[test]

@@ -5,11 +5,12 @@ use landing_sim::{SimConfig, StepInfo};
 use wasm_bindgen::prelude::*;
 
 use crate::episode::{LiveEpisode, Pilot};
+use crate::error::ViewError;
 use crate::playback::Playback;
 use crate::{canvas, scene};
 
-fn parse_config(json: &str) -> Result<SimConfig, JsError> {
-    SimConfig::from_json(json).map_err(|e| JsError::new(&e.to_string()))
+fn parse_config(json: &str) -> Result<SimConfig, ViewError> {
+    Ok(SimConfig::from_json(json)?)
 }
 
 pub(crate) fn scene_geometry(config: &SimConfig) -> scene::SceneGeometry {
@@ -66,7 +67,7 @@ impl LiveView {
         let config = parse_config(config_json)?;
         let canvas = canvas::CanvasContext::from_canvas_id(canvas_id)?;
         let scene = scene::Scene::new(&canvas.context, scene_geometry(&config));
-        let episode = LiveEpisode::new(config, 0).map_err(|e| JsError::new(&e))?;
+        let episode = LiveEpisode::new(config, 0)?;
         Ok(LiveView { canvas, scene, orbit: scene::ChaseOrbit::default(), episode })
     }
 
@@ -79,7 +80,7 @@ impl LiveView {
     pub fn set_config(&mut self, config_json: &str) -> Result<(), JsError> {
         let config = parse_config(config_json)?;
         self.scene.set_geometry(scene_geometry(&config));
-        self.episode.set_config(config).map_err(|e| JsError::new(&e))?;
+        self.episode.set_config(config)?;
         self.scene.forget_heading();
         Ok(())
     }
@@ -95,8 +96,8 @@ impl LiveView {
         vy: f32,
         vz: f32,
     ) -> Result<u32, JsError> {
-        let pilot = Pilot::parse(mode).map_err(|e| JsError::new(&e))?;
-        self.episode.advance(dt_s, pilot, [vx, vy, vz]).map_err(|e| JsError::new(&e))
+        let pilot = Pilot::parse(mode)?;
+        Ok(self.episode.advance(dt_s, pilot, [vx, vy, vz])?)
     }
 
     pub fn render(&mut self) {
@@ -135,29 +136,27 @@ impl LiveView {
     /// JSON with its algorithm, episodes and whether it flies now or from the next episode.
     pub fn load_policy(&mut self, bytes: &[u8], checkpoint_id: f64) -> Result<String, JsError> {
         if !(checkpoint_id.is_finite() && checkpoint_id >= 0.0 && checkpoint_id.fract() == 0.0) {
-            return Err(JsError::new("checkpoint_id must be a whole number"));
+            return Err(ViewError::CheckpointId.into());
         }
-        let info =
-            self.episode.load_policy(bytes, checkpoint_id as i64).map_err(|e| JsError::new(&e))?;
-        serde_json::to_string(&info).map_err(|e| JsError::new(&e.to_string()))
+        let info = self.episode.load_policy(bytes, checkpoint_id as i64)?;
+        Ok(serde_json::to_string(&info)?)
     }
 
     /// The advised run's ACOACH config (JSON, the `acoach` part of its TrainConfig).
     pub fn set_acoach_json(&mut self, json: &str) -> Result<(), JsError> {
-        let acoach =
-            serde_json::from_str(json).map_err(|e| JsError::new(&format!("acoach config: {e}")))?;
+        let acoach = serde_json::from_str(json).map_err(ViewError::AcoachConfig)?;
         self.episode.set_acoach(acoach);
         Ok(())
     }
 
     /// The finished episode as a `POST /api/recordings` body.
     pub fn recording_json(&self) -> Result<String, JsError> {
-        self.episode.recording_json().map_err(|e| JsError::new(&e))
+        Ok(self.episode.recording_json()?)
     }
 
     /// The finished policy-flown episode as a `POST /api/runs/{id}/advice` body.
     pub fn advised_episode_json(&self) -> Result<String, JsError> {
-        self.episode.advised_episode_json().map_err(|e| JsError::new(&e))
+        Ok(self.episode.advised_episode_json()?)
     }
 }
 
@@ -175,7 +174,7 @@ impl ReplayView {
     /// `recording_json` is the body of `GET /api/recordings/{id}`.
     #[wasm_bindgen(constructor)]
     pub fn new(canvas_id: &str, recording_json: &str) -> Result<ReplayView, JsError> {
-        let playback = Playback::from_json(recording_json).map_err(|e| JsError::new(&e))?;
+        let playback = Playback::from_json(recording_json)?;
         let canvas = canvas::CanvasContext::from_canvas_id(canvas_id)?;
         let scene = scene::Scene::new(&canvas.context, scene_geometry(playback.config()));
         Ok(ReplayView { canvas, scene, orbit: scene::ChaseOrbit::default(), playback })

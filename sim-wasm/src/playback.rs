@@ -7,6 +7,7 @@ use landing_sim::{SimConfig, StepInfo};
 use serde::Deserialize;
 
 use crate::episode::{start_info, Hud, Pilot};
+use crate::error::ViewError;
 
 /// The fields of `GET /api/recordings/{id}` that playback needs (others are ignored).
 #[derive(Deserialize)]
@@ -36,15 +37,14 @@ pub struct Playback {
 }
 
 impl Playback {
-    pub fn from_json(json: &str) -> Result<Self, String> {
-        let rec: Recording =
-            serde_json::from_str(json).map_err(|e| format!("not a recording: {e}"))?;
+    pub fn from_json(json: &str) -> Result<Self, ViewError> {
+        let rec: Recording = serde_json::from_str(json).map_err(ViewError::NotARecording)?;
         Self::new(rec)
     }
 
-    pub fn new(rec: Recording) -> Result<Self, String> {
-        rec.sim_config.validate().map_err(|e| e.to_string())?;
-        let r = replay(&rec.sim_config, rec.seed, &rec.actions).map_err(|e| e.to_string())?;
+    pub fn new(rec: Recording) -> Result<Self, ViewError> {
+        rec.sim_config.validate()?;
+        let r = replay(&rec.sim_config, rec.seed, &rec.actions)?;
         let mut frames = Vec::with_capacity(r.steps.len() + 1);
         frames.push(Frame {
             info: start_info(&rec.sim_config, &r.initial_observation),
