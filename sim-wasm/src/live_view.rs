@@ -14,16 +14,9 @@ fn parse_config(json: &str) -> Result<SimConfig, ViewError> {
 }
 
 pub(crate) fn scene_geometry(config: &SimConfig) -> scene::SceneGeometry {
-    let u = &config.ugv;
     let c = &config.camera;
     scene::SceneGeometry {
-        chassis_length_m: u.chassis_length_m,
-        chassis_width_m: u.chassis_width_m,
-        chassis_height_m: u.chassis_height_m,
-        lp_length_m: u.lp_length_m,
-        lp_width_m: u.lp_width_m,
-        lp_thickness_m: u.lp_thickness_m,
-        safe_zone_fraction: u.safe_zone_fraction,
+        ugv: config.ugv.clone(),
         camera_half_angle_rad: c.fov_deg.to_radians() * 0.5,
         camera_aspect: c.image_height_px as f32 / c.image_width_px.max(1) as f32,
     }

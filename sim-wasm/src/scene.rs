@@ -1,7 +1,9 @@
 //! The three-d scene of the live view: ground, UGV with its landing pad, UAV, trails,
-//! the downward camera's frustum and a chase camera. It knows nothing of the simulator:
-//! it draws whatever [`SceneFrame`] it is given, in the world frame (ENU, z up, metres).
+//! the downward camera's frustum and a chase camera. It knows nothing of the simulation
+//! but the UGV's sizes: it draws whatever [`SceneFrame`] it is given, in the world frame
+//! (ENU, z up, metres).
 
+use landing_sim::config::UgvGeometry;
 use three_d::*;
 
 /// Everything the scene needs to draw one frame.
@@ -15,16 +17,10 @@ pub struct SceneFrame<'a> {
 }
 
 /// Sizes the scene takes from the simulator's configuration.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct SceneGeometry {
-    pub chassis_length_m: f32,
-    pub chassis_width_m: f32,
-    pub chassis_height_m: f32,
-    pub lp_length_m: f32,
-    pub lp_width_m: f32,
-    pub lp_thickness_m: f32,
-    /// Fraction of the landing pad's length and width that counts as the safe zone.
-    pub safe_zone_fraction: f32,
+    /// The UGV and its landing pad (chassis, pad, safe zone).
+    pub ugv: UgvGeometry,
     /// Half of the downward camera's full horizontal field of view (along body x).
     pub camera_half_angle_rad: f32,
     /// Image height over width: the footprint's body-y half-extent is the x one times this.
@@ -95,7 +91,7 @@ pub struct Scene {
     chase_yaw_rad: Option<f32>,
 }
 
-fn wheel_radius_m(g: &SceneGeometry) -> f32 {
+fn wheel_radius_m(g: &UgvGeometry) -> f32 {
     (g.chassis_height_m * 0.42).max(0.05)
 }
 
@@ -261,7 +257,7 @@ impl Scene {
             uav_trail,
             ugv_trail,
             frustum,
-            geometry,
+            geometry: geometry.clone(),
             uav_trail_len: 0,
             ugv_trail_len: 0,
             chase_yaw_rad: None,
@@ -271,8 +267,9 @@ impl Scene {
     }
 
     /// Rebuilds the parts whose shape depends on the configuration.
-    pub fn set_geometry(&mut self, g: SceneGeometry) {
-        self.geometry = g;
+    pub fn set_geometry(&mut self, geometry: SceneGeometry) {
+        self.geometry = geometry;
+        let g = self.geometry.ugv.clone();
         let (half_l, half_w) = (g.chassis_length_m / 2.0, g.chassis_width_m / 2.0);
         let wheel_radius_m = wheel_radius_m(&g);
         let wheel_width_m = 0.07;
@@ -320,9 +317,9 @@ impl Scene {
         self.uav_rotors.set_instances(&Instances { transformations: rotors, ..Default::default() });
     }
 
-    /// Height of the landing pad's surface above the ground (as in `UgvGeometry::lp_top_z_m`).
+    /// Height of the landing pad's surface above the ground.
     fn lp_top_m(&self) -> f32 {
-        self.geometry.chassis_height_m + self.geometry.lp_thickness_m
+        self.geometry.ugv.lp_top_z_m()
     }
 
     /// Makes the chase camera jump to the UGV's heading on the next frame (after a reset).
@@ -337,7 +334,9 @@ impl Scene {
         width_px: u32,
         height_px: u32,
     ) {
-        let g = self.geometry;
+        let g = self.geometry.ugv.clone();
+        let (camera_half_angle_rad, camera_aspect) =
+            (self.geometry.camera_half_angle_rad, self.geometry.camera_aspect);
         let ugv_pos = vec3_of(frame.ugv_position_m);
         let uav_pos = vec3_of(frame.uav_position_m);
         let q = frame.uav_rotation_xyzw;
@@ -382,7 +381,7 @@ impl Scene {
             self.ugv_trail.set_instances(&strip(&lifted, TRAIL_RADIUS_M));
         }
         self.frustum.set_instances(&rods(
-            &frustum_edges(uav_pos, uav_rotation, g.camera_half_angle_rad, g.camera_aspect),
+            &frustum_edges(uav_pos, uav_rotation, camera_half_angle_rad, camera_aspect),
             0.008,
         ));
 
