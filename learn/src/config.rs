@@ -8,22 +8,11 @@
 //! `updates_per_step`), the batch (64 where Table II says 16 and VI-B 32) and the
 //! actor and critic-1 learning rates; see [`Td3Config`].
 
+/// An invalid value, named by its dotted path (`td3.batch_size`, `sim.control_hz`): the
+/// simulator's error type, so that a training config and its `sim` share one.
+pub use landing_sim::ConfigError;
 use landing_sim::SimConfig;
 use serde::{Deserialize, Serialize};
-
-/// An invalid training configuration value, named by its dotted path (`td3.batch_size`).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("invalid training config field `{field}`: {message}")]
-pub struct ConfigError {
-    pub field: String,
-    pub message: String,
-}
-
-impl ConfigError {
-    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self { field: field.into(), message: message.into() }
-    }
-}
 
 fn check_f(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
     if !v.is_finite() || v < lo || v > hi {
@@ -104,6 +93,13 @@ impl Scenario {
         };
         sim.reward.landed_gain = TRAINING_LANDED_GAIN;
         sim
+    }
+    /// The name on the wire and in output (serde's): `a`, `b`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Scenario::A => "a",
+            Scenario::B => "b",
+        }
     }
 }
 
@@ -521,7 +517,7 @@ impl TrainConfig {
             }
         }
         if let Some(sim) = &self.sim {
-            sim.validate().map_err(|e| ConfigError::new(format!("sim.{}", e.field), e.message))?;
+            sim.validate().map_err(|e| e.within("sim"))?;
         }
         let t = &self.td3;
         for (i, h) in t.actor_hidden.iter().enumerate() {

@@ -3,7 +3,7 @@
 //! plus saving and resuming everything it holds.
 
 use landing_sim::rng::derive_seed;
-use landing_sim::{Action, LandingEnv};
+use landing_sim::{Action, LandingEnv, Outcome};
 use rand::distr::Bernoulli;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -34,7 +34,7 @@ pub struct EpisodeMetrics {
     pub seed: u64,
     pub episode_return: f32,
     pub success: bool,
-    pub outcome: String,
+    pub outcome: Outcome,
     /// Where the UAV came down in the LP frame (x along the UGV's heading), if it reached the LP's height.
     pub landing_point_lp_m: Option<[f32; 2]>,
     pub landing_distance_m: Option<f32>,
@@ -156,7 +156,7 @@ fn new_buffers(cfg: &TrainConfig) -> (ReplayBuffer, Option<ReplayBuffer>) {
 impl Trainer {
     pub fn new(cfg: TrainConfig, advisor: Box<dyn Advisor + Send>) -> Result<Trainer, LearnError> {
         cfg.validate()?;
-        let env = LandingEnv::new(cfg.sim_config())?;
+        let env = LandingEnv::new(cfg.sim_config()).map_err(|e| e.within("sim"))?;
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, TRAIN_SEED_SALT, u64::MAX));
         let learner = Learner::new(&cfg, &mut rng);
         let (buffer, mandatory) = new_buffers(&cfg);
@@ -379,7 +379,7 @@ impl Trainer {
             seed,
             episode_return: ret,
             success: outcome.is_success(),
-            outcome: outcome.as_str().to_string(),
+            outcome,
             landing_point_lp_m: p,
             landing_distance_m: p.map(|p| (p[0] * p[0] + p[1] * p[1]).sqrt()),
             time_s: last.info.t_s,
@@ -572,7 +572,7 @@ impl Trainer {
         };
         let get = |name: &str| c.get(name).map(<[u8]>::to_vec);
         let learner = Learner::restore(&cfg, &get, meta.updates_done)?;
-        let env = LandingEnv::new(cfg.sim_config())?;
+        let env = LandingEnv::new(cfg.sim_config()).map_err(|e| e.within("sim"))?;
         let scale = ActionScale::new(&env.config().action_limits, cfg.action_frame);
         let best = match (c.get("best_meta"), c.get("best_policy")) {
             (Ok(m), Ok(p)) => {

@@ -8,7 +8,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::config::{ConfigError, SimConfig};
-use crate::env::{Action, LandingEnv, Observation, Outcome, StepResult};
+use crate::env::{Action, EnvError, LandingEnv, Observation, Outcome, StepResult};
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ReplayError {
@@ -18,8 +18,8 @@ pub enum ReplayError {
     Empty,
     #[error("action {index} comes after the episode ended at step {ended_at}")]
     AfterEnd { index: usize, ended_at: usize },
-    #[error("action {index}: {message}")]
-    Step { index: usize, message: String },
+    #[error("action {index}: {source}")]
+    Step { index: usize, source: EnvError },
     #[error("the replay ends with state hash {replayed}, the recording says {recorded}")]
     HashMismatch { replayed: String, recorded: String },
     #[error("replaying this log takes {physics_steps} physics steps (actions times physics_hz / control_hz); at most {limit} are replayed")]
@@ -86,7 +86,7 @@ pub fn replay_until(
         }
         let r = env
             .step(Action::new(a[0], a[1], a[2]))
-            .map_err(|e| ReplayError::Step { index, message: e.to_string() })?;
+            .map_err(|source| ReplayError::Step { index, source })?;
         steps.push(r);
     }
     let last = steps.last().map(|s| (s.info.state_hash.clone(), s.info.outcome));

@@ -7,7 +7,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use landing_db::{
-    CheckpointKind, NewRecording, RunErrorKind, RunStatus, StoredAdvice, ValidationFigures,
+    CheckpointKind, NewRecording, RecordingKind, RunErrorKind, RunStatus, StoredAdvice,
+    ValidationFigures,
 };
 use landing_learn::{
     drive, BestPolicy, DriveEnd, DriveOptions, EpisodeMetrics, RunSink, TrainConfig, Trainer,
@@ -152,13 +153,13 @@ impl RunSink for StoreSink<'_> {
         let recording = NewRecording {
             id: new_recording_id(),
             run_id: Some(self.run_id),
-            kind: "training".into(),
+            kind: RecordingKind::Training,
             seed: m.seed,
             sim_config_json: self.sim_config_json.clone(),
             policy_checkpoint_id: None,
             actions_json,
             final_state_hash: m.final_state_hash.clone(),
-            outcome: Some(m.outcome.clone()),
+            outcome: Some(m.outcome.as_str().to_string()),
             episode_idx: Some(m.episode_idx as u32),
             evaluation_id: None,
         };
