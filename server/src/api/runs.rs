@@ -245,8 +245,8 @@ pub async fn resume_run(
     if run.status != RunStatus::Failed || run.error_kind != Some(RunErrorKind::Storage) {
         return Err(not_resumable());
     }
-    let cfg: TrainConfig =
-        serde_json::from_value(run.config.clone()).map_err(|e| ApiError::Internal(e.into()))?;
+    let cfg = TrainConfig::from_stored(run.config.clone())
+        .map_err(|e| ApiError::Internal(anyhow::anyhow!("run {id}'s stored config: {e}")))?;
     if !s.jobs.resume_after_storage_fault(id, cfg).await? {
         return Err(not_resumable()); // another request resumed it first
     }

@@ -280,7 +280,7 @@ impl Jobs {
             if run.error_kind != Some(RunErrorKind::Storage) {
                 continue;
             }
-            let resumed = match serde_json::from_value(run.config.clone()) {
+            let resumed = match landing_learn::TrainConfig::from_stored(run.config.clone()) {
                 Ok(cfg) => self.resume_after_storage_fault(run.id, cfg).await,
                 Err(e) => {
                     tracing::error!("run {}: stored config cannot be read: {e}", run.id);
