@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Runs every test: the formatting and lint gates, Rust unit and integration tests
-# (simulator, learner, storage, CLI, server on loopback), then the wasm build, the
-# wasm32 golden-hash test under node, and the browser tests in headless Chromium
-# against the real server binary.
+# (simulator, learner, storage, CLI, server on loopback), schemathesis over the OpenAPI
+# document against the real server, then the wasm build, the wasm32 golden-hash test
+# under node, and the browser tests in headless Chromium against the real server binary.
 #
 #   bash scripts/test.sh           everything (what CI runs)
 #   bash scripts/test.sh --quick   the gates and the fast Rust tests only: the slow ones
-#                                  (kill -9 crash recovery, generated bad input, the wasm
-#                                  build, the browser) are skipped and say so
+#                                  (kill -9 crash recovery, generated bad input,
+#                                  schemathesis, the wasm build, the browser) are skipped
+#                                  and say so
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -37,9 +38,12 @@ echo "== cargo test (sim, learn, db, server) =="
 cargo test --workspace --no-fail-fast
 
 if [ "$quick" = 1 ]; then
-  echo "quick: skipped the wasm build, the wasm golden-hash test and the browser tests"
+  echo "quick: skipped schemathesis, the wasm build, the wasm golden-hash test and the browser tests"
   exit 0
 fi
+
+echo "== schemathesis over /api/openapi.json (every check, every operation) =="
+bash scripts/test-openapi.sh
 
 echo "== wasm build =="
 bash scripts/build-wasm.sh

@@ -29,6 +29,7 @@ fn check_u(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigErro
 }
 
 /// The four training algorithms of VI-B.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Algo {
@@ -66,6 +67,7 @@ impl Algo {
 }
 
 /// Training scenario of VI-B.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Scenario {
@@ -104,6 +106,7 @@ impl Scenario {
 }
 
 /// What the networks see besides the paper's 6-D state.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ObservationMode {
@@ -135,6 +138,7 @@ impl ObservationMode {
 
 /// The frame the actor's velocity command is expressed in ([`TrainConfig::default`] trains
 /// in `Platform`).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ActionFrame {

@@ -5,11 +5,13 @@
 //! Access: the server answers only to its own name (on a loopback address: `Host` is
 //! `localhost`, `127.0.0.1`, `[::1]` or the bound address, with the server's port or
 //! none, so a page on another name that resolves to 127.0.0.1 reads nothing: DNS
-//! rebinding). A mutating request (not GET, HEAD, OPTIONS) must say
-//! `Content-Type: application/json`, which a cross-site form cannot send, and, unless it
-//! carries the server's token, an `Origin` (sent by every browser) naming the same host
-//! as `Host`; a request without `Origin` is not from a browser page. With `--token`, a
-//! mutating request must carry it.
+//! rebinding). A mutating request (POST, PUT, PATCH, DELETE) with a body must say
+//! `Content-Type: application/json`, which a cross-site form cannot send (one without a
+//! body, such as a cancel, may say none, but never another type), and, unless it carries
+//! the server's token, an `Origin` (sent by every browser) naming the same host as
+//! `Host`; a request without `Origin` is not from a browser page. With `--token`, a
+//! mutating request must carry it. Other methods (TRACE, CONNECT, ...) reach the router,
+//! which answers 405.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -106,7 +108,7 @@ fn check(s: &AppState, method: &Method, uri: &Uri, headers: &HeaderMap) -> Resul
             )));
         }
     }
-    if matches!(*method, Method::GET | Method::HEAD | Method::OPTIONS) {
+    if !matches!(*method, Method::POST | Method::PUT | Method::PATCH | Method::DELETE) {
         return Ok(());
     }
     let token_given = match s.token.as_deref() {
@@ -129,10 +131,20 @@ fn check(s: &AppState, method: &Method, uri: &Uri, headers: &HeaderMap) -> Resul
             }
         }
     }
-    if !api::extract::is_json_content_type(headers) {
+    let typed = headers.contains_key(header::CONTENT_TYPE);
+    if (typed || has_body(headers)) && !api::extract::is_json_content_type(headers) {
         return Err(api::extract::not_json());
     }
     Ok(())
+}
+
+/// Whether the request carries a body: a non-zero `Content-Length`, or any
+/// `Transfer-Encoding` (a chunked body may be empty, but then it had no reason to be sent).
+fn has_body(headers: &HeaderMap) -> bool {
+    headers.contains_key(header::TRANSFER_ENCODING)
+        || headers
+            .get(header::CONTENT_LENGTH)
+            .is_some_and(|v| v.to_str().ok().and_then(|v| v.trim().parse::<u64>().ok()) != Some(0))
 }
 
 /// Whether `Authorization` is `Bearer <token>` (the scheme in any case), the token

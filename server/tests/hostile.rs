@@ -79,6 +79,55 @@ fn cross_site_and_rebinding_requests_change_nothing() {
     server.post(&format!("/api/runs/{}/cancel", r.json()["id"]), "");
 }
 
+/// The status line's code of one raw request (the helpers add a JSON type to mutating
+/// requests; these must go without one).
+fn raw_status(port: u16, request: &str) -> u16 {
+    let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    s.write_all(request.as_bytes()).unwrap();
+    let mut head = [0u8; 12];
+    s.read_exact(&mut head).unwrap();
+    String::from_utf8_lossy(&head[9..12]).parse().unwrap()
+}
+
+#[test]
+fn a_request_without_a_body_needs_no_type_and_other_methods_get_405() {
+    let dir = temp_dir("hostile-methods");
+    let server = Server::start(&dir.join("runs.db"), &["--max-jobs", "1"]);
+    let port = server.port;
+    let r = server.post("/api/runs", &long_run(3));
+    assert_eq!(r.status, 201, "{}", r.body);
+    let id = r.json()["id"].as_i64().unwrap();
+    let head = "HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n";
+    // A body without a type, or with another type and no body, is refused...
+    let typeless_body = format!("POST /api/runs {head}Content-Length: 2\r\n\r\n{{}}");
+    assert_eq!(raw_status(port, &typeless_body), 415);
+    let chunked =
+        format!("POST /api/runs {head}Transfer-Encoding: chunked\r\n\r\n2\r\n{{}}\r\n0\r\n\r\n");
+    assert_eq!(raw_status(port, &chunked), 415);
+    let plain = format!("POST /api/runs/{id}/cancel {head}Content-Type: text/plain\r\n\r\n");
+    assert_eq!(raw_status(port, &plain), 415);
+    // ...but a cross-site one without a body is still refused for its origin.
+    let evil = format!("POST /api/runs/{id}/cancel {head}Origin: http://evil.example\r\n\r\n");
+    assert_eq!(raw_status(port, &evil), 403);
+    assert_ne!(server.json(&format!("/api/runs/{id}"))["status"], "cancelled");
+    // Methods the API does not route are 405, not an access error.
+    for method in ["TRACE", "PUT", "PATCH"] {
+        assert_eq!(
+            raw_status(port, &format!("{method} /api/runs/{id} {head}\r\n")),
+            405,
+            "{method}"
+        );
+    }
+    // A request without a body and without a type, as curl sends it, does its work.
+    assert_eq!(raw_status(port, &format!("POST /api/runs/{id}/cancel {head}\r\n")), 202);
+    assert_eq!(server.json(&format!("/api/runs/{id}"))["status"], "cancelled");
+    assert_eq!(
+        raw_status(port, &format!("DELETE /api/runs/{id} {head}Content-Length: 0\r\n\r\n")),
+        204
+    );
+}
+
 #[test]
 fn long_paths_big_bodies_and_costly_replays_get_a_4xx_at_once() {
     let dir = temp_dir("hostile-limits");

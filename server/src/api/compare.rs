@@ -11,10 +11,13 @@ use super::extract::ApiQuery;
 use crate::app::AppState;
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct CompareQuery {
-    /// Groups of run ids: commas inside a group, semicolons between groups,
-    /// e.g. `1,2,3;4,5,6` (each group is typically one algorithm over seeds).
+    /// Groups of run ids: commas inside a group, semicolons between groups, e.g.
+    /// `1,2,3;4,5,6` (each group is typically one algorithm over seeds); 1 to 10 groups
+    /// of 1 to 50 runs. The pattern is [`parse_groups`]'s rule.
+    #[param(pattern = "^[0-9]{1,18}(,[0-9]{1,18}){0,49}(;[0-9]{1,18}(,[0-9]{1,18}){0,49}){0,9}$")]
     pub groups: String,
 }
 
@@ -64,26 +67,29 @@ pub fn mean_ci95(xs: &[f64]) -> (f64, Option<f64>) {
     (mean, Some(t * (var / n as f64).sqrt()))
 }
 
+/// Most groups in a comparison, and runs in a group.
+const MAX_GROUPS: usize = 10;
+const MAX_GROUP_RUNS: usize = 50;
+
+/// `1,2;3` into `[[1, 2], [3]]`: ids of 1 to 18 digits, no spaces, no empty item or group.
 fn parse_groups(text: &str) -> ApiResult<Vec<Vec<i64>>> {
+    let bad = |what: String| ApiError::BadRequest(format!("groups: {what}"));
     let mut groups = Vec::new();
-    for g in text.split(';').map(str::trim).filter(|g| !g.is_empty()) {
+    for g in text.split(';') {
         let mut ids = Vec::new();
-        for item in g.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-            ids.push(
-                item.parse::<i64>().map_err(|_| {
-                    ApiError::BadRequest(format!("groups: `{item}` is not a run id"))
-                })?,
-            );
+        for item in g.split(',') {
+            if item.is_empty() || item.len() > 18 || !item.bytes().all(|b| b.is_ascii_digit()) {
+                return Err(bad(format!("`{item}` is not a run id (1 to 18 digits)")));
+            }
+            ids.push(item.parse::<i64>().map_err(|_| bad(format!("`{item}` is not a run id")))?);
         }
-        if ids.is_empty() {
-            return Err(ApiError::BadRequest("groups: empty group".into()));
+        if ids.len() > MAX_GROUP_RUNS {
+            return Err(bad(format!("a group has at most {MAX_GROUP_RUNS} runs")));
         }
         groups.push(ids);
     }
-    if groups.is_empty() || groups.len() > 10 || groups.iter().map(Vec::len).sum::<usize>() > 100 {
-        return Err(ApiError::BadRequest(
-            "groups: give 1 to 10 groups and at most 100 runs".into(),
-        ));
+    if groups.len() > MAX_GROUPS {
+        return Err(bad(format!("give at most {MAX_GROUPS} groups")));
     }
     Ok(groups)
 }
@@ -154,8 +160,13 @@ mod tests {
 
     #[test]
     fn groups_parse_and_reject() {
-        assert_eq!(parse_groups("1,2; 3").unwrap(), vec![vec![1, 2], vec![3]]);
-        assert!(parse_groups("1,x").is_err());
-        assert!(parse_groups("").is_err());
+        assert_eq!(parse_groups("1,2;3").unwrap(), vec![vec![1, 2], vec![3]]);
+        for bad in ["1,x", "", "1,2; 3", "1;;2", "1,", ";1", "-1", "1234567890123456789"] {
+            assert!(parse_groups(bad).is_err(), "{bad}");
+        }
+        let runs = |n: usize| vec!["7"; n].join(",");
+        assert!(parse_groups(&runs(50)).is_ok() && parse_groups(&runs(51)).is_err());
+        let groups = |n: usize| vec!["7"; n].join(";");
+        assert!(parse_groups(&groups(10)).is_ok() && parse_groups(&groups(11)).is_err());
     }
 }

@@ -20,17 +20,21 @@ use crate::jobs::EvaluationJob;
 #[derive(Debug, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct StartEvaluation {
-    /// Constant UGV test speeds in m/s (default 0, 0.2, 0.5, 1.0).
+    /// Constant UGV test speeds in m/s, 1 to 20 of them within [0, 5] (default 0, 0.2,
+    /// 0.5, 1.0).
+    #[schema(schema_with = super::schemas::test_speeds)]
     pub speeds_mps: Option<Vec<f32>>,
     /// Episodes per speed, 1 to 1000 (default 100).
+    #[schema(minimum = 1, maximum = 1000)]
     pub trials: Option<u32>,
     /// Base seed of the test episodes (default 0).
     pub seed: Option<u64>,
     /// A policy checkpoint of this run (default: the latest).
+    #[schema(minimum = 1)]
     pub checkpoint_id: Option<i64>,
 }
 
-#[utoipa::path(post, path = "/api/runs/{id}/evaluations", params(("id" = i64, Path)), request_body = StartEvaluation, tag = "evaluations",
+#[utoipa::path(post, path = "/api/runs/{id}/evaluations", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), request_body = StartEvaluation, tag = "evaluations",
     responses((status = 202, body = EvaluationRow), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn start_evaluation(
     State(s): State<AppState>,
@@ -97,7 +101,7 @@ pub async fn start_evaluation(
     Ok((StatusCode::ACCEPTED, Json(row)))
 }
 
-#[utoipa::path(get, path = "/api/evaluations/{id}", params(("id" = i64, Path)), tag = "evaluations",
+#[utoipa::path(get, path = "/api/evaluations/{id}", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "evaluations",
     responses((status = 200, body = EvaluationRow), (status = 404, body = ErrorBody)))]
 pub async fn get_evaluation(
     State(s): State<AppState>,
@@ -109,7 +113,7 @@ pub async fn get_evaluation(
         .ok_or_else(|| ApiError::NotFound(format!("evaluation {id}")))
 }
 
-#[utoipa::path(get, path = "/api/runs/{id}/evaluations", params(("id" = i64, Path)), tag = "evaluations",
+#[utoipa::path(get, path = "/api/runs/{id}/evaluations", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "evaluations",
     responses((status = 200, body = Vec<EvaluationRow>), (status = 404, body = ErrorBody)))]
 pub async fn list_run_evaluations(
     State(s): State<AppState>,
@@ -119,7 +123,7 @@ pub async fn list_run_evaluations(
     Ok(Json(s.db.list_evaluations(id).await?))
 }
 
-#[utoipa::path(get, path = "/api/evaluations/{id}/recordings", params(("id" = i64, Path)), tag = "evaluations",
+#[utoipa::path(get, path = "/api/evaluations/{id}/recordings", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "evaluations",
     responses((status = 200, body = Vec<RecordingSummary>), (status = 404, body = ErrorBody)))]
 /// Every trial of a completed evaluation as a replay link, in trial order
 /// (`episode_idx` = condition index * trials + trial).

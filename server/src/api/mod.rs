@@ -10,6 +10,7 @@ pub mod meta;
 pub mod recordings;
 pub mod replay;
 pub mod runs;
+pub mod schemas;
 
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
@@ -23,16 +24,18 @@ use crate::app::AppState;
         A mutating request (POST, DELETE) needs `Content-Type: application/json`, and either the server's \
         bearer token or, from a browser, an `Origin` of the server's own host; with `--token`, the token."),
     tags((name = "runs"), (name = "evaluations"), (name = "recordings"), (name = "meta")),
-    components(schemas(error::ErrorBody))
+    components(schemas(error::ErrorBody, landing_learn::Algo, landing_learn::Scenario))
 )]
 struct ApiDoc;
 
-/// Declares the bearer scheme and, on every mutating operation, what app.rs's access
-/// checks answer: the token is optional (needed when the server was started with one).
-/// Applied once the routes are in the document.
-struct MutatingRequests;
+/// What app.rs's checks and the extractors answer on every operation, declared once the
+/// routes are in the document: the bearer scheme and 401/403/413/415 on mutating
+/// operations (the token is optional: needed when the server was started with one), 400
+/// where a parameter or body can be malformed, 414/421 everywhere, 503 where the store is
+/// read or written.
+struct CommonAnswers;
 
-impl utoipa::Modify for MutatingRequests {
+impl utoipa::Modify for CommonAnswers {
     fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
         use utoipa::openapi::security::{
             Http, HttpAuthScheme, SecurityRequirement, SecurityScheme,
@@ -41,21 +44,50 @@ impl utoipa::Modify for MutatingRequests {
         let components = openapi.components.get_or_insert_with(Default::default);
         components
             .add_security_scheme("bearer", SecurityScheme::Http(Http::new(HttpAuthScheme::Bearer)));
-        let answers = [
+        const MUTATING: [(&str, &str); 4] = [
             ("401", "The server has a token and the request does not carry it"),
             ("403", "A browser request from another origin"),
             ("413", "The body is over 1 MiB"),
-            ("415", "Content-Type is not application/json"),
+            ("415", "Content-Type is not application/json (a request without a body may omit it)"),
         ];
-        for item in openapi.paths.paths.values_mut() {
-            for op in [&mut item.post, &mut item.delete, &mut item.put, &mut item.patch]
-                .into_iter()
-                .flatten()
-            {
-                op.security = Some(vec![
-                    SecurityRequirement::default(),
-                    SecurityRequirement::new("bearer", Vec::<String>::new()),
-                ]);
+        const EVERY: [(&str, &str); 2] = [
+            ("414", "The path is over 2048 bytes"),
+            ("421", "`Host` names another server than this one (DNS rebinding)"),
+        ];
+        const MALFORMED: (&str, &str) = (
+            "400",
+            "A path or query parameter not of its type or range, or a body that is not JSON",
+        );
+        const STORE: (&str, &str) =
+            ("503", "The store cannot be read or written now (disk full or failing)");
+        for (path, item) in openapi.paths.paths.iter_mut() {
+            let touches_store = !(path == "/api/health" || path.starts_with("/api/sim/"));
+            let ops = [
+                (false, &mut item.get),
+                (false, &mut item.head),
+                (true, &mut item.post),
+                (true, &mut item.delete),
+                (true, &mut item.put),
+                (true, &mut item.patch),
+            ];
+            for (mutating, op) in ops {
+                let Some(op) = op.as_mut() else { continue };
+                let mut answers: Vec<(&str, &str)> = EVERY.to_vec();
+                if mutating {
+                    op.security = Some(vec![
+                        SecurityRequirement::default(),
+                        SecurityRequirement::new("bearer", Vec::<String>::new()),
+                    ]);
+                    answers.extend(MUTATING);
+                }
+                if op.parameters.as_ref().is_some_and(|p| !p.is_empty())
+                    || op.request_body.is_some()
+                {
+                    answers.push(MALFORMED);
+                }
+                if touches_store {
+                    answers.push(STORE);
+                }
                 for (code, text) in answers {
                     let body = ContentBuilder::new()
                         .schema(Some(Ref::from_schema_name("ErrorBody")))
@@ -94,6 +126,6 @@ pub fn router() -> (axum::Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(meta::health))
         .routes(routes!(meta::default_config))
         .split_for_parts();
-    utoipa::Modify::modify(&MutatingRequests, &mut openapi);
+    utoipa::Modify::modify(&CommonAnswers, &mut openapi);
     (router, openapi)
 }

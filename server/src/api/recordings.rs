@@ -23,8 +23,7 @@ use super::runs::find_run;
 use crate::app::AppState;
 use crate::ids::new_recording_id as new_id;
 
-/// Longest accepted action log (a 30 s episode at 20 Hz is 600 steps).
-const MAX_ACTIONS: usize = 20_000;
+use super::schemas::MAX_ACTIONS;
 
 /// The kinds of recording a client may store (training and advised episodes are
 /// recorded by the server itself).
@@ -55,10 +54,15 @@ pub struct NewRecordingRequest {
     pub config: SimConfig,
     pub seed: u64,
     /// (vx, vy, vz) per control step in m/s, as given to the simulator.
+    #[schema(schema_with = super::schemas::action_log)]
     pub actions: Vec<[f32; 3]>,
     /// The hex state hash the client saw after the last step.
+    #[schema(schema_with = super::schemas::state_hash)]
     pub final_state_hash: String,
+    /// The run whose policy flew, if any.
+    #[schema(minimum = 1)]
     pub run_id: Option<i64>,
+    #[schema(minimum = 1)]
     pub policy_checkpoint_id: Option<i64>,
 }
 
@@ -95,7 +99,7 @@ async fn replay_checked(
 }
 
 #[utoipa::path(post, path = "/api/recordings", request_body = NewRecordingRequest, tag = "recordings",
-    responses((status = 201, body = RecordingCreated), (status = 422, body = ErrorBody)))]
+    responses((status = 201, body = RecordingCreated), (status = 404, body = ErrorBody, description = "`run_id` or `policy_checkpoint_id` names nothing stored"), (status = 422, body = ErrorBody)))]
 pub async fn create_recording(
     State(s): State<AppState>,
     ApiJson(req): ApiJson<NewRecordingRequest>,
@@ -131,7 +135,7 @@ pub async fn create_recording(
     ))
 }
 
-#[utoipa::path(get, path = "/api/recordings/{id}", params(("id" = String, Path)), tag = "recordings",
+#[utoipa::path(get, path = "/api/recordings/{id}", params(("id" = String, Path, max_length = 64)), tag = "recordings",
     responses((status = 200, body = RecordingRow), (status = 404, body = ErrorBody)))]
 pub async fn get_recording(
     State(s): State<AppState>,
@@ -158,14 +162,18 @@ pub struct AdvisedEpisode {
     #[schema(value_type = Option<Object>)]
     pub config: Option<SimConfig>,
     /// The policy checkpoint of this run the browser flew.
+    #[schema(minimum = 1)]
     pub policy_checkpoint_id: i64,
     /// Executed (vx, vy, vz) per step in m/s: the policy's command, or the smoothed advice
     /// where `advised`. On a step not advised it must be the checkpoint's own command (within
     /// `landing_learn::POLICY_ACTION_TOLERANCE_MPS`, 1e-4 m/s per component).
+    #[schema(schema_with = super::schemas::action_log)]
     pub actions: Vec<[f32; 3]>,
-    /// Per step: whether advice replaced the policy's action.
+    /// Per step: whether advice replaced the policy's action (one flag per action).
+    #[schema(min_items = 1, max_items = 20000)]
     pub advised: Vec<bool>,
     /// The state hash after the last step; the native replay must end in it.
+    #[schema(schema_with = super::schemas::state_hash)]
     pub final_state_hash: String,
 }
 
@@ -178,7 +186,7 @@ pub struct AdviceAccepted {
     pub accepted_episodes: u64,
 }
 
-#[utoipa::path(post, path = "/api/runs/{id}/advice", params(("id" = i64, Path)), request_body = AdvisedEpisode, tag = "recordings",
+#[utoipa::path(post, path = "/api/runs/{id}/advice", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), request_body = AdvisedEpisode, tag = "recordings",
     responses((status = 202, body = AdviceAccepted), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn submit_advice(
     State(s): State<AppState>,
@@ -289,7 +297,7 @@ pub struct AdviceCounts {
     pub pending_episodes: u64,
 }
 
-#[utoipa::path(get, path = "/api/runs/{id}/advice", params(("id" = i64, Path)), tag = "recordings",
+#[utoipa::path(get, path = "/api/runs/{id}/advice", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "recordings",
     responses((status = 200, body = AdviceCounts), (status = 404, body = ErrorBody)))]
 pub async fn advice_counts(
     State(s): State<AppState>,

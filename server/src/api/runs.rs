@@ -10,7 +10,7 @@ use axum::Json;
 use landing_db::{
     CheckpointKind, CheckpointMeta, EpisodeRow, NewRun, RunErrorKind, RunFilter, RunRow, RunStatus,
 };
-use landing_learn::TrainConfig;
+use landing_learn::{Algo, Scenario, TrainConfig};
 use serde::{Deserialize, Serialize};
 use tokio_stream::wrappers::BroadcastStream;
 use tokio_stream::{Stream, StreamExt};
@@ -20,17 +20,19 @@ use super::error::{invalid, ApiError, ApiResult, ErrorBody};
 use super::extract::{ApiJson, ApiPath, ApiQuery};
 use crate::app::AppState;
 
-const MAX_TAGS: usize = 20;
-const MAX_TAG_LEN: usize = 64;
-const MAX_NAME_LEN: usize = 200;
+use super::schemas::{MAX_NAME_LEN, MAX_TAGS, MAX_TAG_LEN};
 
 /// A new training run.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CreateRun {
-    /// Display name; defaults to "<algo> scenario <s> seed <n>".
+    /// Display name, 1 to 200 characters, not all blank; defaults to
+    /// "<algo> scenario <s> seed <n>".
+    #[schema(min_length = 1, max_length = 200, pattern = "\\S")]
     pub name: Option<String>,
+    /// Up to 20 tags of 1 to 64 printable characters.
     #[serde(default)]
+    #[schema(schema_with = super::schemas::tags)]
     pub tags: Vec<String>,
     /// Whether advised episodes from web users may be fed to this run.
     #[serde(default)]
@@ -39,7 +41,7 @@ pub struct CreateRun {
     /// td3-acoach, mctd3, lcs), `scenario` (a, b), `episodes`, `seed`, and optional
     /// `observation`, `action_frame` (world, platform), `sim`, `td3`, `mctd3`, `acoach`,
     /// `validation` sections. Missing fields take their defaults.
-    #[schema(value_type = Object)]
+    #[schema(schema_with = super::schemas::user_config)]
     #[serde(default)]
     pub config: serde_json::Value,
 }
@@ -57,7 +59,7 @@ pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
     // Stored in full: the browser flies the run's own simulator, and later defaults leave it be.
     let cfg = cfg.with_resolved_sim();
     if let Some(name) = &req.name {
-        if name.trim().is_empty() || name.len() > MAX_NAME_LEN {
+        if name.trim().is_empty() || name.chars().count() > MAX_NAME_LEN {
             return Err(invalid("name", format!("must be 1 to {MAX_NAME_LEN} characters")));
         }
     }
@@ -65,7 +67,7 @@ pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
         return Err(invalid("tags", format!("at most {MAX_TAGS} tags")));
     }
     for (i, t) in req.tags.iter().enumerate() {
-        if t.is_empty() || t.len() > MAX_TAG_LEN || t.chars().any(|c| c.is_control()) {
+        if t.is_empty() || t.chars().count() > MAX_TAG_LEN || t.chars().any(|c| c.is_control()) {
             return Err(invalid(
                 format!("tags[{i}]"),
                 format!("must be 1 to {MAX_TAG_LEN} printable characters"),
@@ -100,15 +102,21 @@ pub async fn create_run(
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct ListRunsQuery {
     /// queued, running, completed, failed, cancelled or interrupted.
     pub status: Option<RunStatus>,
-    pub algo: Option<String>,
-    pub scenario: Option<String>,
+    pub algo: Option<Algo>,
+    pub scenario: Option<Scenario>,
+    /// Runs carrying this tag.
+    #[param(min_length = 1, max_length = 64)]
     pub tag: Option<String>,
     /// Page size, 1 to 500 (default 50).
+    #[param(minimum = 1, maximum = 500)]
     pub limit: Option<u32>,
+    /// Runs to skip (default 0).
+    #[param(minimum = 0, maximum = 2147483647)]
     pub offset: Option<u32>,
 }
 
@@ -128,6 +136,16 @@ fn page_limit(limit: Option<u32>, default: u32, max: u32) -> ApiResult<u32> {
     }
 }
 
+/// Largest `offset` of a page, as documented (a 31-bit count, what every client reads).
+const MAX_OFFSET: u32 = i32::MAX as u32;
+
+fn page_offset(offset: Option<u32>) -> ApiResult<u32> {
+    match offset.unwrap_or(0) {
+        o if o <= MAX_OFFSET => Ok(o),
+        o => Err(ApiError::BadRequest(format!("offset must be within [0, {MAX_OFFSET}], got {o}"))),
+    }
+}
+
 #[utoipa::path(get, path = "/api/runs", params(ListRunsQuery), tag = "runs",
     responses((status = 200, body = RunPage), (status = 400, body = ErrorBody)))]
 pub async fn list_runs(
@@ -135,11 +153,14 @@ pub async fn list_runs(
     ApiQuery(q): ApiQuery<ListRunsQuery>,
 ) -> ApiResult<Json<RunPage>> {
     let limit = page_limit(q.limit, 50, 500)?;
-    let offset = q.offset.unwrap_or(0);
+    let offset = page_offset(q.offset)?;
+    if q.tag.as_ref().is_some_and(|t| t.is_empty() || t.chars().count() > MAX_TAG_LEN) {
+        return Err(ApiError::BadRequest(format!("tag must be 1 to {MAX_TAG_LEN} characters")));
+    }
     let filter = RunFilter {
         status: q.status,
-        algo: q.algo,
-        scenario: q.scenario,
+        algo: q.algo.map(|a| a.as_str().to_string()),
+        scenario: q.scenario.map(|s| s.as_str().to_string()),
         tag: q.tag,
         limit,
         offset,
@@ -152,7 +173,7 @@ pub async fn find_run(s: &AppState, id: i64) -> ApiResult<RunRow> {
     s.db.get_run(id).await?.ok_or_else(|| ApiError::NotFound(format!("run {id}")))
 }
 
-#[utoipa::path(get, path = "/api/runs/{id}", params(("id" = i64, Path)), tag = "runs",
+#[utoipa::path(get, path = "/api/runs/{id}", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "runs",
     responses((status = 200, body = RunRow), (status = 404, body = ErrorBody)))]
 pub async fn get_run(
     State(s): State<AppState>,
@@ -162,15 +183,18 @@ pub async fn get_run(
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct EpisodesQuery {
     /// First episode index (default 0).
+    #[param(minimum = 0, maximum = 2147483647)]
     pub offset: Option<u32>,
     /// Page size, 1 to 5000 (default 1000).
+    #[param(minimum = 1, maximum = 5000)]
     pub limit: Option<u32>,
 }
 
-#[utoipa::path(get, path = "/api/runs/{id}/episodes", params(("id" = i64, Path), EpisodesQuery), tag = "runs",
+#[utoipa::path(get, path = "/api/runs/{id}/episodes", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64), EpisodesQuery), tag = "runs",
     responses((status = 200, body = Vec<EpisodeRow>), (status = 404, body = ErrorBody)))]
 pub async fn list_episodes(
     State(s): State<AppState>,
@@ -179,10 +203,10 @@ pub async fn list_episodes(
 ) -> ApiResult<Json<Vec<EpisodeRow>>> {
     find_run(&s, id).await?;
     let limit = page_limit(q.limit, 1000, 5000)?;
-    Ok(Json(s.db.list_episodes(id, q.offset.unwrap_or(0), limit).await?))
+    Ok(Json(s.db.list_episodes(id, page_offset(q.offset)?, limit).await?))
 }
 
-#[utoipa::path(get, path = "/api/runs/{id}/checkpoints", params(("id" = i64, Path)), tag = "runs",
+#[utoipa::path(get, path = "/api/runs/{id}/checkpoints", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "runs",
     responses((status = 200, body = Vec<CheckpointMeta>), (status = 404, body = ErrorBody)))]
 pub async fn list_checkpoints(
     State(s): State<AppState>,
@@ -193,7 +217,7 @@ pub async fn list_checkpoints(
 }
 
 /// The policy checkpoint's bytes (what the browser's live view loads).
-#[utoipa::path(get, path = "/api/checkpoints/{id}", params(("id" = i64, Path)), tag = "runs",
+#[utoipa::path(get, path = "/api/checkpoints/{id}", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "runs",
     responses((status = 200, content_type = "application/octet-stream", body = Vec<u8>), (status = 404, body = ErrorBody)))]
 pub async fn get_checkpoint(
     State(s): State<AppState>,
@@ -207,7 +231,7 @@ pub async fn get_checkpoint(
     }
 }
 
-#[utoipa::path(post, path = "/api/runs/{id}/cancel", params(("id" = i64, Path)), tag = "runs",
+#[utoipa::path(post, path = "/api/runs/{id}/cancel", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "runs",
     responses((status = 202, body = RunRow), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn cancel_run(
     State(s): State<AppState>,
@@ -229,7 +253,7 @@ pub async fn cancel_run(
 /// Resumes a run that failed for a storage fault (`error_kind` `storage`: the disk was
 /// full or failing) from its last trainer state; the episodes after it are recomputed,
 /// identical to the stored ones.
-#[utoipa::path(post, path = "/api/runs/{id}/resume", params(("id" = i64, Path)), tag = "runs",
+#[utoipa::path(post, path = "/api/runs/{id}/resume", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "runs",
     responses((status = 202, body = RunRow), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 503, body = ErrorBody)))]
 pub async fn resume_run(
     State(s): State<AppState>,
@@ -253,7 +277,7 @@ pub async fn resume_run(
     Ok((StatusCode::ACCEPTED, Json(find_run(&s, id).await?)))
 }
 
-#[utoipa::path(delete, path = "/api/runs/{id}", params(("id" = i64, Path)), tag = "runs",
+#[utoipa::path(delete, path = "/api/runs/{id}", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "runs",
     responses((status = 204), (status = 404, body = ErrorBody)))]
 pub async fn delete_run(
     State(s): State<AppState>,
@@ -266,8 +290,8 @@ pub async fn delete_run(
 }
 
 /// Server-sent events: `snapshot` (the run now), then `episode`, `checkpoint` and `status` as they happen.
-#[utoipa::path(get, path = "/api/runs/{id}/events", params(("id" = i64, Path)), tag = "runs",
-    responses((status = 200, content_type = "text/event-stream", body = String), (status = 404, body = ErrorBody)))]
+#[utoipa::path(get, path = "/api/runs/{id}/events", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "runs",
+    responses((status = 200, content_type = "text/event-stream", body = inline(super::schemas::RunEvent)), (status = 404, body = ErrorBody)))]
 pub async fn run_events(
     State(s): State<AppState>,
     ApiPath(id): ApiPath<i64>,
