@@ -67,7 +67,10 @@ pub fn migrate(value: &mut Value) -> Result<(), ConfigError> {
 impl TrainConfig {
     /// The config as stored: its fields and `"version": CONFIG_VERSION`.
     pub fn to_stored(&self) -> Value {
-        let mut value = serde_json::to_value(self).expect("a TrainConfig serialises to JSON");
+        // Through text, not `to_value`: that widens each f32 to f64 and stores 0.2 as
+        // 0.20000000298023224; the text holds the shortest digits that read back the same f32.
+        let text = serde_json::to_string(self).expect("a TrainConfig serialises to JSON");
+        let mut value: Value = serde_json::from_str(&text).expect("serde_json reads its own JSON");
         if let Value::Object(config) = &mut value {
             config.insert(VERSION_KEY.into(), Value::from(CONFIG_VERSION));
         }
@@ -97,6 +100,16 @@ mod tests {
 
     use super::*;
     use crate::config::ActionFrame;
+
+    #[test]
+    fn stored_numbers_have_the_f32_digits_and_read_back_the_same() {
+        let cfg = TrainConfig { sim: Some(crate::Scenario::B.sim_config()), ..Default::default() };
+        let stored = cfg.to_stored();
+        // 0.2 m/s (scenario B's slowest speed) and friends, not 0.20000000298023224
+        let text = stored.to_string();
+        assert!(!text.contains("0000000"), "{text}");
+        assert_eq!(TrainConfig::from_stored(stored).unwrap(), cfg);
+    }
 
     #[test]
     fn the_current_version_round_trips() {

@@ -2,29 +2,60 @@
 
 use axum::extract::State;
 use axum::Json;
+use landing_learn::TrainConfig;
 use landing_sim::SimConfig;
-use serde_json::json;
+use serde::Serialize;
+use utoipa::ToSchema;
 
 use crate::app::AppState;
 
-#[utoipa::path(get, path = "/api/health", tag = "meta", responses((status = 200, body = Object)))]
-pub async fn health(State(s): State<AppState>) -> Json<serde_json::Value> {
-    Json(json!({
-        "status": "ok",
-        "version": env!("CARGO_PKG_VERSION"),
-        "wasm_built": s.web_dir.join("pkg").is_dir(),
-        "auth_required": s.token.is_some(),
-    }))
+#[derive(Serialize, ToSchema)]
+pub struct Health {
+    /// Always `ok` when the server answers.
+    pub status: &'static str,
+    /// The server's version.
+    pub version: &'static str,
+    /// Whether the dashboard's wasm build is in the web directory (the live view needs it).
+    pub wasm_built: bool,
+    /// Whether mutating requests need the server's bearer token.
+    pub auth_required: bool,
 }
 
-/// The simulator's and the trainer's default configurations.
-#[utoipa::path(get, path = "/api/sim/default-config", tag = "meta", responses((status = 200, body = Object)))]
-pub async fn default_config() -> Json<serde_json::Value> {
-    Json(json!({
-        "default": SimConfig::default(),
-        "scenario_a": SimConfig::scenario_a(),
-        "scenario_b": SimConfig::scenario_b(),
-        "test_speeds_mps": [0.0, 0.2, 0.5, 1.0],
-        "train": landing_learn::TrainConfig::default(),
-    }))
+#[utoipa::path(get, path = "/api/health", tag = "meta", responses((status = 200, body = Health)))]
+pub async fn health(State(s): State<AppState>) -> Json<Health> {
+    Json(Health {
+        status: "ok",
+        version: env!("CARGO_PKG_VERSION"),
+        wasm_built: s.web_dir.join("pkg").is_dir(),
+        auth_required: s.token.is_some(),
+    })
+}
+
+/// The simulator's and the trainer's default configurations. Serialised from the types
+/// (not through `serde_json::Value`, which would widen every f32 to its f64 digits).
+#[derive(Serialize, ToSchema)]
+pub struct Defaults {
+    /// landing-sim's `SimConfig::default()`.
+    #[schema(value_type = Object)]
+    pub default: SimConfig,
+    #[schema(value_type = Object)]
+    pub scenario_a: SimConfig,
+    #[schema(value_type = Object)]
+    pub scenario_b: SimConfig,
+    /// The VI-C test speeds.
+    pub test_speeds_mps: [f32; 4],
+    /// landing-learn's `TrainConfig::default()`.
+    #[schema(value_type = Object)]
+    pub train: TrainConfig,
+}
+
+#[utoipa::path(get, path = "/api/sim/default-config", tag = "meta", responses((status = 200, body = Defaults)))]
+pub async fn default_config() -> Json<Defaults> {
+    Json(Defaults {
+        default: SimConfig::default(),
+        scenario_a: SimConfig::scenario_a(),
+        scenario_b: SimConfig::scenario_b(),
+        test_speeds_mps: [0.0, 0.2, 0.5, 1.0],
+        train: TrainConfig::default(),
+    })
 }
