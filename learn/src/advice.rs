@@ -7,7 +7,7 @@
 
 use landing_sim::env::{Action, Outcome};
 use landing_sim::replay::{replay, ReplayError};
-use landing_sim::SimConfig;
+use landing_sim::{SimConfig, StateHash};
 
 use crate::config::TrainConfig;
 use crate::nets::{ActionScale, NetSpec};
@@ -41,7 +41,7 @@ pub struct AdviceSubmission<'a> {
     /// Per step: whether (smoothed) advice replaced the policy's command.
     pub advised: &'a [bool],
     /// The state hash the client saw after the last step.
-    pub final_state_hash: &'a str,
+    pub final_state_hash: StateHash,
 }
 
 /// An advised episode that replayed under the run's simulator and kept to its policy.
@@ -60,7 +60,8 @@ pub struct VerifiedAdvice {
 }
 
 /// Why an advised episode is refused. The messages name what is wrong and never contain the
-/// hash the replay ends in, so a client cannot learn it by retrying.
+/// hash the replay ends in (nor does [`ReplayError::HashMismatch`]), so a client cannot learn
+/// it by retrying.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AdviceError {
     #[error(
@@ -85,10 +86,9 @@ pub enum AdviceError {
     Replay { index: usize, message: String },
     #[error("the episode has not ended after {steps} actions; send a finished episode")]
     Unfinished { steps: usize },
-    #[error(
-        "the actions, replayed from this seed under the run's simulator, do not end in this hash"
-    )]
-    HashMismatch,
+    /// Always a [`ReplayError::HashMismatch`].
+    #[error("under the run's simulator: {0}")]
+    HashMismatch(ReplayError),
     #[error(
         "step {index} is not marked advised, but its action is {deviation_mps:e} m/s from the \
          policy's command (tolerance {POLICY_ACTION_TOLERANCE_MPS:e} m/s)"
@@ -110,7 +110,7 @@ impl AdviceError {
                 "policy_checkpoint_id".into()
             }
             AdviceError::RunConfig(_) => "run".into(),
-            AdviceError::HashMismatch => "final_state_hash".into(),
+            AdviceError::HashMismatch(_) => "final_state_hash".into(),
         }
     }
 }
@@ -159,15 +159,13 @@ pub fn verify(
         ReplayError::AfterEnd { index, .. }
         | ReplayError::Step { index, .. }
         | ReplayError::Stopped { index } => AdviceError::Replay { index, message: e.to_string() },
-        // `replay` does not compare hashes; the check is below.
-        ReplayError::HashMismatch { .. } => AdviceError::HashMismatch,
+        // `replay` does not compare hashes; the check is below, after the ending's.
+        e @ ReplayError::HashMismatch { .. } => AdviceError::HashMismatch(e),
     })?;
     let Some(outcome) = r.outcome else {
         return Err(AdviceError::Unfinished { steps: s.actions.len() });
     };
-    if r.final_state_hash != s.final_state_hash {
-        return Err(AdviceError::HashMismatch);
-    }
+    r.check_final_hash(s.final_state_hash).map_err(AdviceError::HashMismatch)?;
 
     let mut transitions = Vec::with_capacity(r.steps.len());
     let mut advice_magnitudes = Vec::new();
@@ -308,7 +306,11 @@ mod tests {
 
     /// An episode flown as the browser flies it: the policy's command, and on every
     /// fourth step from the 5th the PD lander's command as advice.
-    fn fly(cfg: &TrainConfig, checkpoint: &[u8], seed: u64) -> (Vec<[f32; 3]>, Vec<bool>, String) {
+    fn fly(
+        cfg: &TrainConfig,
+        checkpoint: &[u8],
+        seed: u64,
+    ) -> (Vec<[f32; 3]>, Vec<bool>, StateHash) {
         let sim = cfg.sim_config();
         let mut env = LandingEnv::new(sim.clone()).unwrap();
         let mut policy = PolicyController::from_checkpoint(checkpoint).unwrap();
@@ -339,12 +341,12 @@ mod tests {
     fn submission<'a>(
         actions: &'a [[f32; 3]],
         advised: &'a [bool],
-        hash: &'a str,
+        hash: StateHash,
     ) -> AdviceSubmission<'a> {
         AdviceSubmission { seed: 21, config: None, actions, advised, final_state_hash: hash }
     }
 
-    fn hash_of(sim: &SimConfig, seed: u64, actions: &[[f32; 3]]) -> String {
+    fn hash_of(sim: &SimConfig, seed: u64, actions: &[[f32; 3]]) -> StateHash {
         replay(sim, seed, actions).unwrap().final_state_hash
     }
 
@@ -352,7 +354,7 @@ mod tests {
     fn an_honest_episode_is_accepted_with_the_replays_transitions() {
         let (cfg, ck) = run_and_checkpoint();
         let (actions, advised, hash) = fly(&cfg, &ck, 21);
-        let v = verify(&cfg, &ck, &submission(&actions, &advised, &hash)).unwrap();
+        let v = verify(&cfg, &ck, &submission(&actions, &advised, hash)).unwrap();
         assert_eq!(v.transitions.len(), actions.len());
         let n_advised = advised.iter().filter(|a| **a).count();
         assert!(n_advised > 3, "{n_advised}");
@@ -366,7 +368,7 @@ mod tests {
         // The run's own config, sent along, is accepted too.
         let sim = cfg.sim_config();
         let with_config =
-            AdviceSubmission { config: Some(&sim), ..submission(&actions, &advised, &hash) };
+            AdviceSubmission { config: Some(&sim), ..submission(&actions, &advised, hash) };
         assert!(verify(&cfg, &ck, &with_config).is_ok());
     }
 
@@ -379,14 +381,14 @@ mod tests {
         actions[i][0] += 0.05;
         // The forger recomputes the hash; the replay matches it, the policy does not.
         let hash = hash_of(&cfg.sim_config(), 21, &actions);
-        let e = verify(&cfg, &ck, &submission(&actions, &advised, &hash)).unwrap_err();
+        let e = verify(&cfg, &ck, &submission(&actions, &advised, hash)).unwrap_err();
         assert!(matches!(e, AdviceError::NotPolicy { index, .. } if index == i), "{e}");
         assert_eq!(e.field(), format!("actions[{i}]"));
         // Within the tolerance it still counts as the policy's command.
         let (mut actions, advised, _) = fly(&cfg, &ck, 21);
         actions[i][1] += POLICY_ACTION_TOLERANCE_MPS / 4.0;
         let hash = hash_of(&cfg.sim_config(), 21, &actions);
-        let v = verify(&cfg, &ck, &submission(&actions, &advised, &hash)).unwrap();
+        let v = verify(&cfg, &ck, &submission(&actions, &advised, hash)).unwrap();
         assert!(v.max_policy_deviation_mps > 0.0);
     }
 
@@ -394,11 +396,13 @@ mod tests {
     fn a_wrong_hash_is_refused_without_revealing_the_replayed_one() {
         let (cfg, ck) = run_and_checkpoint();
         let (actions, advised, hash) = fly(&cfg, &ck, 21);
-        let e = verify(&cfg, &ck, &submission(&actions, &advised, "0123456789abcdef")).unwrap_err();
-        assert_eq!(e, AdviceError::HashMismatch);
+        let given = StateHash::parse("0123456789abcdef").unwrap();
+        let e = verify(&cfg, &ck, &submission(&actions, &advised, given)).unwrap_err();
+        assert!(matches!(e, AdviceError::HashMismatch(ReplayError::HashMismatch { .. })), "{e}");
         assert_eq!(e.field(), "final_state_hash");
-        assert!(!e.to_string().contains(&hash), "{e}");
-        assert!(!format!("{e:?}").contains(&hash), "{e:?}");
+        assert!(e.to_string().contains("does not end in the given state hash"), "{e}");
+        assert!(!e.to_string().contains(&hash.to_string()), "{e}");
+        assert!(!format!("{e:?}").contains(&hash.to_string()), "{e:?}");
     }
 
     #[test]
@@ -408,19 +412,20 @@ mod tests {
         let mut sim = cfg.sim_config();
         sim.reward.landed_gain = 1000.0;
         let forged = hash_of(&sim, 21, &actions);
-        let s = AdviceSubmission { config: Some(&sim), ..submission(&actions, &advised, &forged) };
+        let s = AdviceSubmission { config: Some(&sim), ..submission(&actions, &advised, forged) };
         let e = verify(&cfg, &ck, &s).unwrap_err();
         assert_eq!(e, AdviceError::ConfigMismatch { path: "reward.landed_gain".into() });
         assert_eq!(e.field(), "config");
         // Without a config the run's is used: the forger's hash does not match it, the
         // honest one does.
-        let s = submission(&actions, &advised, &forged);
+        let s = submission(&actions, &advised, forged);
         if forged != hash {
-            assert_eq!(verify(&cfg, &ck, &s).unwrap_err(), AdviceError::HashMismatch);
+            let e = verify(&cfg, &ck, &s).unwrap_err();
+            assert!(matches!(e, AdviceError::HashMismatch(_)), "{e}");
         }
         let other =
             SimConfig { trajectory: SimConfig::scenario_a().trajectory, ..cfg.sim_config() };
-        let s = AdviceSubmission { config: Some(&other), ..submission(&actions, &advised, &hash) };
+        let s = AdviceSubmission { config: Some(&other), ..submission(&actions, &advised, hash) };
         assert!(matches!(
             verify(&cfg, &ck, &s),
             Err(AdviceError::ConfigMismatch { path }) if path == "trajectory"
@@ -432,29 +437,29 @@ mod tests {
         let (cfg, ck) = run_and_checkpoint();
         let (actions, advised, hash) = fly(&cfg, &ck, 21);
         assert!(matches!(
-            verify(&cfg, &ck, &submission(&[], &[], &hash)),
+            verify(&cfg, &ck, &submission(&[], &[], hash)),
             Err(AdviceError::ActionCount { given: 0, .. })
         ));
-        let e = verify(&cfg, &ck, &submission(&actions, &advised[1..], &hash)).unwrap_err();
+        let e = verify(&cfg, &ck, &submission(&actions, &advised[1..], hash)).unwrap_err();
         assert_eq!(e.field(), "advised");
         let mut nan = actions.clone();
         nan[2][1] = f32::NAN;
-        let e = verify(&cfg, &ck, &submission(&nan, &advised, &hash)).unwrap_err();
+        let e = verify(&cfg, &ck, &submission(&nan, &advised, hash)).unwrap_err();
         assert_eq!(e, AdviceError::NonFinite { index: 2 });
-        let e = verify(&cfg, &ck, &submission(&actions[..5], &advised[..5], &hash)).unwrap_err();
+        let e = verify(&cfg, &ck, &submission(&actions[..5], &advised[..5], hash)).unwrap_err();
         assert_eq!(e, AdviceError::Unfinished { steps: 5 });
         let mut longer = actions.clone();
         longer.push([0.0; 3]);
         let mut flags = advised.clone();
         flags.push(false);
-        let e = verify(&cfg, &ck, &submission(&longer, &flags, &hash)).unwrap_err();
+        let e = verify(&cfg, &ck, &submission(&longer, &flags, hash)).unwrap_err();
         assert!(matches!(e, AdviceError::Replay { index, .. } if index == actions.len()), "{e}");
-        let e = verify(&cfg, &b"garbage"[..], &submission(&actions, &advised, &hash)).unwrap_err();
+        let e = verify(&cfg, &b"garbage"[..], &submission(&actions, &advised, hash)).unwrap_err();
         assert_eq!(e.field(), "policy_checkpoint_id");
         // A checkpoint with other velocity limits is another run's.
         let mut other = cfg.clone();
         other.sim.as_mut().unwrap().action_limits.max_horizontal_mps *= 2.0;
-        let e = verify(&other, &ck, &submission(&actions, &advised, &hash)).unwrap_err();
+        let e = verify(&other, &ck, &submission(&actions, &advised, hash)).unwrap_err();
         assert!(matches!(e, AdviceError::CheckpointMismatch { .. }), "{e}");
     }
 }

@@ -71,7 +71,7 @@ fn every_training_episode_replays_from_its_seed_and_actions() {
             &cfg.sim_config(),
             m.seed,
             &m.actions_mps,
-            &m.final_state_hash,
+            m.final_state_hash,
         )
         .unwrap_or_else(|e| panic!("episode {}: {e}", m.episode_idx));
         assert_eq!(r.outcome, Some(m.outcome));

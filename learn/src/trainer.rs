@@ -3,7 +3,7 @@
 //! plus saving and resuming everything it holds.
 
 use landing_sim::rng::derive_seed;
-use landing_sim::{Action, LandingEnv, Outcome};
+use landing_sim::{Action, LandingEnv, Outcome, StateHash};
 use rand::distr::Bernoulli;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -62,7 +62,7 @@ pub struct EpisodeMetrics {
     #[serde(skip)]
     pub actions_mps: Vec<[f32; 3]>,
     #[serde(skip)]
-    pub final_state_hash: String,
+    pub final_state_hash: StateHash,
 }
 
 /// Serialised counters and random state.

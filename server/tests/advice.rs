@@ -30,7 +30,7 @@ fn fly(
             break;
         }
     }
-    (actions, advised, env.state_hash())
+    (actions, advised, env.state_hash().to_string())
 }
 
 /// Flies an episode as the browser's live view does: the policy checkpoint's own command on
@@ -60,7 +60,7 @@ fn fly_policy(
             break;
         }
     }
-    (actions, advised, env.state_hash())
+    (actions, advised, env.state_hash().to_string())
 }
 
 /// The body of an advised episode from a "user" who gives the PD lander's action as advice on
@@ -82,7 +82,7 @@ fn advised_episode(
 /// The hash the native replay of `actions` ends in.
 fn replayed_hash(cfg: &SimConfig, seed: u64, actions: &serde_json::Value) -> String {
     let actions: Vec<[f32; 3]> = serde_json::from_value(actions.clone()).unwrap();
-    landing_sim::replay::replay(cfg, seed, &actions).unwrap().final_state_hash
+    landing_sim::replay::replay(cfg, seed, &actions).unwrap().final_state_hash.to_string()
 }
 
 /// Starts a run that takes web advice and waits for its first policy checkpoint: the run's
@@ -134,6 +134,21 @@ fn recordings_replay_and_reject_tampering() {
     let mut wrong_seed = body.clone();
     wrong_seed["seed"] = json!(5);
     assert_eq!(server.post("/api/recordings", &wrong_seed.to_string()).status, 422);
+    // A malformed hash is refused as such, before any replay: 16 lowercase hex digits.
+    for bad in [hash.to_uppercase(), hash[1..].to_string(), format!("{}g", &hash[1..])] {
+        let mut body = body.clone();
+        body["final_state_hash"] = json!(bad);
+        let r = server.post("/api/recordings", &body.to_string());
+        assert_eq!(r.status, 422, "{bad}: {}", r.body);
+        assert_eq!(r.json()["field"], "final_state_hash", "{}", r.body);
+        assert!(r.body.contains("16 lowercase hex digits"), "{}", r.body);
+    }
+    let mut body = body.clone();
+    body["final_state_hash"] = json!(12);
+    assert_eq!(
+        server.post("/api/recordings", &body.to_string()).json()["field"],
+        "final_state_hash"
+    );
     assert_eq!(server.get("/api/recordings/nope").status, 404);
 }
 
@@ -247,6 +262,11 @@ fn forged_advice_is_refused_and_not_counted() {
     body["final_state_hash"] = json!("0123456789abcdef");
     let msg = refused(&body, "final_state_hash");
     assert!(!msg.contains(&true_hash), "{msg}");
+    assert!(msg.contains("does not end in the given state hash"), "{msg}");
+    // The true hash in upper case is malformed, not a mismatch (and not an episode).
+    body["final_state_hash"] = json!(true_hash.to_uppercase());
+    let msg = refused(&body, "final_state_hash");
+    assert!(msg.contains("lowercase hex"), "{msg}");
 
     // Shape errors name their field (and are not episodes).
     let mut body = honest.clone();

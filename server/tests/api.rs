@@ -103,7 +103,7 @@ fn create_watch_evaluate_compare_delete() {
             &cfg,
             rec["seed"].as_u64().unwrap(),
             &actions,
-            rec["final_state_hash"].as_str().unwrap(),
+            rec["final_state_hash"].as_str().unwrap().parse().unwrap(),
         )
         .unwrap_or_else(|e| panic!("{} recording {rid}: {e}", rec["kind"]));
         assert_eq!(

@@ -5,7 +5,8 @@
 use landing_learn::{AcoachConfig, ActionSmoother, Algo, ObservationMode, PolicyController};
 use landing_sim::baseline::PdConfig;
 use landing_sim::{
-    Action, BodyState, Controller, LandingEnv, Observation, Outcome, PdLander, SimConfig, StepInfo,
+    Action, BodyState, Controller, LandingEnv, Observation, Outcome, PdLander, SimConfig,
+    StateHash, StepInfo,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -145,7 +146,7 @@ struct AdvisedEpisodeLog<'a> {
     policy_checkpoint_id: i64,
     actions: &'a [[f32; 3]],
     advised: &'a [bool],
-    final_state_hash: &'a str,
+    final_state_hash: StateHash,
 }
 
 /// A finished episode, in the shape of the server's `POST /api/recordings`.
@@ -155,7 +156,7 @@ struct RecordingLog<'a> {
     config: &'a SimConfig,
     seed: u64,
     actions: &'a [[f32; 3]],
-    final_state_hash: &'a str,
+    final_state_hash: StateHash,
     #[serde(skip_serializing_if = "Option::is_none")]
     policy_checkpoint_id: Option<i64>,
 }
@@ -169,7 +170,7 @@ struct EpisodeLog<'a> {
     /// (vx, vy, vz) in m/s, world frame, as given to `LandingEnv::step` (before clipping).
     actions: &'a [[f32; 3]],
     outcome: Option<Outcome>,
-    final_state_hash: &'a str,
+    final_state_hash: StateHash,
 }
 
 pub struct LiveEpisode {
@@ -471,7 +472,7 @@ impl LiveEpisode {
             control_dt_s: self.env.control_dt_s(),
             actions: &self.actions,
             outcome: self.outcome,
-            final_state_hash: &self.info.state_hash,
+            final_state_hash: self.info.state_hash,
         };
         serde_json::to_string(&log).expect("the episode log always serialises")
     }
@@ -486,7 +487,7 @@ impl LiveEpisode {
             config: &self.config,
             seed: self.seed,
             actions: &self.actions,
-            final_state_hash: &self.info.state_hash,
+            final_state_hash: self.info.state_hash,
             policy_checkpoint_id: self
                 .policy
                 .as_ref()
@@ -511,7 +512,7 @@ impl LiveEpisode {
             policy_checkpoint_id: policy.checkpoint_id,
             actions: &self.actions,
             advised: &self.advised,
-            final_state_hash: &self.info.state_hash,
+            final_state_hash: self.info.state_hash,
         };
         Ok(serde_json::to_string(&log)?)
     }
@@ -696,7 +697,7 @@ mod tests {
             ep.config(),
             9,
             &actions,
-            body["final_state_hash"].as_str().unwrap(),
+            body["final_state_hash"].as_str().unwrap().parse().unwrap(),
         )
         .unwrap();
         let mut policy = PolicyController::from_checkpoint(&bytes).unwrap();

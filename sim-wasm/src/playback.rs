@@ -3,7 +3,7 @@
 //! final-state hash, and serves the frame at any time for drawing. Plain Rust, tested natively.
 
 use landing_sim::replay::replay;
-use landing_sim::{SimConfig, StepInfo};
+use landing_sim::{SimConfig, StateHash, StepInfo};
 use serde::Deserialize;
 
 use crate::episode::{start_info, Hud, Pilot};
@@ -15,7 +15,7 @@ pub struct Recording {
     pub sim_config: SimConfig,
     pub seed: u64,
     pub actions: Vec<[f32; 3]>,
-    pub final_state_hash: String,
+    pub final_state_hash: StateHash,
 }
 
 /// One drawable instant: the step's true state plus what the HUD shows.
@@ -31,8 +31,8 @@ pub struct Playback {
     seed: u64,
     /// Frame 0 is the start state; frame k is the state after step k.
     frames: Vec<Frame>,
-    replayed_hash: String,
-    recorded_hash: String,
+    replayed_hash: StateHash,
+    recorded_hash: StateHash,
     current: usize,
 }
 
@@ -76,11 +76,11 @@ impl Playback {
     pub fn verified(&self) -> bool {
         self.replayed_hash == self.recorded_hash
     }
-    pub fn replayed_hash(&self) -> &str {
-        &self.replayed_hash
+    pub fn replayed_hash(&self) -> StateHash {
+        self.replayed_hash
     }
-    pub fn recorded_hash(&self) -> &str {
-        &self.recorded_hash
+    pub fn recorded_hash(&self) -> StateHash {
+        self.recorded_hash
     }
     pub fn config(&self) -> &SimConfig {
         &self.config
@@ -192,6 +192,9 @@ mod tests {
         let p = Playback::from_json(&v.to_string()).unwrap();
         assert!(!p.verified());
         assert!(Playback::from_json("{}").is_err());
+        let mut upper = v.clone();
+        upper["final_state_hash"] = serde_json::json!("0123456789ABCDEF");
+        assert!(Playback::from_json(&upper.to_string()).is_err(), "a malformed hash");
         assert!(Playback::from_json("not json").is_err());
         v["actions"] = serde_json::json!([]);
         assert!(Playback::from_json(&v.to_string()).is_err());

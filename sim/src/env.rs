@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{ConfigError, Ending, SimConfig};
 use crate::fmath;
-use crate::hash::StateHasher;
+use crate::hash::{StateHash, StateHasher};
 use crate::perception::{ExactPerception, Perception, RelativeState};
 use crate::quadrotor::{FlightController, KinematicState};
 use crate::reward::{RewardState, RewardTerms, Terminal};
@@ -109,8 +109,8 @@ pub struct StepInfo {
     /// Where the UAV came down, in the LP frame (x along the UGV's heading), on the terminal step.
     pub landing_point_lp_m: Option<[f32; 2]>,
     pub outcome: Option<Outcome>,
-    /// Running hash of the whole trajectory so far (hex), for replay checks.
-    pub state_hash: String,
+    /// Running hash of the whole trajectory so far (hex in JSON), for replay checks.
+    pub state_hash: StateHash,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -204,8 +204,8 @@ impl LandingEnv {
     pub fn is_done(&self) -> bool {
         self.done
     }
-    pub fn state_hash(&self) -> String {
-        self.hasher.hex()
+    pub fn state_hash(&self) -> StateHash {
+        self.hasher.state_hash()
     }
 
     /// Starts a new episode; everything random in it derives from `seed`.
@@ -337,7 +337,7 @@ impl LandingEnv {
         h.write_f32s(&info.ugv.position_m[..2]);
         h.write_f32(info.ugv.yaw_rad);
         h.write_f32(terms.total);
-        info.state_hash = h.hex();
+        info.state_hash = h.state_hash();
         let observation = self.perception.observe(&truth, &self.cfg.reward);
         Ok(StepResult {
             observation,
@@ -389,7 +389,7 @@ impl LandingEnv {
     pub fn info(&self) -> StepInfo {
         let mut info =
             self.build_info(Vector::ZERO, self.relative_state(), RewardTerms::default(), None);
-        info.state_hash = self.hasher.hex();
+        info.state_hash = self.hasher.state_hash();
         info
     }
 
@@ -428,7 +428,7 @@ impl LandingEnv {
             motor_thrusts_n: self.fc.motor_thrusts_n(),
             landing_point_lp_m: landed_somewhere.then(|| self.landing_point_lp()),
             outcome,
-            state_hash: String::new(),
+            state_hash: StateHash::default(),
         }
     }
 }

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{ConfigError, SimConfig};
 use crate::env::{Action, LandingEnv, Observation, Outcome};
+use crate::hash::StateHash;
 use crate::rng::derive_seed;
 use crate::trajectory::TrajectorySpec;
 
@@ -42,7 +43,7 @@ pub struct EpisodeSummary {
     pub landing_point_lp_m: Option<[f32; 2]>,
     pub landing_distance_m: Option<f32>,
     pub safe: bool,
-    pub final_state_hash: String,
+    pub final_state_hash: StateHash,
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub trajectory: Vec<TrajectoryPoint>,
     /// Every action given to `step` (m/s, world frame): with the seed and the config,

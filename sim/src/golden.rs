@@ -18,7 +18,7 @@ pub fn golden_episode_hash(seed: u64) -> String {
         let mut env = LandingEnv::new(cfg).expect("default configs are valid");
         let mut pd = PdLander::for_env(&env);
         let ep = run_episode(&mut env, &mut pd, seed, false);
-        for b in ep.final_state_hash.bytes() {
+        for b in ep.final_state_hash.to_string().bytes() {
             h.write_u32(b as u32);
         }
         h.write_u32(ep.steps);

@@ -39,6 +39,7 @@ pub use env::{
     Action, BodyState, EnvError, LandingEnv, Observation, Outcome, StepInfo, StepResult,
 };
 pub use evaluate::Controller;
+pub use hash::StateHash;
 pub use trajectory::TrajectorySpec;
 
 /// Standard gravity, m/s^2.

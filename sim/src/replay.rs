@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::config::{ConfigError, SimConfig};
 use crate::env::{Action, EnvError, LandingEnv, Observation, Outcome, StepResult};
+use crate::hash::StateHash;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ReplayError {
@@ -20,8 +21,11 @@ pub enum ReplayError {
     AfterEnd { index: usize, ended_at: usize },
     #[error("action {index}: {source}")]
     Step { index: usize, source: EnvError },
-    #[error("the replay ends with state hash {replayed}, the recording says {recorded}")]
-    HashMismatch { replayed: String, recorded: String },
+    /// The replay ends in another state than `recorded`. Neither the message nor the
+    /// fields hold the hash the replay ends in: a client that sent `recorded` must not
+    /// learn the right one by retrying.
+    #[error("replayed for {steps} actions, the episode does not end in the given state hash")]
+    HashMismatch { steps: usize, recorded: StateHash },
     #[error("replaying this log takes {physics_steps} physics steps (actions times physics_hz / control_hz); at most {limit} are replayed")]
     TooCostly { physics_steps: u64, limit: u64 },
     #[error("the replay was stopped before action {index}")]
@@ -54,8 +58,18 @@ pub fn check_replay_cost(cfg: &SimConfig, n_actions: usize) -> Result<u64, Repla
 pub struct Replay {
     pub initial_observation: Observation,
     pub steps: Vec<StepResult>,
-    pub final_state_hash: String,
+    pub final_state_hash: StateHash,
     pub outcome: Option<Outcome>,
+}
+
+impl Replay {
+    /// Checks that the replay ends in the `recorded` final state.
+    pub fn check_final_hash(&self, recorded: StateHash) -> Result<(), ReplayError> {
+        if self.final_state_hash != recorded {
+            return Err(ReplayError::HashMismatch { steps: self.steps.len(), recorded });
+        }
+        Ok(())
+    }
 }
 
 /// Replays `actions` (m/s, world frame, as given to `step`) from `seed`.
@@ -89,7 +103,7 @@ pub fn replay_until(
             .map_err(|source| ReplayError::Step { index, source })?;
         steps.push(r);
     }
-    let last = steps.last().map(|s| (s.info.state_hash.clone(), s.info.outcome));
+    let last = steps.last().map(|s| (s.info.state_hash, s.info.outcome));
     let (final_state_hash, outcome) = last.unwrap_or_default();
     Ok(Replay { initial_observation, steps, final_state_hash, outcome })
 }
@@ -99,7 +113,7 @@ pub fn replay_verified(
     cfg: &SimConfig,
     seed: u64,
     actions: &[[f32; 3]],
-    recorded_hash: &str,
+    recorded_hash: StateHash,
 ) -> Result<Replay, ReplayError> {
     replay_verified_until(cfg, seed, actions, recorded_hash, &AtomicBool::new(false))
 }
@@ -109,16 +123,11 @@ pub fn replay_verified_until(
     cfg: &SimConfig,
     seed: u64,
     actions: &[[f32; 3]],
-    recorded_hash: &str,
+    recorded_hash: StateHash,
     stop: &AtomicBool,
 ) -> Result<Replay, ReplayError> {
     let r = replay_until(cfg, seed, actions, stop)?;
-    if r.final_state_hash != recorded_hash {
-        return Err(ReplayError::HashMismatch {
-            replayed: r.final_state_hash,
-            recorded: recorded_hash.to_string(),
-        });
-    }
+    r.check_final_hash(recorded_hash)?;
     Ok(r)
 }
 
@@ -144,11 +153,11 @@ mod tests {
                 break r.info.state_hash;
             }
         };
-        let r = replay_verified(&cfg, 12, &actions, &hash).unwrap();
+        let r = replay_verified(&cfg, 12, &actions, hash).unwrap();
         assert_eq!(r.steps.len(), actions.len());
         assert!(r.outcome.is_some());
         assert!(matches!(
-            replay_verified(&cfg, 13, &actions, &hash),
+            replay_verified(&cfg, 13, &actions, hash),
             Err(ReplayError::HashMismatch { .. } | ReplayError::AfterEnd { .. })
         ));
         let mut longer = actions.clone();
@@ -161,9 +170,24 @@ mod tests {
         ));
         let stopped = AtomicBool::new(true);
         assert_eq!(
-            replay_verified_until(&cfg, 12, &actions, &hash, &stopped).unwrap_err(),
+            replay_verified_until(&cfg, 12, &actions, hash, &stopped).unwrap_err(),
             ReplayError::Stopped { index: 0 }
         );
+    }
+
+    #[test]
+    fn a_hash_mismatch_never_tells_the_hash_the_replay_ends_in() {
+        let cfg = SimConfig::scenario_b();
+        let actions = [[0.0, 0.0, -0.5]; 5];
+        let replayed = replay(&cfg, 3, &actions).unwrap().final_state_hash;
+        let given = StateHash::parse("0123456789abcdef").unwrap();
+        assert_ne!(replayed, given);
+        let e = replay_verified(&cfg, 3, &actions, given).unwrap_err();
+        assert_eq!(e, ReplayError::HashMismatch { steps: 5, recorded: given });
+        for text in [e.to_string(), format!("{e:?}")] {
+            assert!(!text.contains(&replayed.to_string()), "{text}");
+        }
+        assert!(e.to_string().contains("5 actions"), "{e}");
     }
 
     #[test]

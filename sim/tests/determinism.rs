@@ -53,7 +53,7 @@ fn same_action_sequence_same_hash() {
     let run = || {
         let mut env = LandingEnv::new(SimConfig::scenario_a()).unwrap();
         env.reset(9);
-        let mut last = String::new();
+        let mut last = landing_sim::StateHash::default();
         for a in &actions {
             match env.step(*a) {
                 Ok(r) => {

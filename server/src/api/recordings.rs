@@ -13,7 +13,7 @@ use landing_db::{CheckpointKind, NewRecording, RecordingKind, RecordingRow};
 use landing_learn::advice::{self, AdviceError, AdviceSubmission};
 use landing_learn::TrainConfig;
 use landing_sim::replay::Replay;
-use landing_sim::SimConfig;
+use landing_sim::{SimConfig, StateHash};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -56,8 +56,9 @@ pub struct NewRecordingRequest {
     pub seed: u64,
     /// (vx, vy, vz) per control step in m/s, as given to the simulator.
     pub actions: Vec<[f32; 3]>,
-    /// The hex state hash the client saw after the last step.
-    pub final_state_hash: String,
+    /// The state hash the client saw after the last step: 16 lowercase hex digits.
+    #[schema(value_type = String, pattern = "^[0-9a-f]{16}$")]
+    pub final_state_hash: StateHash,
     pub run_id: Option<i64>,
     pub policy_checkpoint_id: Option<i64>,
 }
@@ -70,15 +71,13 @@ pub struct RecordingCreated {
     pub steps: usize,
 }
 
-fn check_log(actions: &[[f32; 3]], hash: &str) -> ApiResult<()> {
+/// The action log's length and values (its hash was checked when the body was parsed).
+fn check_log(actions: &[[f32; 3]]) -> ApiResult<()> {
     if actions.is_empty() || actions.len() > MAX_ACTIONS {
         return Err(invalid("actions", format!("give 1 to {MAX_ACTIONS} actions")));
     }
     if let Some(i) = actions.iter().position(|a| a.iter().any(|x| !x.is_finite())) {
         return Err(invalid(format!("actions[{i}]"), "must be finite numbers"));
-    }
-    if hash.len() != 16 || !hash.chars().all(|c| c.is_ascii_hexdigit()) {
-        return Err(invalid("final_state_hash", "must be 16 hex digits"));
     }
     Ok(())
 }
@@ -89,7 +88,7 @@ async fn replay_checked(
     config: SimConfig,
     seed: u64,
     actions: Vec<[f32; 3]>,
-    hash: String,
+    hash: StateHash,
 ) -> ApiResult<Replay> {
     super::replay::replay_bounded(config, seed, actions, hash).await
 }
@@ -100,7 +99,7 @@ pub async fn create_recording(
     State(s): State<AppState>,
     ApiJson(req): ApiJson<NewRecordingRequest>,
 ) -> ApiResult<impl IntoResponse> {
-    check_log(&req.actions, &req.final_state_hash)?;
+    check_log(&req.actions)?;
     if let Some(run_id) = req.run_id {
         find_run(&s, run_id).await?;
     }
@@ -108,7 +107,7 @@ pub async fn create_recording(
         serde_json::to_string(&req.config).map_err(|e| ApiError::Internal(e.into()))?;
     let actions_json =
         serde_json::to_string(&req.actions).map_err(|e| ApiError::Internal(e.into()))?;
-    let r = replay_checked(req.config, req.seed, req.actions, req.final_state_hash.clone()).await?;
+    let r = replay_checked(req.config, req.seed, req.actions, req.final_state_hash).await?;
     let id = new_id();
     let outcome = r.outcome.map(|o| o.as_str().to_string());
     s.db.insert_recording(&NewRecording {
@@ -119,7 +118,7 @@ pub async fn create_recording(
         sim_config_json: config_json,
         policy_checkpoint_id: req.policy_checkpoint_id,
         actions_json,
-        final_state_hash: req.final_state_hash,
+        final_state_hash: req.final_state_hash.to_string(),
         outcome: outcome.clone(),
         episode_idx: None,
         evaluation_id: None,
@@ -165,8 +164,10 @@ pub struct AdvisedEpisode {
     pub actions: Vec<[f32; 3]>,
     /// Per step: whether advice replaced the policy's action.
     pub advised: Vec<bool>,
-    /// The state hash after the last step; the native replay must end in it.
-    pub final_state_hash: String,
+    /// The state hash after the last step (16 lowercase hex digits); the native replay must
+    /// end in it.
+    #[schema(value_type = String, pattern = "^[0-9a-f]{16}$")]
+    pub final_state_hash: StateHash,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
@@ -195,7 +196,7 @@ pub async fn submit_advice(
             run.status.as_str()
         )));
     }
-    check_log(&req.actions, &req.final_state_hash)?;
+    check_log(&req.actions)?;
     if req.advised.len() != req.actions.len() {
         return Err(invalid("advised", "needs one flag per action"));
     }
@@ -217,7 +218,7 @@ pub async fn submit_advice(
             config: req.config.as_ref(),
             actions: &req.actions,
             advised: &req.advised,
-            final_state_hash: &req.final_state_hash,
+            final_state_hash: req.final_state_hash,
         };
         (advice::verify(&cfg, &checkpoint, &submission), req)
     })
@@ -249,7 +250,7 @@ pub async fn submit_advice(
         policy_checkpoint_id: Some(req.policy_checkpoint_id),
         actions_json: serde_json::to_string(&req.actions)
             .map_err(|e| ApiError::Internal(e.into()))?,
-        final_state_hash: req.final_state_hash,
+        final_state_hash: req.final_state_hash.to_string(),
         outcome: Some(verified.outcome.as_str().to_string()),
         episode_idx: None,
         evaluation_id: None,

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use landing_sim::replay::{check_replay_cost, replay_verified_until, Replay, ReplayError};
-use landing_sim::SimConfig;
+use landing_sim::{SimConfig, StateHash};
 
 use super::error::{invalid, ApiError, ApiResult};
 
@@ -16,10 +16,10 @@ pub async fn replay_bounded(
     config: SimConfig,
     seed: u64,
     actions: Vec<[f32; 3]>,
-    hash: String,
+    hash: StateHash,
 ) -> ApiResult<Replay> {
     check_replay_cost(&config, actions.len()).map_err(replay_error)?;
-    run_until_dropped(move |stop| replay_verified_until(&config, seed, &actions, &hash, stop))
+    run_until_dropped(move |stop| replay_verified_until(&config, seed, &actions, hash, stop))
         .await?
         .map_err(replay_error)
 }
@@ -28,12 +28,7 @@ fn replay_error(e: ReplayError) -> ApiError {
     match e {
         ReplayError::Config(c) => invalid(format!("config.{}", c.field), c.message),
         e @ ReplayError::TooCostly { .. } => invalid("actions", e.to_string()),
-        // The replayed hash is not sent: a client must not learn it by retrying.
-        ReplayError::HashMismatch { .. } => invalid(
-            "final_state_hash",
-            "the episode does not replay: the actions, replayed from this seed under this \
-             config, do not end in this hash",
-        ),
+        // A mismatch's message does not hold the replayed hash (landing_sim makes sure).
         e => invalid("final_state_hash", format!("the episode does not replay: {e}")),
     }
 }
@@ -81,7 +76,7 @@ mod tests {
     async fn a_costly_replay_is_refused_before_it_starts() {
         let config = SimConfig { physics_hz: 5000.0, control_hz: 1.0, ..SimConfig::default() };
         let started = std::time::Instant::now();
-        let e = replay_bounded(config, 0, vec![[0.0; 3]; 3600], "0".repeat(16)).await.err();
+        let e = replay_bounded(config, 0, vec![[0.0; 3]; 3600], StateHash::default()).await.err();
         assert!(
             matches!(e, Some(ApiError::Invalid { ref field, .. }) if field == "actions"),
             "{e:?}"

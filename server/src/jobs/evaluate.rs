@@ -64,7 +64,7 @@ impl Jobs {
                                 sim_config_json: config_json.last().cloned().unwrap_or_default(),
                                 policy_checkpoint_id: Some(job.checkpoint_id),
                                 actions_json,
-                                final_state_hash: t.episode.final_state_hash.clone(),
+                                final_state_hash: t.episode.final_state_hash.to_string(),
                                 outcome: Some(t.episode.outcome.as_str().to_string()),
                                 episode_idx: Some(t.condition_idx as u32 * trials + t.trial),
                                 evaluation_id: Some(job.evaluation_id),

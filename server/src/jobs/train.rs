@@ -158,7 +158,7 @@ impl RunSink for StoreSink<'_> {
             sim_config_json: self.sim_config_json.clone(),
             policy_checkpoint_id: None,
             actions_json,
-            final_state_hash: m.final_state_hash.clone(),
+            final_state_hash: m.final_state_hash.to_string(),
             outcome: Some(m.outcome.as_str().to_string()),
             episode_idx: Some(m.episode_idx as u32),
             evaluation_id: None,
