@@ -30,6 +30,7 @@ use tower_http::timeout::TimeoutLayer;
 use crate::api;
 use crate::api::error::ApiError;
 use crate::jobs::Jobs;
+use crate::token::AccessToken;
 
 /// Largest accepted request body.
 pub const MAX_BODY_BYTES: usize = 1 << 20;
@@ -46,7 +47,7 @@ pub struct AppState {
     pub db: Db,
     pub jobs: Jobs,
     pub web_dir: PathBuf,
-    pub token: Option<Arc<str>>,
+    pub token: Option<AccessToken>,
     /// The address the server listens on (the port chosen, when 0 was asked for).
     pub listen_addr: SocketAddr,
 }
@@ -109,7 +110,7 @@ fn check(s: &AppState, method: &Method, uri: &Uri, headers: &HeaderMap) -> Resul
     if matches!(*method, Method::GET | Method::HEAD | Method::OPTIONS) {
         return Ok(());
     }
-    let token_given = match s.token.as_deref() {
+    let token_given = match &s.token {
         None => false,
         Some(token) => {
             if !bearer_matches(headers, token) {
@@ -137,14 +138,13 @@ fn check(s: &AppState, method: &Method, uri: &Uri, headers: &HeaderMap) -> Resul
 
 /// Whether `Authorization` is `Bearer <token>` (the scheme in any case), the token
 /// compared in constant time (its length aside).
-fn bearer_matches(headers: &HeaderMap, token: &str) -> bool {
-    use subtle::ConstantTimeEq;
+fn bearer_matches(headers: &HeaderMap, token: &AccessToken) -> bool {
     headers
         .get(header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.split_once(' '))
         .filter(|(scheme, _)| scheme.eq_ignore_ascii_case("bearer"))
-        .is_some_and(|(_, given)| bool::from(given.as_bytes().ct_eq(token.as_bytes())))
+        .is_some_and(|(_, given)| token.matches(given))
 }
 
 /// A `Host` (name and optional port) split into its name, lower-cased, and port.
@@ -223,15 +223,18 @@ mod tests {
 
     #[test]
     fn the_bearer_token_must_match_exactly() {
+        let token = AccessToken::parse("secret-token").unwrap();
         let mut h = HeaderMap::new();
-        assert!(!bearer_matches(&h, "secret-token"));
+        assert!(!bearer_matches(&h, &token));
         h.insert(header::AUTHORIZATION, "Bearer secret-token".parse().unwrap());
-        assert!(bearer_matches(&h, "secret-token"));
+        assert!(bearer_matches(&h, &token));
         h.insert(header::AUTHORIZATION, "bearer secret-token".parse().unwrap());
-        assert!(bearer_matches(&h, "secret-token"));
-        assert!(!bearer_matches(&h, "secret-token2"));
-        assert!(!bearer_matches(&h, "secret-toke"));
+        assert!(bearer_matches(&h, &token));
+        h.insert(header::AUTHORIZATION, "Bearer secret-token2".parse().unwrap());
+        assert!(!bearer_matches(&h, &token));
+        h.insert(header::AUTHORIZATION, "Bearer secret-toke".parse().unwrap());
+        assert!(!bearer_matches(&h, &token));
         h.insert(header::AUTHORIZATION, "Basic secret-token".parse().unwrap());
-        assert!(!bearer_matches(&h, "secret-token"));
+        assert!(!bearer_matches(&h, &token));
     }
 }

@@ -14,6 +14,7 @@ mod ids;
 mod jobs;
 mod listen;
 mod serve;
+mod token;
 mod train_cmd;
 mod user_config;
 

@@ -3,7 +3,6 @@
 
 use std::net::SocketAddr;
 use std::path::Path;
-use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{bail, Context};
@@ -13,6 +12,7 @@ use crate::app::{self, AppState};
 use crate::cli::ServeArgs;
 use crate::jobs::Jobs;
 use crate::listen;
+use crate::token::AccessToken;
 
 pub fn run(mut args: ServeArgs) -> anyhow::Result<()> {
     let index = args.web_dir.join("index.html");
@@ -38,14 +38,7 @@ pub fn run(mut args: ServeArgs) -> anyhow::Result<()> {
     if args.max_connections == 0 {
         bail!("--max-connections must be at least 1");
     }
-    if let Some(path) = &args.token_file {
-        args.token = Some(read_token_file(path)?);
-    } else if args.token.is_some() && std::env::var_os("LANDING_LAB_TOKEN").is_none() {
-        eprintln!("warning: a token on the command line shows in `ps`; prefer LANDING_LAB_TOKEN or --token-file");
-    }
-    if args.token.as_deref().is_some_and(|t| t.len() < 8) {
-        bail!("the token must be at least 8 characters");
-    }
+    let token = access_token(&mut args)?;
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
@@ -53,10 +46,10 @@ pub fn run(mut args: ServeArgs) -> anyhow::Result<()> {
         .with_writer(std::io::stderr)
         .init();
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
-    rt.block_on(serve(args))
+    rt.block_on(serve(args, token))
 }
 
-async fn serve(args: ServeArgs) -> anyhow::Result<()> {
+async fn serve(args: ServeArgs, token: Option<AccessToken>) -> anyhow::Result<()> {
     let db = Db::open(&args.db)
         .await
         .with_context(|| format!("cannot open the database {}", args.db.display()))?;
@@ -66,13 +59,7 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         .await
         .with_context(|| format!("cannot bind {}:{}", args.host, args.port))?;
     let addr = listener.local_addr()?;
-    let state = AppState {
-        db,
-        jobs,
-        web_dir: args.web_dir.clone(),
-        token: args.token.map(Arc::from),
-        listen_addr: addr,
-    };
+    let state = AppState { db, jobs, web_dir: args.web_dir.clone(), token, listen_addr: addr };
     let app = app::build(state);
     let max_connections = listen::connection_limit(args.max_connections);
     if max_connections < args.max_connections {
@@ -92,6 +79,22 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     tracing::info!("database {}", args.db.display());
     listen::serve(listener, app, limits, shutdown_signal()).await;
     Ok(())
+}
+
+/// The token of `--token-file`, else of `--token` or `LANDING_LAB_TOKEN`, checked; the text
+/// is taken out of `args`, so that only the [`AccessToken`] (which never shows) remains.
+fn access_token(args: &mut ServeArgs) -> anyhow::Result<Option<AccessToken>> {
+    let given = args.token.take();
+    let text = match &args.token_file {
+        Some(path) => Some(read_token_file(path)?),
+        None => {
+            if given.is_some() && std::env::var_os("LANDING_LAB_TOKEN").is_none() {
+                eprintln!("warning: a token on the command line shows in `ps`; prefer LANDING_LAB_TOKEN or --token-file");
+            }
+            given
+        }
+    };
+    Ok(text.as_deref().map(AccessToken::parse).transpose()?)
 }
 
 /// The token's file: its first line, without surrounding whitespace.
