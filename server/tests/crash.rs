@@ -9,7 +9,7 @@ mod common;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use common::{bin, read_sse, temp_dir, Server};
+use common::{assert_db_sound, assert_same_as_cli_run, bin, read_sse, temp_dir, Server};
 use rand::{Rng, SeedableRng};
 
 const EPISODES: u64 = 30;
@@ -75,26 +75,14 @@ fn kill_nine_mid_training_loses_nothing() {
     };
     assert_eq!(run["status"], "completed", "{run}");
     assert_eq!(run["episodes_done"], EPISODES);
-    let stored = s.json(&format!("/api/runs/{id}/episodes"));
-    let stored: BTreeMap<u64, serde_json::Value> = stored
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| (e["episode_idx"].as_u64().unwrap(), e["metrics"].clone()))
-        .collect();
+    let stored = s.episodes(id);
     assert_eq!(stored.len() as u64, EPISODES);
     for (idx, m) in &acknowledged {
         assert_eq!(stored.get(idx), Some(m), "acknowledged episode {idx} changed or vanished");
     }
     drop(s);
 
-    // The file is sound.
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-    let check = rt.block_on(async {
-        let db = landing_db::Db::open(&db).await.unwrap();
-        db.integrity_check().await.unwrap()
-    });
-    assert_eq!(check, "ok");
+    assert_db_sound(&db);
 
     // Same config and seed through the CLI: the same metrics, episode by episode.
     let cfg_path = dir.join("config.json");
@@ -110,9 +98,5 @@ fn kill_nine_mid_training_loses_nothing() {
         .status()
         .unwrap();
     assert!(status.success());
-    let lines = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap();
-    for (i, line) in lines.lines().enumerate() {
-        let cli: serde_json::Value = serde_json::from_str(line).unwrap();
-        assert_eq!(stored.get(&(i as u64)), Some(&cli), "episode {i}: API run and CLI run differ");
-    }
+    assert_same_as_cli_run(&stored, &out);
 }

@@ -7,14 +7,13 @@
 
 mod common;
 
-use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use common::{bin, temp_dir, Server};
+use common::{assert_db_sound, assert_same_as_cli_run, bin, temp_dir, Server};
 use serde_json::json;
 
 const EPISODES: u64 = 9;
@@ -58,15 +57,6 @@ impl Drop for Tmpfs {
     fn drop(&mut self) {
         let _ = Command::new("umount").arg("-l").arg(&self.0).status();
     }
-}
-
-fn episodes(s: &Server, id: i64) -> BTreeMap<u64, serde_json::Value> {
-    s.json(&format!("/api/runs/{id}/episodes"))
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| (e["episode_idx"].as_u64().unwrap(), e["metrics"].clone()))
-        .collect()
 }
 
 /// Waits until `n` episodes are stored (so the trainer state checkpointed before the
@@ -124,7 +114,7 @@ fn a_run_failed_for_a_full_disk_resumes_and_loses_nothing() {
     // one (6) does not fit.
     let filler = fill_after_episodes(&s, &disk, id, 4);
     wait_for_storage_failure(&s, id);
-    let before = episodes(&s, id);
+    let before = s.episodes(id);
     assert!(!before.is_empty());
     assert_eq!(s.post(&format!("/api/runs/{id}/cancel"), "").status, 409);
     std::fs::remove_file(&filler).unwrap();
@@ -137,7 +127,7 @@ fn a_run_failed_for_a_full_disk_resumes_and_loses_nothing() {
     // server resumes the run by itself.
     let filler = fill_after_episodes(&s, &disk, id, 7);
     wait_for_storage_failure(&s, id);
-    let before_kill = episodes(&s, id);
+    let before_kill = s.episodes(id);
     s.kill9();
     std::fs::remove_file(&filler).unwrap();
     let s = Server::start(&db, &args);
@@ -146,29 +136,15 @@ fn a_run_failed_for_a_full_disk_resumes_and_loses_nothing() {
     });
     assert_eq!(run["status"], "completed", "{run}");
     assert_eq!(run["episodes_done"], EPISODES);
-    let stored = episodes(&s, id);
+    let stored = s.episodes(id);
     assert_eq!(stored.len() as u64, EPISODES);
     for (idx, m) in before.iter().chain(&before_kill) {
         assert_eq!(stored.get(idx), Some(m), "episode {idx} stored before a fault changed");
     }
     drop(s);
 
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-    let check = rt.block_on(async {
-        let db = landing_db::Db::open(&db).await.unwrap();
-        db.integrity_check().await.unwrap()
-    });
-    assert_eq!(check, "ok");
+    assert_db_sound(&db);
 
     assert!(cli.wait().unwrap().success());
-    let lines = std::fs::read_to_string(cli_out.join("metrics.jsonl")).unwrap();
-    assert_eq!(lines.lines().count() as u64, EPISODES);
-    for (i, line) in lines.lines().enumerate() {
-        let m: serde_json::Value = serde_json::from_str(line).unwrap();
-        assert_eq!(
-            stored.get(&(i as u64)),
-            Some(&m),
-            "episode {i}: resumed run and CLI run differ"
-        );
-    }
+    assert_same_as_cli_run(&stored, &cli_out);
 }

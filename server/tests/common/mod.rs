@@ -2,6 +2,7 @@
 //! on a loopback port with a fresh database, and a minimal HTTP/1.1 client.
 #![allow(dead_code)]
 
+use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
@@ -32,6 +33,28 @@ pub fn temp_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
+}
+
+/// Asserts that the database file at `path` is sound (SQLite's integrity check), with the
+/// server that wrote it stopped.
+pub fn assert_db_sound(path: &Path) {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let check = rt.block_on(async {
+        let db = landing_db::Db::open(path).await.unwrap();
+        db.integrity_check().await.unwrap()
+    });
+    assert_eq!(check, "ok", "the integrity check of {}", path.display());
+}
+
+/// Asserts that a run's stored episodes (index -> metrics, [`Server::episodes`]) are those of
+/// the CLI run that wrote `cli_out` (its `metrics.jsonl`), episode by episode.
+pub fn assert_same_as_cli_run(stored: &BTreeMap<u64, serde_json::Value>, cli_out: &Path) {
+    let lines = std::fs::read_to_string(cli_out.join("metrics.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), stored.len(), "episodes of the CLI run");
+    for (i, line) in lines.lines().enumerate() {
+        let cli: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert_eq!(stored.get(&(i as u64)), Some(&cli), "episode {i}: stored and CLI run differ");
+    }
 }
 
 pub struct Server {
@@ -111,6 +134,16 @@ impl Server {
             assert!(start.elapsed() < timeout, "timed out waiting on {path}: {v}");
             std::thread::sleep(Duration::from_millis(100));
         }
+    }
+
+    /// The run's stored episodes: episode index -> metrics.
+    pub fn episodes(&self, run_id: i64) -> BTreeMap<u64, serde_json::Value> {
+        self.json(&format!("/api/runs/{run_id}/episodes"))
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| (e["episode_idx"].as_u64().unwrap(), e["metrics"].clone()))
+            .collect()
     }
 
     pub fn kill9(mut self) {
