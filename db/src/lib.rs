@@ -21,7 +21,10 @@ use sqlx::sqlite::{
 
 pub use checkpoints::{CheckpointKind, CheckpointMeta, CheckpointSource, ValidationFigures};
 pub use evaluations::EvaluationRow;
-pub use recordings::{NewRecording, RecordingKind, RecordingRow, RecordingSummary, StoredAdvice};
+pub use recordings::{
+    NewRecording, RecordingId, RecordingIdError, RecordingKind, RecordingRow, RecordingSummary,
+    StoredAdvice,
+};
 pub use runs::{EpisodeRow, NewRun, RunErrorKind, RunFilter, RunRow, RunStatus};
 
 #[derive(Debug, thiserror::Error)]

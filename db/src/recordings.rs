@@ -20,9 +20,64 @@ pub enum RecordingKind {
     Advised,
 }
 
+/// A recording's id, the only thing a replay link (`/replay/<id>`) carries: 96 random bits
+/// as [`RecordingId::HEX_DIGITS`] lowercase hex digits. Parsing refuses anything else; in
+/// JSON and in the database it is that text.
+/// Rows are decoded as stored: the table holds only ids made by [`RecordingId::from_bits`]
+/// or parsed.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, serde::Deserialize, sqlx::Type)]
+#[serde(try_from = "String", into = "String")]
+#[sqlx(transparent)]
+pub struct RecordingId(String);
+
+/// Why a string is not a [`RecordingId`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("must be {} lowercase hex digits (0-9, a-f)", RecordingId::HEX_DIGITS)]
+pub struct RecordingIdError;
+
+impl RecordingId {
+    pub const HEX_DIGITS: usize = 24;
+
+    pub fn parse(s: &str) -> Result<Self, RecordingIdError> {
+        let lower_hex = |b: &u8| b.is_ascii_digit() || (b'a'..=b'f').contains(b);
+        if s.len() != Self::HEX_DIGITS || !s.as_bytes().iter().all(lower_hex) {
+            return Err(RecordingIdError);
+        }
+        Ok(RecordingId(s.to_string()))
+    }
+
+    /// The id of 96 bits (the caller draws them from a cryptographic generator).
+    pub fn from_bits(bits: [u8; 12]) -> Self {
+        RecordingId(bits.iter().map(|b| format!("{b:02x}")).collect())
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl std::fmt::Display for RecordingId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl TryFrom<String> for RecordingId {
+    type Error = RecordingIdError;
+    fn try_from(s: String) -> Result<Self, Self::Error> {
+        Self::parse(&s)
+    }
+}
+
+impl From<RecordingId> for String {
+    fn from(id: RecordingId) -> String {
+        id.0
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct NewRecording {
-    pub id: String,
+    pub id: RecordingId,
     pub run_id: Option<i64>,
     pub kind: RecordingKind,
     pub seed: u64,
@@ -39,7 +94,8 @@ pub struct NewRecording {
 #[derive(Clone, Debug, Serialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RecordingRow {
-    pub id: String,
+    #[cfg_attr(feature = "openapi", schema(value_type = String))]
+    pub id: RecordingId,
     pub run_id: Option<i64>,
     pub kind: RecordingKind,
     pub seed: u64,
@@ -59,7 +115,8 @@ pub struct RecordingRow {
 #[derive(Clone, Debug, Serialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RecordingSummary {
-    pub id: String,
+    #[cfg_attr(feature = "openapi", schema(value_type = String))]
+    pub id: RecordingId,
     pub kind: RecordingKind,
     pub seed: u64,
     pub episode_idx: Option<u32>,
@@ -77,7 +134,7 @@ pub struct StoredAdvice {
 }
 
 type RecTuple = (
-    String,
+    RecordingId,
     Option<i64>,
     RecordingKind,
     i64,
@@ -169,7 +226,7 @@ impl Db {
         evaluation_id: i64,
     ) -> DbResult<Vec<RecordingSummary>> {
         // id, kind, seed, episode_idx, outcome, number of actions
-        type Row = (String, RecordingKind, i64, Option<i64>, Option<String>, i64);
+        type Row = (RecordingId, RecordingKind, i64, Option<i64>, Option<String>, i64);
         let rows: Vec<Row> = sqlx::query_as(
             "SELECT id, kind, seed, episode_idx, outcome, json_array_length(actions_json) FROM recordings \
              WHERE evaluation_id = ? ORDER BY episode_idx",
@@ -190,7 +247,7 @@ impl Db {
             .collect())
     }
 
-    pub async fn get_recording(&self, id: &str) -> DbResult<Option<RecordingRow>> {
+    pub async fn get_recording(&self, id: &RecordingId) -> DbResult<Option<RecordingRow>> {
         let r: Option<RecTuple> = sqlx::query_as(
             "SELECT id, run_id, kind, seed, sim_config_json, policy_checkpoint_id, actions_json, final_state_hash, outcome, \
              episode_idx, evaluation_id, created_at FROM recordings WHERE id = ?",
@@ -240,7 +297,7 @@ impl Db {
     pub async fn insert_advice(
         &self,
         run_id: i64,
-        recording_id: Option<&str>,
+        recording_id: Option<&RecordingId>,
         advised_steps: u32,
         accepted: bool,
         reason: Option<&str>,
@@ -320,5 +377,32 @@ impl Db {
         .fetch_one(&self.pool)
         .await?;
         Ok((a as u64, r as u64))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_recording_id_is_twenty_four_lowercase_hex_digits() {
+        let id = RecordingId::from_bits([0xab, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 0xff]);
+        assert_eq!(id.as_str(), "ab00010203040506070809ff");
+        assert_eq!(RecordingId::parse(id.as_str()), Ok(id.clone()));
+        for bad in [
+            "",
+            "nope",
+            "ab000102030405060708090",   // 23 digits
+            "ab000102030405060708090ff", // 25
+            "AB00010203040506070809FF",  // upper case
+            "ab00010203040506070809fg",  // not hex
+            "../102030405060708090aff",  // a path
+        ] {
+            assert_eq!(RecordingId::parse(bad), Err(RecordingIdError), "{bad:?}");
+        }
+        let json = serde_json::to_string(&id).unwrap();
+        assert_eq!(json, "\"ab00010203040506070809ff\"");
+        assert_eq!(serde_json::from_str::<RecordingId>(&json).unwrap(), id);
+        assert!(serde_json::from_str::<RecordingId>("\"nope\"").is_err());
     }
 }

@@ -3,7 +3,7 @@
 use serde::Serialize;
 use sqlx::Row;
 
-use crate::recordings::NewRecording;
+use crate::recordings::{NewRecording, RecordingId};
 use crate::{Db, DbError, DbResult};
 
 /// The state of a run or an evaluation; stored as the same snake_case text as in JSON.
@@ -123,7 +123,8 @@ pub struct EpisodeRow {
     #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub metrics: serde_json::Value,
     /// The episode's replay link id (`/replay/<id>`).
-    pub recording_id: Option<String>,
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<String>))]
+    pub recording_id: Option<RecordingId>,
 }
 
 /// The run columns, as a macro so that queries stay `&'static str` literals.
@@ -330,17 +331,17 @@ impl Db {
         success: bool,
         metrics_json: &str,
         recording: Option<&NewRecording>,
-    ) -> DbResult<Option<String>> {
+    ) -> DbResult<Option<RecordingId>> {
         let mut tx = self.pool.begin().await?;
         let mut recording_id = None;
         if let Some(r) = recording {
-            let (id,): (String,) = crate::recordings::bind_new_recording(
+            let (id,): (RecordingId,) = crate::recordings::bind_new_recording(
                 sqlx::query(crate::recordings::UPSERT_TRAINING_RECORDING),
                 r,
             )
             .fetch_one(&mut *tx)
             .await
-            .map(|row: sqlx::sqlite::SqliteRow| (row.get::<String, _>(0),))?;
+            .map(|row: sqlx::sqlite::SqliteRow| (row.get::<RecordingId, _>(0),))?;
             recording_id = Some(id);
         }
         sqlx::query("INSERT OR REPLACE INTO episodes (run_id, episode_idx, episode_return, success, metrics_json) VALUES (?, ?, ?, ?, ?)")
@@ -368,7 +369,7 @@ impl Db {
         offset: u32,
         limit: u32,
     ) -> DbResult<Vec<EpisodeRow>> {
-        let rows: Vec<(i64, f64, i64, String, Option<String>)> = sqlx::query_as(
+        let rows: Vec<(i64, f64, i64, String, Option<RecordingId>)> = sqlx::query_as(
             "SELECT e.episode_idx, e.episode_return, e.success, e.metrics_json, r.id FROM episodes e \
              LEFT JOIN recordings r ON r.run_id = e.run_id AND r.kind = 'training' AND r.episode_idx = e.episode_idx \
              WHERE e.run_id = ? AND e.episode_idx >= ? ORDER BY e.episode_idx LIMIT ?",

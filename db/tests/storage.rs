@@ -1,9 +1,18 @@
 //! Storage round trips against a real SQLite file.
 
 use landing_db::{
-    parse_version, CheckpointKind, CheckpointSource, Db, NewRecording, NewRun, RecordingKind,
-    RunErrorKind, RunFilter, RunStatus, ValidationFigures, MIN_SQLITE_VERSION,
+    parse_version, CheckpointKind, CheckpointSource, Db, NewRecording, NewRun, RecordingId,
+    RecordingKind, RunErrorKind, RunFilter, RunStatus, ValidationFigures, MIN_SQLITE_VERSION,
 };
+
+/// A recording id named after `name` (its bytes, up to 12).
+fn rid(name: &str) -> RecordingId {
+    let mut bits = [0u8; 12];
+    for (b, c) in bits.iter_mut().zip(name.bytes()) {
+        *b = c;
+    }
+    RecordingId::from_bits(bits)
+}
 
 fn temp_db_path(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("landing-db-test-{}-{name}", std::process::id()));
@@ -89,7 +98,7 @@ async fn runs_episodes_checkpoints_round_trip() {
 
     db.set_run_status(a.id, RunStatus::Running, None).await.unwrap();
     let training = |i: u32, id: &str, hash: &str| NewRecording {
-        id: id.into(),
+        id: rid(id),
         run_id: Some(a.id),
         kind: RecordingKind::Training,
         seed: 100 + i as u64,
@@ -119,10 +128,10 @@ async fn runs_episodes_checkpoints_round_trip() {
     let again = training(1, "other-id", "1111");
     let kept =
         db.insert_episode(a.id, 1, 1.5, false, r#"{"episode": 1}"#, Some(&again)).await.unwrap();
-    assert_eq!(kept.as_deref(), Some("train1"));
-    let rec = db.get_recording("train1").await.unwrap().unwrap();
+    assert_eq!(kept, Some(rid("train1")));
+    let rec = db.get_recording(&rid("train1")).await.unwrap().unwrap();
     assert_eq!((rec.final_state_hash.as_str(), rec.episode_idx), ("1111", Some(1)));
-    assert!(db.get_recording("other-id").await.unwrap().is_none());
+    assert!(db.get_recording(&rid("other-id")).await.unwrap().is_none());
     let run = db.get_run(a.id).await.unwrap().unwrap();
     assert_eq!(run.episodes_done, 3);
     assert!(
@@ -135,7 +144,7 @@ async fn runs_episodes_checkpoints_round_trip() {
     let eps = db.list_episodes(a.id, 1, 10).await.unwrap();
     assert_eq!(eps.len(), 2);
     assert_eq!(eps[1].metrics["episode"], 2);
-    assert_eq!(eps[0].recording_id.as_deref(), Some("train1"));
+    assert_eq!(eps[0].recording_id, Some(rid("train1")));
 
     let c1 = db.insert_checkpoint(a.id, 1, CheckpointKind::TrainerState, b"state-1").await.unwrap();
     let c2 = db.insert_checkpoint(a.id, 2, CheckpointKind::TrainerState, b"state-2").await.unwrap();
@@ -184,12 +193,12 @@ async fn runs_episodes_checkpoints_round_trip() {
     assert_eq!(ev.report.unwrap()["mean_success_rate"], 0.5);
     let listed = db.list_evaluation_recordings(e).await.unwrap();
     assert_eq!(
-        listed.iter().map(|r| (r.id.as_str(), r.steps)).collect::<Vec<_>>(),
-        [("eval0", 2), ("eval1", 2)]
+        listed.iter().map(|r| (r.id.clone(), r.steps)).collect::<Vec<_>>(),
+        [(rid("eval0"), 2), (rid("eval1"), 2)]
     );
 
     db.insert_recording(&NewRecording {
-        id: "abc123".into(),
+        id: rid("abc123"),
         run_id: Some(a.id),
         kind: RecordingKind::Live,
         seed: 3,
@@ -203,11 +212,14 @@ async fn runs_episodes_checkpoints_round_trip() {
     })
     .await
     .unwrap();
-    assert_eq!(db.get_recording("abc123").await.unwrap().unwrap().seed, 3);
-    let first = db.insert_advice(a.id, Some("abc123"), 12, true, None, Some("[1]")).await.unwrap();
+    assert_eq!(db.get_recording(&rid("abc123")).await.unwrap().unwrap().seed, 3);
+    let first =
+        db.insert_advice(a.id, Some(&rid("abc123")), 12, true, None, Some("[1]")).await.unwrap();
     db.insert_advice(a.id, None, 0, false, Some("hash mismatch"), None).await.unwrap();
-    let second = db.insert_advice(a.id, Some("abc123"), 4, true, None, Some("[2]")).await.unwrap();
-    let third = db.insert_advice(a.id, Some("abc123"), 5, true, None, Some("[3]")).await.unwrap();
+    let second =
+        db.insert_advice(a.id, Some(&rid("abc123")), 4, true, None, Some("[2]")).await.unwrap();
+    let third =
+        db.insert_advice(a.id, Some(&rid("abc123")), 5, true, None, Some("[3]")).await.unwrap();
     assert_eq!(db.advice_counts(a.id).await.unwrap(), (3, 1));
     assert_eq!(db.advice_pending(a.id).await.unwrap(), 3);
     // Taken in by the trainer after 7 and 2 episodes; the third not yet.
@@ -243,6 +255,6 @@ async fn runs_episodes_checkpoints_round_trip() {
     assert_eq!(db.count_episodes(a.id).await.unwrap(), 3);
     assert!(db.delete_run(a.id).await.unwrap());
     assert_eq!(db.count_episodes(a.id).await.unwrap(), 0);
-    assert!(db.get_recording("abc123").await.unwrap().is_none());
+    assert!(db.get_recording(&rid("abc123")).await.unwrap().is_none());
     assert!(!db.delete_run(a.id).await.unwrap());
 }

@@ -149,7 +149,14 @@ fn recordings_replay_and_reject_tampering() {
         server.post("/api/recordings", &body.to_string()).json()["field"],
         "final_state_hash"
     );
-    assert_eq!(server.get("/api/recordings/nope").status, 404);
+    // A recording id is 24 lowercase hex digits; another one is refused, a missing one not found.
+    for bad in ["nope", "0123456789ABCDEF01234567", &id[1..]] {
+        let r = server.get(&format!("/api/recordings/{bad}"));
+        assert_eq!(r.status, 422, "{bad}: {}", r.body);
+        assert_eq!(r.json()["field"], "id", "{}", r.body);
+        assert!(r.body.contains("24 lowercase hex digits"), "{}", r.body);
+    }
+    assert_eq!(server.get(&format!("/api/recordings/{}", "0".repeat(24))).status, 404);
 }
 
 #[test]

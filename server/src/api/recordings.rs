@@ -9,7 +9,7 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::IntoResponse;
 use axum::Json;
-use landing_db::{CheckpointKind, NewRecording, RecordingKind, RecordingRow};
+use landing_db::{CheckpointKind, NewRecording, RecordingId, RecordingKind, RecordingRow};
 use landing_learn::advice::{self, AdviceError, AdviceSubmission};
 use landing_learn::TrainConfig;
 use landing_sim::replay::Replay;
@@ -65,7 +65,8 @@ pub struct NewRecordingRequest {
 
 #[derive(Debug, Serialize, ToSchema)]
 pub struct RecordingCreated {
-    pub id: String,
+    #[schema(value_type = String)]
+    pub id: RecordingId,
     pub url: String,
     pub outcome: Option<String>,
     pub steps: usize,
@@ -131,14 +132,12 @@ pub async fn create_recording(
 }
 
 #[utoipa::path(get, path = "/api/recordings/{id}", params(("id" = String, Path)), tag = "recordings",
-    responses((status = 200, body = RecordingRow), (status = 404, body = ErrorBody)))]
+    responses((status = 200, body = RecordingRow), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn get_recording(
     State(s): State<AppState>,
     ApiPath(id): ApiPath<String>,
 ) -> ApiResult<Json<RecordingRow>> {
-    if id.len() > 64 {
-        return Err(ApiError::NotFound("recording".into()));
-    }
+    let id = RecordingId::parse(&id).map_err(|e| invalid("id", e.to_string()))?;
     s.db.get_recording(&id)
         .await?
         .map(Json)
@@ -172,7 +171,8 @@ pub struct AdvisedEpisode {
 
 #[derive(Debug, Serialize, ToSchema)]
 pub struct AdviceAccepted {
-    pub recording_id: String,
+    #[schema(value_type = String)]
+    pub recording_id: RecordingId,
     pub advised_steps: u32,
     pub transitions: usize,
     /// Advised episodes this run has received so far.

@@ -23,7 +23,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use landing_db::{Db, DbError, DbResult, RunErrorKind, RunStatus};
+use landing_db::{Db, DbError, DbResult, RecordingId, RunErrorKind, RunStatus};
 use serde::Serialize;
 use tokio::sync::{broadcast, Semaphore};
 
@@ -36,7 +36,7 @@ pub enum RunEvent {
     /// A committed episode and its replay link id.
     Episode {
         metrics: Box<serde_json::value::RawValue>,
-        recording_id: Option<String>,
+        recording_id: Option<RecordingId>,
     },
     Status {
         status: RunStatus,
