@@ -9,11 +9,11 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::IntoResponse;
 use axum::Json;
-use landing_db::{CheckpointKind, NewRecording, RecordingKind, RecordingRow};
+use landing_db::{CheckpointKind, NewRecording, RecordingId, RecordingKind, RecordingRow};
 use landing_learn::advice::{self, AdviceError, AdviceSubmission};
 use landing_learn::TrainConfig;
 use landing_sim::replay::Replay;
-use landing_sim::SimConfig;
+use landing_sim::{SimConfig, StateHash};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -56,9 +56,9 @@ pub struct NewRecordingRequest {
     /// (vx, vy, vz) per control step in m/s, as given to the simulator.
     #[schema(schema_with = super::schemas::action_log)]
     pub actions: Vec<[f32; 3]>,
-    /// The hex state hash the client saw after the last step.
+    /// The state hash the client saw after the last step: 16 lowercase hex digits.
     #[schema(schema_with = super::schemas::state_hash)]
-    pub final_state_hash: String,
+    pub final_state_hash: StateHash,
     /// The run whose policy flew, if any.
     #[schema(minimum = 1)]
     pub run_id: Option<i64>,
@@ -68,21 +68,20 @@ pub struct NewRecordingRequest {
 
 #[derive(Debug, Serialize, ToSchema)]
 pub struct RecordingCreated {
-    pub id: String,
+    #[schema(value_type = String)]
+    pub id: RecordingId,
     pub url: String,
     pub outcome: Option<String>,
     pub steps: usize,
 }
 
-fn check_log(actions: &[[f32; 3]], hash: &str) -> ApiResult<()> {
+/// The action log's length and values (its hash was checked when the body was parsed).
+fn check_log(actions: &[[f32; 3]]) -> ApiResult<()> {
     if actions.is_empty() || actions.len() > MAX_ACTIONS {
         return Err(invalid("actions", format!("give 1 to {MAX_ACTIONS} actions")));
     }
     if let Some(i) = actions.iter().position(|a| a.iter().any(|x| !x.is_finite())) {
         return Err(invalid(format!("actions[{i}]"), "must be finite numbers"));
-    }
-    if hash.len() != 16 || !hash.chars().all(|c| c.is_ascii_hexdigit()) {
-        return Err(invalid("final_state_hash", "must be 16 hex digits"));
     }
     Ok(())
 }
@@ -93,7 +92,7 @@ async fn replay_checked(
     config: SimConfig,
     seed: u64,
     actions: Vec<[f32; 3]>,
-    hash: String,
+    hash: StateHash,
 ) -> ApiResult<Replay> {
     super::replay::replay_bounded(config, seed, actions, hash).await
 }
@@ -104,7 +103,7 @@ pub async fn create_recording(
     State(s): State<AppState>,
     ApiJson(req): ApiJson<NewRecordingRequest>,
 ) -> ApiResult<impl IntoResponse> {
-    check_log(&req.actions, &req.final_state_hash)?;
+    check_log(&req.actions)?;
     if let Some(run_id) = req.run_id {
         find_run(&s, run_id).await?;
     }
@@ -112,7 +111,7 @@ pub async fn create_recording(
         serde_json::to_string(&req.config).map_err(|e| ApiError::Internal(e.into()))?;
     let actions_json =
         serde_json::to_string(&req.actions).map_err(|e| ApiError::Internal(e.into()))?;
-    let r = replay_checked(req.config, req.seed, req.actions, req.final_state_hash.clone()).await?;
+    let r = replay_checked(req.config, req.seed, req.actions, req.final_state_hash).await?;
     let id = new_id();
     let outcome = r.outcome.map(|o| o.as_str().to_string());
     s.db.insert_recording(&NewRecording {
@@ -123,7 +122,7 @@ pub async fn create_recording(
         sim_config_json: config_json,
         policy_checkpoint_id: req.policy_checkpoint_id,
         actions_json,
-        final_state_hash: req.final_state_hash,
+        final_state_hash: req.final_state_hash.to_string(),
         outcome: outcome.clone(),
         episode_idx: None,
         evaluation_id: None,
@@ -135,15 +134,13 @@ pub async fn create_recording(
     ))
 }
 
-#[utoipa::path(get, path = "/api/recordings/{id}", params(("id" = String, Path, max_length = 64)), tag = "recordings",
-    responses((status = 200, body = RecordingRow), (status = 404, body = ErrorBody)))]
+#[utoipa::path(get, path = "/api/recordings/{id}", params(("id" = String, Path, pattern = "^[0-9a-f]{24}$", description = "24 lowercase hex digits")), tag = "recordings",
+    responses((status = 200, body = RecordingRow), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody, description = "Not a recording id")))]
 pub async fn get_recording(
     State(s): State<AppState>,
     ApiPath(id): ApiPath<String>,
 ) -> ApiResult<Json<RecordingRow>> {
-    if id.len() > 64 {
-        return Err(ApiError::NotFound("recording".into()));
-    }
+    let id = RecordingId::parse(&id).map_err(|e| invalid("id", e.to_string()))?;
     s.db.get_recording(&id)
         .await?
         .map(Json)
@@ -172,14 +169,16 @@ pub struct AdvisedEpisode {
     /// Per step: whether advice replaced the policy's action (one flag per action).
     #[schema(min_items = 1, max_items = 20000)]
     pub advised: Vec<bool>,
-    /// The state hash after the last step; the native replay must end in it.
+    /// The state hash after the last step (16 lowercase hex digits); the native replay must
+    /// end in it.
     #[schema(schema_with = super::schemas::state_hash)]
-    pub final_state_hash: String,
+    pub final_state_hash: StateHash,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
 pub struct AdviceAccepted {
-    pub recording_id: String,
+    #[schema(value_type = String)]
+    pub recording_id: RecordingId,
     pub advised_steps: u32,
     pub transitions: usize,
     /// Advised episodes this run has received so far.
@@ -203,7 +202,7 @@ pub async fn submit_advice(
             run.status.as_str()
         )));
     }
-    check_log(&req.actions, &req.final_state_hash)?;
+    check_log(&req.actions)?;
     if req.advised.len() != req.actions.len() {
         return Err(invalid("advised", "needs one flag per action"));
     }
@@ -225,7 +224,7 @@ pub async fn submit_advice(
             config: req.config.as_ref(),
             actions: &req.actions,
             advised: &req.advised,
-            final_state_hash: &req.final_state_hash,
+            final_state_hash: req.final_state_hash,
         };
         (advice::verify(&cfg, &checkpoint, &submission), req)
     })
@@ -257,7 +256,7 @@ pub async fn submit_advice(
         policy_checkpoint_id: Some(req.policy_checkpoint_id),
         actions_json: serde_json::to_string(&req.actions)
             .map_err(|e| ApiError::Internal(e.into()))?,
-        final_state_hash: req.final_state_hash,
+        final_state_hash: req.final_state_hash.to_string(),
         outcome: Some(verified.outcome.as_str().to_string()),
         episode_idx: None,
         evaluation_id: None,

@@ -104,13 +104,13 @@ pub fn test_speeds() -> Schema {
     )
 }
 
-/// The simulator's state hash as text: 16 hex digits.
+/// The simulator's state hash as text (`landing_sim::StateHash`): 16 lowercase hex digits.
 pub fn state_hash() -> Schema {
     Schema::Object(
         ObjectBuilder::new()
             .schema_type(Type::String)
-            .pattern(Some("^[0-9a-fA-F]{16}$"))
-            .description(Some("The 64-bit state hash after the last step, 16 hex digits"))
+            .pattern(Some("^[0-9a-f]{16}$"))
+            .description(Some("The 64-bit state hash after the last step, 16 lowercase hex digits"))
             .build(),
     )
 }
