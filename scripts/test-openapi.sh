@@ -48,12 +48,12 @@ for _ in $(seq 100); do
 done
 [ -n "$url" ] || { log "the server did not start:"; cat "$work/server.log" >&2; exit 1; }
 
-log "schemathesis $want on $url (examples ${SCHEMATHESIS_EXAMPLES:-25}, seed ${SCHEMATHESIS_SEED:-1})"
+log "schemathesis $want on $url (examples ${SCHEMATHESIS_EXAMPLES:-50}, seed ${SCHEMATHESIS_SEED:-1})"
 status=0
 timeout 900 "$VENV/bin/schemathesis" --config-file "$ROOT/tests/api/schemathesis.toml" \
   run "$url/api/openapi.json" --checks all \
   --header "Authorization: Bearer $token" \
-  --max-examples "${SCHEMATHESIS_EXAMPLES:-25}" --seed "${SCHEMATHESIS_SEED:-1}" \
+  --max-examples "${SCHEMATHESIS_EXAMPLES:-50}" --seed "${SCHEMATHESIS_SEED:-1}" \
   --workers 1 --request-timeout 35 --no-color --suppress-health-check too_slow \
   --generation-database none ${SCHEMATHESIS_ARGS:-} || status=$?
 if [ "$status" != 0 ]; then
