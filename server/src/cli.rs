@@ -98,7 +98,11 @@ pub struct EvaluateArgs {
     /// A trajectory file (JSON or TOML list of segments) instead of --speeds.
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
-    /// Episodes per speed.
+    /// A named benchmark suite instead of --speeds: `paper` (VI-C's four speeds) or `hard`
+    /// (turning, weaving, stop-and-go, 1.5 m/s, reversing, strong gusts, sensor latency).
+    #[arg(long, value_enum, conflicts_with_all = ["trajectory", "speeds"])]
+    pub suite: Option<SuiteArg>,
+    /// Episodes per speed (per condition of a suite).
     #[arg(long, default_value_t = 100)]
     pub trials: u32,
     #[arg(long, default_value_t = 0)]
@@ -114,6 +118,22 @@ pub struct EvaluateArgs {
     /// Write the report here as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+}
+
+/// `landing_sim::suites::Suite` on the command line.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SuiteArg {
+    Paper,
+    Hard,
+}
+
+impl From<SuiteArg> for landing_sim::suites::Suite {
+    fn from(s: SuiteArg) -> Self {
+        match s {
+            SuiteArg::Paper => Self::Paper,
+            SuiteArg::Hard => Self::Hard,
+        }
+    }
 }
 
 #[derive(Args, Debug)]

@@ -48,11 +48,12 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
     if args.no_wind {
         base.wind.enabled = false;
     }
-    let conditions = match &args.trajectory {
-        Some(path) => {
+    let conditions = match (&args.trajectory, args.suite) {
+        (Some(path), _) => {
             TestConditions::Trajectory(TrajectorySpec::Segments(TrajectoryFile::load(path)?))
         }
-        None => TestConditions::Speeds(parse_speeds(&args.speeds)?),
+        (None, Some(suite)) => TestConditions::Suite(suite.into()),
+        (None, None) => TestConditions::Speeds(parse_speeds(&args.speeds)?),
     };
     let settings = EvalSettings { conditions, trials: args.trials, seed: args.seed };
     let started = std::time::Instant::now();
@@ -98,20 +99,35 @@ fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
     v.map_or("-".into(), |x| format!("{:.*}", digits, x * scale))
 }
 
+/// Each condition's name in the tables: its speed when every condition is a distinct
+/// constant speed (the paper's tables), else its label (a suite, a trajectory file).
+fn condition_names(r: &EvalReport) -> Vec<String> {
+    let speeds: Vec<Option<f32>> = r.speeds.iter().map(|s| s.speed_mps).collect();
+    let distinct = speeds.iter().enumerate().all(|(i, v)| v.is_some() && !speeds[..i].contains(v));
+    r.speeds
+        .iter()
+        .map(|s| match s.speed_mps {
+            Some(v) if distinct => format!("{v:.2}"),
+            _ => s.condition.clone(),
+        })
+        .collect()
+}
+
 fn print_table(r: &EvalReport) {
     println!(
         "controller {}  seed {}  trials/condition {}",
         r.controller, r.seed, r.trials_per_condition
     );
+    let names = condition_names(r);
+    let w = names.iter().map(String::len).max().unwrap_or(0).max(10);
     println!(
-        "{:>10} {:>9} {:>9} {:>12} {:>6}  outcomes",
+        "{:>w$} {:>9} {:>9} {:>12} {:>6}  outcomes",
         "speed m/s", "success", "time s", "landing cm", "safe"
     );
-    for s in &r.speeds {
-        let speed = s.speed_mps.map_or(s.condition.clone(), |v| format!("{v:.2}"));
+    for (s, speed) in r.speeds.iter().zip(&names) {
         let outcomes: Vec<String> = s.outcomes.iter().map(|(k, v)| format!("{k}={v}")).collect();
         println!(
-            "{:>10} {:>8.1}% {:>9} {:>12} {:>6}  {}",
+            "{:>w$} {:>8.1}% {:>9} {:>12} {:>6}  {}",
             speed,
             100.0 * s.success_rate,
             opt(s.mean_time_s, 1.0, 2),
@@ -134,9 +150,8 @@ fn print_precision(r: &EvalReport) {
         "landing points (Table IV), cm: {:>10} {:>16} {:>16} {:>9} {:>7} {:>6}",
         "speed", "|x|", "|y|", "distance", "sigma", "safe"
     );
-    for s in &r.speeds {
+    for (s, speed) in r.speeds.iter().zip(condition_names(r)) {
         let lp = &s.landing_points;
-        let speed = s.speed_mps.map_or(s.condition.clone(), |v| format!("{v:.2}"));
         println!(
             "{:>41} {:>16} {:>16} {:>9} {:>7} {:>6}",
             speed,
@@ -148,8 +163,7 @@ fn print_precision(r: &EvalReport) {
         );
     }
     println!("trajectory errors (Table V), cm and cm/s: {:>6} {:>3} {:>14} {:>14} {:>14} {:>14} {:>14} {:>14}", "speed", "n", "|dx|", "|dy|", "distance", "|dvx|", "|dvy|", "speed");
-    for s in &r.speeds {
-        let speed = s.speed_mps.map_or(s.condition.clone(), |v| format!("{v:.2}"));
+    for (s, speed) in r.speeds.iter().zip(condition_names(r)) {
         match &s.trajectory_errors {
             None => println!("{speed:>48}   - (no successful landing)"),
             Some(t) => {

@@ -112,6 +112,30 @@ fn create_watch_evaluate_compare_delete() {
         );
     }
     assert_eq!(server.get("/api/evaluations/999/recordings").status, 404);
+
+    // A named suite: one trial of each condition of the hard suite, each labelled.
+    let r =
+        server.post(&format!("/api/runs/{id}/evaluations"), r#"{"suite": "hard", "trials": 1}"#);
+    assert_eq!(r.status, 202, "{}", r.body);
+    let hard_id = r.json()["id"].as_i64().unwrap();
+    let hard = server.wait_for(&format!("/api/evaluations/{hard_id}"), LONG, |v| {
+        v["status"] == "completed" || v["status"] == "failed"
+    });
+    assert_eq!(hard["status"], "completed", "{hard}");
+    assert_eq!(hard["settings"]["suite"], "hard");
+    let labels: Vec<&str> = hard["report"]["speeds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["condition"].as_str().unwrap())
+        .collect();
+    assert_eq!(labels.len(), 7, "{labels:?}");
+    for want in ["turning", "weaving", "stop-and-go", "reversing", "gusts", "latency"] {
+        assert!(labels.iter().any(|l| l.contains(want)), "{want} in {labels:?}");
+    }
+    let r = server
+        .post(&format!("/api/runs/{id}/evaluations"), r#"{"suite": "hard", "speeds_mps": [0.5]}"#);
+    assert_eq!((r.status, r.json()["field"].as_str()), (422, Some("suite")), "{}", r.body);
     // The replay page is served for any recording id; the id alone names the episode.
     let page = server.get("/replay/0123456789abcdef01234567");
     assert_eq!(page.status, 200);

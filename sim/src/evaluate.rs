@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 use crate::config::{ConfigError, SimConfig};
 use crate::env::{Action, LandingEnv, Observation, Outcome};
 use crate::hash::StateHash;
+use crate::perception::DelayedPerception;
 use crate::rng::derive_seed;
+pub use crate::suites::{Condition, Suite};
 use crate::trajectory::TrajectorySpec;
 
 /// Anything that maps observations to actions: the baseline, a learned policy, a human.
@@ -154,6 +156,24 @@ pub enum TestConditions {
     Speeds(Vec<f32>),
     /// One user-defined trajectory.
     Trajectory(TrajectorySpec),
+    /// A named benchmark suite's conditions, built on the base config.
+    Suite(Suite),
+}
+
+impl TestConditions {
+    /// Each condition's simulator (a variation of `base`) and observation latency.
+    pub fn resolve(&self, base: &SimConfig) -> Vec<Condition> {
+        match self {
+            TestConditions::Speeds(v) => v.iter().map(|&x| Condition::straight(base, x)).collect(),
+            TestConditions::Trajectory(t) => vec![Condition {
+                label: t.describe(),
+                speed_mps: None,
+                sim: SimConfig { trajectory: t.clone(), ..base.clone() },
+                latency_steps: 0,
+            }],
+            TestConditions::Suite(suite) => suite.conditions(base),
+        }
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -301,16 +321,14 @@ pub fn evaluate_with(
     s: &EvalSettings,
     on_trial: &mut dyn FnMut(TrialRecord<'_>),
 ) -> Result<EvalReport, ConfigError> {
-    let conditions: Vec<(Option<f32>, TrajectorySpec)> = match &s.conditions {
-        TestConditions::Speeds(v) => {
-            v.iter().map(|&x| (Some(x), TrajectorySpec::Straight { speed_mps: x })).collect()
-        }
-        TestConditions::Trajectory(t) => vec![(None, t.clone())],
-    };
     let mut speeds = Vec::new();
-    for (ci, (speed, spec)) in conditions.into_iter().enumerate() {
-        let cfg = SimConfig { trajectory: spec.clone(), ..base.clone() };
-        let mut env = LandingEnv::new(cfg)?;
+    for (ci, condition) in s.conditions.resolve(base).into_iter().enumerate() {
+        let mut env = if condition.latency_steps == 0 {
+            LandingEnv::new(condition.sim)?
+        } else {
+            let delayed = DelayedPerception::new(condition.latency_steps);
+            LandingEnv::with_perception(condition.sim, Box::new(delayed))?
+        };
         let mut episodes = Vec::with_capacity(s.trials as usize);
         let mut recorded = 0;
         for trial in 0..s.trials {
@@ -323,7 +341,7 @@ pub fn evaluate_with(
             }
             episodes.push(ep);
         }
-        speeds.push(summarise(speed, spec.describe(), &episodes));
+        speeds.push(summarise(condition.speed_mps, condition.label, &episodes));
     }
     let mean_success_rate = if speeds.is_empty() {
         0.0

@@ -27,6 +27,7 @@ pub mod quadrotor;
 pub mod replay;
 pub mod reward;
 pub mod rng;
+pub mod suites;
 pub mod trajectory;
 pub mod wind;
 pub mod world;

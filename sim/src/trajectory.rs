@@ -48,9 +48,11 @@ impl Default for ScenarioB {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SegmentMotion {
-    /// Constant speed, set at the segment's start.
+    /// Constant speed, set at the segment's start; negative drives in reverse.
     SpeedMps(f32),
-    /// Constant acceleration from the speed the segment starts with (speed stays >= 0).
+    /// Constant acceleration from the speed the segment starts with; the speed does not
+    /// cross zero (a UGV going forward brakes to a stop, one in reverse likewise; a change
+    /// of direction is a speed segment).
     AccelMps2(f32),
 }
 
@@ -83,7 +85,7 @@ pub enum SegmentError {
     Duration(f32),
     #[error("yaw_rate_rps must be within [-3, 3] rad/s, got {0}")]
     YawRate(f32),
-    #[error("speed_mps must be within [0, 5] m/s, got {0}")]
+    #[error("speed_mps must be within [-5, 5] m/s (negative: in reverse), got {0}")]
     Speed(f32),
     #[error("accel_mps2 must be within [-5, 5] m/s^2, got {0}")]
     Accel(f32),
@@ -104,7 +106,7 @@ impl TryFrom<RawSegment> for Segment {
         }
         let motion = match (raw.speed_mps, raw.accel_mps2) {
             (Some(v), None) => {
-                if !v.is_finite() || !(0.0..=5.0).contains(&v) {
+                if !v.is_finite() || !(-5.0..=5.0).contains(&v) {
                     return Err(SegmentError::Speed(v));
                 }
                 SegmentMotion::SpeedMps(v)
@@ -490,7 +492,9 @@ impl UgvMotion {
                 }
                 if let Some(seg) = f.segments.get(self.segment_idx) {
                     if let SegmentMotion::AccelMps2(a) = seg.motion {
-                        self.state.speed_mps = (self.state.speed_mps + a * dt_s).max(0.0);
+                        let v = self.state.speed_mps;
+                        let next = v + a * dt_s;
+                        self.state.speed_mps = if v < 0.0 { next.min(0.0) } else { next.max(0.0) };
                     }
                 }
                 self.segment_t_s += dt_s;
@@ -562,7 +566,7 @@ mod tests {
         .to_string();
         assert_eq!(
             err,
-            "trajectory file bad.json: segments[0] (line 2): speed_mps must be within [0, 5] m/s, got 9"
+            "trajectory file bad.json: segments[0] (line 2): speed_mps must be within [-5, 5] m/s (negative: in reverse), got 9"
         );
         let err =
             TrajectoryFile::parse("[[segments]]\nduration_s = 1.0\nspeed = 1.0\n", "bad.toml")

@@ -6,7 +6,10 @@
 import { barChart, landingPointsChart, PALETTE, trajectoriesChart } from './charts.js';
 import { download as save, fmt, h, meanStd, pct, toCsv } from './util.js';
 
-const speedLabel = (s) => (s.speed_mps === null || s.speed_mps === undefined ? s.condition : `${Number(s.speed_mps.toPrecision(6))} m/s`);
+// A plain constant speed is shown as its speed (the paper's tables); anything else (a
+// trajectory file, a suite's turn, gusts or latency on top of a speed) by its label.
+const plainSpeed = (s) => s.speed_mps !== null && s.speed_mps !== undefined && /^straight at [^,]*$/.test(s.condition ?? '');
+const speedLabel = (s) => (plainSpeed(s) ? `${Number(s.speed_mps.toPrecision(6))} m/s` : s.condition);
 
 function table(caption, head, rows, id) {
   return h(

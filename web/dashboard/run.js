@@ -324,6 +324,17 @@ export async function mount(root, { id }) {
 
   // ---- evaluations
   const speeds = h('input', { type: 'text', value: '0, 0.2, 0.5, 1.0' });
+  // A named benchmark suite (sim/src/suites.rs) instead of the speeds.
+  const suiteSel = h(
+    'select',
+    { id: 'eval-suite' },
+    h('option', { value: '' }, 'constant speeds (below)'),
+    h('option', { value: 'paper' }, 'suite: paper (the four VI-C speeds)'),
+    h('option', { value: 'hard' }, 'suite: hard (turns, weaving, stop-and-go, 1.5 m/s, reversing, gusts, latency)'),
+  );
+  suiteSel.addEventListener('change', () => {
+    speeds.disabled = suiteSel.value !== '';
+  });
   const trials = h('input', { type: 'number', value: 100, step: 1 });
   const evalSeed = h('input', { type: 'number', value: 0, step: 1 });
   const checkpointSel = h('select', {}, h('option', { value: '' }, 'latest'));
@@ -331,8 +342,9 @@ export async function mount(root, { id }) {
   const evalForm = h(
     'form',
     { class: 'eval-form', id: 'eval-form', novalidate: true },
+    field('suite', 'Test conditions', suiteSel),
     field('speeds', 'Test speeds (m/s)', speeds),
-    field('trials', 'Trials per speed', trials),
+    field('trials', 'Trials per condition', trials),
     field('seed', 'Seed', evalSeed),
     field('checkpoint', 'Checkpoint', checkpointSel),
     h('div', { class: 'form-actions' }, startButton),
@@ -371,7 +383,7 @@ export async function mount(root, { id }) {
     event.preventDefault();
     clearErrors(evalForm);
     const speedList = speeds.value.split(/[\s,;]+/).filter(Boolean).map(Number);
-    const body = { speeds_mps: speedList };
+    const body = suiteSel.value ? { suite: suiteSel.value } : { speeds_mps: speedList };
     if (trials.value.trim() !== '') body.trials = Number(trials.value);
     if (evalSeed.value.trim() !== '') body.seed = exactInteger(evalSeed.value);
     if (checkpointSel.value) body.checkpoint_id = Number(checkpointSel.value);
@@ -381,7 +393,7 @@ export async function mount(root, { id }) {
       shownEval = row.id;
       await refreshEvaluations();
     } catch (e) {
-      const resolve = (f) => (f.startsWith('speeds_mps') ? 'speeds' : f === 'trials' ? 'trials' : f === 'seed' ? 'seed' : f === 'checkpoint_id' ? 'checkpoint' : '_form');
+      const resolve = (f) => (f.startsWith('speeds_mps') ? 'speeds' : f === 'suite' ? 'suite' : f === 'trials' ? 'trials' : f === 'seed' ? 'seed' : f === 'checkpoint_id' ? 'checkpoint' : '_form');
       showError(evalForm, e.field, e.message, resolve);
     } finally {
       startButton.disabled = false;
@@ -406,7 +418,7 @@ export async function mount(root, { id }) {
         ? h(
             'table',
             { class: 'eval-table' },
-            h('thead', {}, h('tr', {}, ...['#', 'status', 'checkpoint', 'speeds (m/s)', 'trials', 'seed', 'mean success', 'created'].map((t) => h('th', {}, t)))),
+            h('thead', {}, h('tr', {}, ...['#', 'status', 'checkpoint', 'conditions', 'trials', 'seed', 'mean success', 'created'].map((t) => h('th', {}, t)))),
             h(
               'tbody',
               {},
@@ -417,7 +429,7 @@ export async function mount(root, { id }) {
                   h('td', { class: 'num' }, e.id),
                   h('td', {}, statusBadge(e.status)),
                   h('td', {}, e.settings?.checkpoint_episode !== undefined ? `ep. ${e.settings.checkpoint_episode}${e.settings.checkpoint_source === 'validation' ? ' (best)' : ''}` : '—'),
-                  h('td', {}, (e.settings?.speeds_mps ?? []).map((v) => Number(v.toPrecision(6))).join(', ')),
+                  h('td', {}, e.settings?.suite ? `suite ${e.settings.suite}` : `${(e.settings?.speeds_mps ?? []).map((v) => Number(v.toPrecision(6))).join(', ')} m/s`),
                   h('td', { class: 'num' }, e.settings?.trials ?? '—'),
                   h('td', { class: 'num' }, e.settings?.seed ?? '—'),
                   h('td', { class: 'num' }, e.report ? pct(e.report.mean_success_rate, 1) : '—'),

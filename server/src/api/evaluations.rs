@@ -6,7 +6,8 @@ use axum::response::IntoResponse;
 use axum::Json;
 use landing_db::{CheckpointKind, EvaluationRow, RecordingSummary};
 use landing_learn::TrainConfig;
-use landing_sim::evaluate::{EvalSettings, TestConditions};
+use landing_sim::evaluate::{EvalSettings, Suite, TestConditions};
+use landing_sim::suites::PAPER_SPEEDS_MPS;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -16,10 +17,31 @@ use super::runs::find_run;
 use crate::app::AppState;
 use crate::jobs::EvaluationJob;
 
+/// A named benchmark suite (`landing_sim::suites::Suite`).
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum SuiteName {
+    /// VI-C's four constant speeds.
+    Paper,
+    /// Turning, weaving, stop-and-go, 1.5 m/s, reversing, strong gusts, 150 ms latency.
+    Hard,
+}
+
+impl From<SuiteName> for Suite {
+    fn from(s: SuiteName) -> Self {
+        match s {
+            SuiteName::Paper => Suite::Paper,
+            SuiteName::Hard => Suite::Hard,
+        }
+    }
+}
+
 /// What to evaluate and how.
 #[derive(Debug, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct StartEvaluation {
+    /// A named benchmark suite instead of `speeds_mps`.
+    pub suite: Option<SuiteName>,
     /// Constant UGV test speeds in m/s, 1 to 20 of them within [0, 5] (default 0, 0.2,
     /// 0.5, 1.0).
     #[schema(schema_with = super::schemas::test_speeds)]
@@ -42,7 +64,10 @@ pub async fn start_evaluation(
     ApiJson(req): ApiJson<StartEvaluation>,
 ) -> ApiResult<impl IntoResponse> {
     let run = find_run(&s, id).await?;
-    let speeds = req.speeds_mps.clone().unwrap_or_else(|| vec![0.0, 0.2, 0.5, 1.0]);
+    if req.suite.is_some() && req.speeds_mps.is_some() {
+        return Err(invalid("suite", "give a suite or speeds_mps, not both"));
+    }
+    let speeds = req.speeds_mps.clone().unwrap_or_else(|| PAPER_SPEEDS_MPS.to_vec());
     if speeds.is_empty() || speeds.len() > 20 {
         return Err(invalid("speeds_mps", "give 1 to 20 speeds"));
     }
@@ -75,8 +100,12 @@ pub async fn start_evaluation(
         };
     let cfg = TrainConfig::from_stored(run.config.clone())
         .map_err(|e| ApiError::Internal(anyhow::anyhow!("run {}'s stored config: {e}", run.id)))?;
+    let conditions = match req.suite {
+        Some(suite) => TestConditions::Suite(suite.into()),
+        None => TestConditions::Speeds(speeds.clone()),
+    };
     let settings_json = serde_json::json!({
-        "speeds_mps": speeds, "trials": trials, "seed": req.seed.unwrap_or(0), "checkpoint_id": meta.id,
+        "suite": req.suite, "speeds_mps": req.suite.is_none().then_some(&speeds), "trials": trials, "seed": req.seed.unwrap_or(0), "checkpoint_id": meta.id,
         "checkpoint_episode": meta.episode_idx, "checkpoint_source": meta.source,
     });
     let eval_id =
@@ -87,11 +116,7 @@ pub async fn start_evaluation(
         checkpoint_id: meta.id,
         base: cfg.sim_config(),
         checkpoint: bytes,
-        settings: EvalSettings {
-            conditions: TestConditions::Speeds(speeds),
-            trials,
-            seed: req.seed.unwrap_or(0),
-        },
+        settings: EvalSettings { conditions, trials, seed: req.seed.unwrap_or(0) },
         label: format!("{} (run {id}, episode {})", run.algo, meta.episode_idx),
     });
     let row =
