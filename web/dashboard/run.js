@@ -327,10 +327,10 @@ export async function mount(root, { id }) {
   // A named benchmark suite (sim/src/suites.rs) instead of the speeds.
   const suiteSel = h(
     'select',
-    { id: 'eval-suite' },
-    h('option', { value: '' }, 'constant speeds (below)'),
-    h('option', { value: 'paper' }, 'suite: paper (the four VI-C speeds)'),
-    h('option', { value: 'hard' }, 'suite: hard (turns, weaving, stop-and-go, 1.5 m/s, reversing, gusts, latency)'),
+    { id: 'eval-suite', title: 'paper: the four VI-C speeds; hard: a turn, weaving, stop-and-go, 1.5 m/s, reversing, gusts to 1.2 m/s, 150 ms latency' },
+    h('option', { value: '' }, 'speeds below'),
+    h('option', { value: 'paper' }, 'paper suite'),
+    h('option', { value: 'hard' }, 'hard suite'),
   );
   suiteSel.addEventListener('change', () => {
     speeds.disabled = suiteSel.value !== '';
