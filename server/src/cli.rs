@@ -240,20 +240,24 @@ pub struct TrainArgs {
     /// Seed (default: the config file's, else 0).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Output directory: config.json, metrics.jsonl, policy.llp (and state.bin with --save-state).
+    /// Output directory: config.json, metrics.jsonl, policy.llp (the last policy),
+    /// policy_best.llp (the best policy by validation, once it keeps one) and, with
+    /// --save-state, state.bin.
     #[arg(long)]
     pub out: PathBuf,
     /// A TrainConfig JSON file to start from; --algo/--scenario/--episodes/--seed override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// What the agent observes (default: the config file's, else previous_action).
     #[arg(long, value_enum)]
     pub observation: Option<ObservationArg>,
+    /// The frame of the velocity commands (default: the config file's, else platform).
     #[arg(long, value_enum)]
     pub action_frame: Option<ActionFrameArg>,
     /// Also write the full trainer state (to resume or inspect).
     #[arg(long)]
     pub save_state: bool,
-    /// No progress bar.
+    /// No progress output (a bar on a terminal, a line every 10 % of the episodes otherwise).
     #[arg(long)]
     pub quiet: bool,
 }

@@ -64,7 +64,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("policy {}", path.display()))?;
             let h = policy.header();
             let name = format!(
-                "{} (seed {}, {} episodes, {} observation, {} frame)",
+                "{} policy (trained with seed {}, {} episodes, {} observation, {} frame)",
                 h.algo.as_str(),
                 h.seed,
                 h.episodes,
@@ -100,7 +100,7 @@ fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
 
 fn print_table(r: &EvalReport) {
     println!(
-        "controller {}  seed {}  trials/condition {}",
+        "controller {}  evaluation seed {}  trials/condition {}",
         r.controller, r.seed, r.trials_per_condition
     );
     println!(

@@ -2,7 +2,7 @@
 //! (config.json, metrics.jsonl, policy.llp, policy_best.llp; state.bin on request).
 
 use std::collections::VecDeque;
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -71,6 +71,8 @@ struct FileSink {
     recent: VecDeque<bool>,
     /// The episode count at which the success over 20 episodes first reached 80 %.
     first_80: Option<usize>,
+    /// A terminal gets a bar redrawn in place; a log gets plain lines.
+    stderr_is_terminal: bool,
 }
 
 impl FileSink {
@@ -97,6 +99,7 @@ impl FileSink {
             started: Instant::now(),
             recent: VecDeque::new(),
             first_80: None,
+            stderr_is_terminal: std::io::stderr().is_terminal(),
         })
     }
 
@@ -104,7 +107,21 @@ impl FileSink {
         self.recent.iter().filter(|s| **s).count() as f64 / self.recent.len().max(1) as f64
     }
 
+    /// A bar redrawn in place on a terminal; where stderr is a file or a pipe (a log), a
+    /// plain line every 10 % of the episodes instead, so that no `\r` frames pile up in it.
     fn progress(&self, done: usize) {
+        if !self.stderr_is_terminal {
+            let step = self.episodes.div_ceil(10).max(1);
+            if done % step == 0 || done == self.episodes {
+                eprintln!(
+                    "{done}/{} episodes | success (last 20) {:.1}% | {:.0} s",
+                    self.episodes,
+                    100.0 * self.success_rate(),
+                    self.started.elapsed().as_secs_f64()
+                );
+            }
+            return;
+        }
         let width = 30;
         let filled = done * width / self.episodes.max(1);
         let bar: String = "#".repeat(filled) + &"-".repeat(width - filled);
@@ -159,8 +176,8 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     // Files are written after the last episode only (`checkpoint_every: None`); the best
     // policy whenever validation keeps one.
     drive(&mut trainer, &mut sink, DriveOptions::default())?;
-    if !args.quiet {
-        eprintln!();
+    if !args.quiet && sink.stderr_is_terminal {
+        eprintln!(); // ends the bar's line
     }
     if let Some(best) = trainer.best_policy() {
         println!(
@@ -173,15 +190,18 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             args.out.join(BEST_POLICY_FILE).display()
         );
     }
+    let first_80 = match sink.first_80 {
+        Some(e) => format!("first reached at episode {e}"),
+        None => "never reached".to_string(),
+    };
     println!(
-        "trained {} on scenario {}, seed {}: {} episodes, {} updates in {:.1} s; 80% success over 20 episodes first reached at episode {}",
+        "trained {} on scenario {}, seed {}: {} episodes, {} updates in {:.1} s; 80% success over 20 episodes {first_80}",
         cfg.algo.as_str(),
         cfg.scenario.as_str(),
         cfg.seed,
         cfg.episodes,
         trainer.updates_done(),
         sink.started.elapsed().as_secs_f64(),
-        sink.first_80.map_or("never".to_string(), |e| e.to_string())
     );
     println!("wrote {}", args.out.display());
     Ok(())
