@@ -159,6 +159,73 @@ fn cancel_a_running_run() {
     assert_eq!(r.status, 409, "cancelling twice is a conflict: {}", r.body);
 }
 
+/// An SSE connection (asking the server to close it when the response ends), read line by
+/// line: `event`/`data` pairs, and whether the stream ended (rather than timed out).
+struct SseReader {
+    lines: std::io::Lines<std::io::BufReader<std::net::TcpStream>>,
+    name: String,
+}
+
+impl SseReader {
+    fn open(port: u16, path: &str, timeout: Duration) -> SseReader {
+        use std::io::{BufRead, Write};
+        let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+        s.set_read_timeout(Some(timeout)).unwrap();
+        write!(s, "GET {path} HTTP/1.1\r\nHost: localhost\r\nAccept: text/event-stream\r\nConnection: close\r\n\r\n").unwrap();
+        SseReader { lines: std::io::BufReader::new(s).lines(), name: String::new() }
+    }
+
+    /// The next event, `Ok(None)` when the stream ended, `Err` when nothing came in time.
+    /// Keep-alive comments every 15 s do not count as events: `deadline` bounds the wait.
+    fn next(&mut self) -> Result<Option<(String, serde_json::Value)>, std::io::Error> {
+        let deadline = std::time::Instant::now() + Duration::from_secs(30);
+        for line in self.lines.by_ref() {
+            let line = line?;
+            if std::time::Instant::now() > deadline {
+                return Err(std::io::Error::new(std::io::ErrorKind::TimedOut, "no event in 30 s"));
+            }
+            if let Some(n) = line.strip_prefix("event: ") {
+                self.name = n.trim().to_string();
+            } else if let Some(d) = line.strip_prefix("data: ") {
+                let v = serde_json::from_str(d.trim()).unwrap_or(serde_json::Value::Null);
+                return Ok(Some((self.name.clone(), v)));
+            }
+        }
+        Ok(None)
+    }
+}
+
+#[test]
+fn the_event_stream_of_a_final_run_ends() {
+    let dir = temp_dir("api-sse-end");
+    let server = Server::start(&dir.join("runs.db"), &["--max-jobs", "1"]);
+    let running = server.post("/api/runs", &small_run("td3", 7, 400)).json();
+    let queued = server.post("/api/runs", &small_run("td3", 8, 400)).json();
+    assert_eq!(queued["status"], "queued");
+    let id = queued["id"].as_i64().unwrap();
+    let path = format!("/api/runs/{id}/events");
+    // Watched while it finishes (a cancel of a queued run is immediate): the final status
+    // event comes, then the stream ends.
+    let t0 = std::time::Instant::now();
+    let mut sse = SseReader::open(server.port, &path, Duration::from_secs(30));
+    let (name, snapshot) = sse.next().unwrap().unwrap();
+    eprintln!("snapshot after {:?}", t0.elapsed());
+    assert_eq!((name.as_str(), &snapshot["status"]), ("snapshot", &json!("queued")));
+    let r = server.post(&format!("/api/runs/{id}/cancel"), "");
+    assert_eq!(r.json()["status"], "cancelled", "{}", r.body);
+    let (name, last) = sse.next().expect("the final status arrives in time").unwrap();
+    assert_eq!((name.as_str(), &last["status"]), ("status", &json!("cancelled")));
+    assert!(sse.next().expect("the stream ends, not times out").is_none());
+    eprintln!("first stream ended after {:?}", t0.elapsed());
+    // Opened on the finished run: the snapshot, then the end.
+    let mut sse = SseReader::open(server.port, &path, Duration::from_secs(30));
+    let (name, snapshot) = sse.next().unwrap().unwrap();
+    assert_eq!((name.as_str(), &snapshot["status"]), ("snapshot", &json!("cancelled")));
+    assert!(sse.next().expect("the stream ends, not times out").is_none());
+    eprintln!("second stream ended after {:?}", t0.elapsed());
+    server.post(&format!("/api/runs/{}/cancel", running["id"]), "");
+}
+
 #[test]
 fn bad_input_gets_4xx_with_a_message() {
     let dir = temp_dir("api-bad");

@@ -292,9 +292,10 @@ fn slow_and_idle_clients_are_cut_off_and_do_not_starve_health() {
         health_answers_within(port, Duration::from_secs(3));
     }
 
-    // A live stream is a request in progress: neither timeout nor the limit cuts it.
-    let id = server.post("/api/runs", &long_run(3)).json()["id"].as_i64().unwrap();
-    server.post(&format!("/api/runs/{id}/cancel"), "");
+    // A live stream is a request in progress: neither timeout nor the limit cuts it. It is
+    // the stream of a run that waits in the queue (one job slot), since a final run's ends.
+    let running = server.post("/api/runs", &long_run(3)).json()["id"].as_i64().unwrap();
+    let id = server.post("/api/runs", &long_run(4)).json()["id"].as_i64().unwrap();
     let mut sse = TcpStream::connect(("127.0.0.1", port)).unwrap();
     write!(sse, "GET /api/runs/{id}/events HTTP/1.1\r\nHost: localhost\r\n\r\n").unwrap();
     let mut head = [0u8; 12];
@@ -307,6 +308,9 @@ fn slow_and_idle_clients_are_cut_off_and_do_not_starve_health() {
     let closed = time_to_close(&mut sse, Duration::from_secs(3), |_| {});
     assert_eq!(closed, None, "the live stream stayed open past the header timeout");
     drop(held);
+    for run in [id, running] {
+        server.post(&format!("/api/runs/{run}/cancel"), "");
+    }
 }
 
 #[test]

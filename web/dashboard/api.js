@@ -102,11 +102,23 @@ export const api = {
   health: () => request('GET', '/api/health'),
 };
 
-/** Live events of a run (SSE): handlers for `snapshot`, `episode`, `checkpoint`, `best_policy`, `status`. */
+/** A run in one of these states trains no more: its event stream ends. */
+export const FINAL_STATUSES = ['completed', 'failed', 'cancelled', 'interrupted'];
+
+/**
+ * Live events of a run (SSE): handlers for `snapshot`, `episode`, `checkpoint`, `best_policy`,
+ * `status`. The server ends the stream once the run is final (after the snapshot, or after the
+ * final `status`); EventSource would reconnect to an ended stream, so the source is closed
+ * then, after the handler has seen the event. (A failed run that is resumed needs a new call.)
+ */
 export function runEvents(id, handlers) {
   const source = new EventSource(`/api/runs/${id}/events`);
-  for (const [name, fn] of Object.entries(handlers)) {
-    source.addEventListener(name, (event) => fn(parseJson(event.data)));
+  for (const name of new Set([...Object.keys(handlers), 'snapshot', 'status'])) {
+    source.addEventListener(name, (event) => {
+      const data = parseJson(event.data);
+      handlers[name]?.(data);
+      if ((name === 'snapshot' || name === 'status') && FINAL_STATUSES.includes(data?.status)) source.close();
+    });
   }
   return source;
 }

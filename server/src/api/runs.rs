@@ -12,13 +12,14 @@ use landing_db::{
 };
 use landing_learn::{Algo, Scenario, TrainConfig};
 use serde::{Deserialize, Serialize};
-use tokio_stream::wrappers::BroadcastStream;
+use tokio_stream::wrappers::ReceiverStream;
 use tokio_stream::{Stream, StreamExt};
 use utoipa::{IntoParams, ToSchema};
 
 use super::error::{invalid, ApiError, ApiResult, ErrorBody};
 use super::extract::{ApiJson, ApiPath, ApiQuery};
 use crate::app::AppState;
+use crate::jobs::RunEvent;
 
 use super::schemas::{MAX_NAME_LEN, MAX_TAGS, MAX_TAG_LEN};
 
@@ -245,7 +246,7 @@ pub async fn cancel_run(
     // A queued run is cancelled at once (its job only wakes when a slot frees);
     // a stored queued/running run with no job (cannot normally happen) is settled too.
     if run.status == RunStatus::Queued || !had_job {
-        s.db.set_run_status(id, RunStatus::Cancelled, None).await?;
+        s.jobs.settle_cancelled(id).await?;
     }
     Ok((StatusCode::ACCEPTED, Json(find_run(&s, id).await?)))
 }
@@ -290,6 +291,8 @@ pub async fn delete_run(
 }
 
 /// Server-sent events: `snapshot` (the run now), then `episode`, `checkpoint` and `status` as they happen.
+/// The stream ends after the snapshot when the run is already final, and after the `status`
+/// event that makes it final otherwise (a client must not reconnect then: EventSource would).
 #[utoipa::path(get, path = "/api/runs/{id}/events", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "runs",
     responses((status = 200, content_type = "text/event-stream", body = inline(super::schemas::RunEvent)), (status = 404, body = ErrorBody)))]
 pub async fn run_events(
@@ -302,10 +305,36 @@ pub async fn run_events(
         .event("snapshot")
         .json_data(&run)
         .map_err(|e| ApiError::Internal(e.into()))?;
-    let live = BroadcastStream::new(rx).filter_map(|item| {
-        let ev = item.ok()?;
-        Event::default().event(ev.name()).json_data(&ev).ok()
-    });
-    let stream = tokio_stream::once(snapshot).chain(live).map(Ok);
-    Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
+    let (tx, events) = tokio::sync::mpsc::channel(64);
+    tx.try_send(snapshot).expect("a fresh channel has room");
+    if !run.status.is_final() {
+        tokio::spawn(forward_until_final(rx, tx));
+    } // else `tx` is dropped here and the stream ends after the snapshot
+    Ok(Sse::new(ReceiverStream::new(events).map(Ok)).keep_alive(KeepAlive::default()))
+}
+
+/// Forwards a run's live events to one client until the event that makes the run final
+/// (sent, then the stream ends), the run's channel closes, or the client goes away.
+async fn forward_until_final(
+    mut rx: tokio::sync::broadcast::Receiver<RunEvent>,
+    tx: tokio::sync::mpsc::Sender<Event>,
+) {
+    use tokio::sync::broadcast::error::RecvError;
+    loop {
+        let ev = tokio::select! {
+            _ = tx.closed() => return,
+            ev = rx.recv() => ev,
+        };
+        let ev = match ev {
+            Ok(ev) => ev,
+            // A client too slow for 1024 events misses some; its next snapshot resyncs it.
+            Err(RecvError::Lagged(_)) => continue,
+            Err(RecvError::Closed) => return,
+        };
+        let last = matches!(&ev, RunEvent::Status { status, .. } if status.is_final());
+        let Ok(event) = Event::default().event(ev.name()).json_data(&ev) else { continue };
+        if tx.send(event).await.is_err() || last {
+            return;
+        }
+    }
 }

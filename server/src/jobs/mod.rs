@@ -165,6 +165,14 @@ impl Jobs {
         }
     }
 
+    /// Stores as cancelled a run with no job training it (queued, or left without one) and
+    /// tells its live listeners, whose streams end with it.
+    pub async fn settle_cancelled(&self, run_id: i64) -> DbResult<()> {
+        self.db().set_run_status(run_id, RunStatus::Cancelled, None).await?;
+        self.publish(run_id, RunEvent::Status { status: RunStatus::Cancelled, error: None });
+        Ok(())
+    }
+
     async fn set_status(&self, run_id: i64, status: RunStatus, error: Option<String>) {
         self.store_status(run_id, status, error, None).await
     }
