@@ -13,6 +13,7 @@ mod evaluate_cmd;
 mod ids;
 mod jobs;
 mod listen;
+mod serde_message;
 mod serve;
 mod token;
 mod train_cmd;

@@ -26,7 +26,8 @@ pub fn parse(value: Value, scenario: Option<Scenario>) -> Result<TrainConfig, Co
     lay_sim_over_scenario(&mut value, scenario)?;
     serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
-        ConfigError::new(if path == "." { String::new() } else { path }, e.into_inner().to_string())
+        let message = crate::serde_message::for_people(&e.into_inner().to_string());
+        ConfigError::new(if path == "." { String::new() } else { path }, message)
     })
 }
 

@@ -137,7 +137,12 @@ pub async fn compare(
             });
         }
         out.push(GroupStats {
-            label: format!("{} ({} runs)", algos.join("+"), ids.len()),
+            label: format!(
+                "{} ({} run{})",
+                algos.join("+"),
+                ids.len(),
+                if ids.len() == 1 { "" } else { "s" }
+            ),
             run_ids: ids,
             episodes,
         });

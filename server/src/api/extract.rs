@@ -56,7 +56,7 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for ApiJson<T> {
                 } else {
                     Err(invalid(
                         if path == "." { "body".to_string() } else { path },
-                        inner.to_string(),
+                        crate::serde_message::for_people(&inner.to_string()),
                     ))
                 }
             }
