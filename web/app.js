@@ -83,6 +83,11 @@ const state = {
   // The linked run's SimConfig JSON (the `run` scenario).
   runSimJson: null,
   shownPending: null,
+  // Set when a run is linked (the Policy pilot is what a linked run is for), cleared when
+  // the user picks a pilot: the run's first checkpoint then takes over from the baseline.
+  wantPolicy: false,
+  // The checkpoint and pilot the run panel last described.
+  shownFlying: null,
 };
 
 function clamp(x, lo, hi) {
@@ -143,7 +148,8 @@ function useRunScenario(run) {
 }
 
 function resetEpisode(seed) {
-  if (state.hud !== null) state.episodeIdx += 1;
+  // A reset before the first step (a new scenario, a new pilot) starts no new episode.
+  if (state.hud !== null && state.hud.step_idx > 0) state.episodeIdx += 1;
   elements.seed.value = String(seed);
   state.view.reset(seed);
   state.endHandled = false;
@@ -196,8 +202,10 @@ function updateHud(hud) {
   elements.episodes.textContent =
     `episode ${state.episodeIdx} · ${state.successes}/${state.episodesFinished} landed`;
   elements.statusLine.textContent = `seed ${hud.seed} · ${hud.pilot} pilot · ×${speed} speed`;
-  if (hud.policy_pending !== state.shownPending) {
+  const flying = `${hud.pilot}:${hud.policy_checkpoint_id}`;
+  if (hud.policy_pending !== state.shownPending || flying !== state.shownFlying) {
     state.shownPending = hud.policy_pending;
+    state.shownFlying = flying;
     updateRunPanel();
   }
   if (hud.pilot === 'policy') {
@@ -217,11 +225,22 @@ function updateRunPanel() {
   }
   const r = link.run;
   const p = link.policy;
+  // The run's first checkpoint takes over from the baseline once it arrives.
+  if (p && state.wantPolicy && elements.pilot.value !== 'policy') {
+    state.wantPolicy = false;
+    elements.pilot.value = 'policy';
+    resetEpisode(currentSeed());
+  }
   const parts = [`run ${r.id}: ${r.algo}, scenario ${r.scenario.toUpperCase()}, ${r.status}, ${r.episodes_done}/${r.episodes_total} episodes`];
   const hud = state.hud;
-  if (p && hud?.policy_pending) parts.push(`flying checkpoint #${hud.policy_checkpoint_id}; #${p.checkpoint_id} (after ${p.episode_idx} episodes) takes over at the next episode`);
-  else if (p) parts.push(`flying checkpoint #${p.checkpoint_id} (after ${p.episode_idx} episodes)`);
-  else parts.push('no policy checkpoint yet');
+  const after = (c) => `#${c.checkpoint_id} (after ${c.episode_idx} episodes)`;
+  const pilotName = elements.pilot.selectedOptions[0]?.textContent ?? elements.pilot.value;
+  const flyingId = hud?.pilot === 'policy' ? hud.policy_checkpoint_id : null;
+  if (p && flyingId !== null && flyingId !== undefined && hud.policy_pending) parts.push(`flying checkpoint #${flyingId}; ${after(p)} takes over at the next episode`);
+  else if (p && flyingId !== null && flyingId !== undefined) parts.push(`flying checkpoint ${after(p)}`);
+  else if (p) parts.push(`checkpoint ${after(p)} loaded; ${pilotName} flies (pick the Policy pilot to fly it)`);
+  else if (['queued', 'running'].includes(r.status)) parts.push(`no policy checkpoint yet: ${pilotName} flies until the first one arrives, after a few episodes`);
+  else parts.push(`the run stored no policy checkpoint: ${pilotName} flies`);
   if (link.message) parts.push(link.message);
   parts.push(link.acceptsAdvice ? 'accepts web advice' : 'takes no web advice (advice is flown, not sent)');
   elements.runInfo.textContent = parts.join(' · ');
@@ -243,13 +262,14 @@ function updateRunPanel() {
 
 async function linkRun(id) {
   elements.runInfo.textContent = `loading run ${id}…`;
+  state.wantPolicy = true; // switched to as soon as the run has a checkpoint (updateRunPanel)
   try {
     await state.run.connect(id);
     if (!params.get('scenario')) useRunScenario(state.run.run);
-    if (state.run.policy) {
-      elements.pilot.value = 'policy';
-      resetEpisode(currentSeed());
-    }
+    // A linked run is a new setup (its scenario, its pilot): the tally starts again.
+    state.episodeIdx = 1;
+    state.episodesFinished = 0;
+    state.successes = 0;
   } catch (error) {
     elements.runInfo.textContent = `cannot link run ${id}: ${error.message ?? error}`;
   }
@@ -297,7 +317,9 @@ function wireControls() {
     e.target.blur();
   });
   elements.pilot.addEventListener('change', (e) => {
+    state.wantPolicy = false; // the user's choice stands
     state.keys.clear();
+    updateRunPanel();
     e.target.blur();
   });
   elements.seed.addEventListener('change', () => resetEpisode(currentSeed()));

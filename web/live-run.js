@@ -31,8 +31,8 @@ export class RunLink {
     await this.refreshCounts();
     // The latest periodic checkpoint: the policy as it trains (validation's best may be older).
     const checkpoints = (await api.checkpoints(id)).filter((c) => c.source !== 'validation');
+    // Without one, the run panel says what flies until the first checkpoint event.
     if (checkpoints.length > 0) await this.loadCheckpoint(checkpoints[checkpoints.length - 1]);
-    else this.message = 'no policy checkpoint yet; the first one arrives after a few episodes';
     this.events = runEvents(id, {
       checkpoint: (e) => {
         if (this.run) this.run.episodes_done = Math.max(this.run.episodes_done, e.episode_idx);

@@ -76,12 +76,21 @@ function frame(nowMs) {
   requestAnimationFrame(frame);
 }
 
+/** Nothing to replay (an unknown link, a recording that failed to load): the page shows only
+ * what happened, without the player's controls, which would play nothing. */
 function showError(error) {
   state.error = String(error && error.message ? error.message : error);
+  document.body.classList.add('no-replay');
   elements.loadError.hidden = false;
-  elements.loadError.textContent = `Replay unavailable: ${state.error}`;
-  elements.verify.textContent = 'not replayed';
-  elements.verify.className = 'badge failure';
+  elements.loadError.replaceChildren(
+    error?.missing ? 'No such replay' : 'Replay unavailable',
+    Object.assign(document.createElement('small'), {
+      textContent: error?.missing
+        ? `${state.error}: the link may be mistyped, or the recording was deleted with its run.`
+        : state.error,
+    }),
+    Object.assign(document.createElement('a'), { href: '/', textContent: 'open the dashboard' }),
+  );
   console.error(error);
 }
 
@@ -118,8 +127,9 @@ function wire() {
 function describe(rec, seedText) {
   const parts = [`${rec.kind} episode`, `seed ${seedText ?? rec.seed}`, `${rec.actions.length} steps`];
   if (rec.run_id !== null) parts.push(`run ${rec.run_id}`);
-  if (rec.episode_idx !== null && rec.kind === 'training') parts.push(`training episode ${rec.episode_idx}`);
-  if (rec.evaluation_id !== null) parts.push(`evaluation ${rec.evaluation_id}, trial ${rec.episode_idx}`);
+  // Numbered from 1 for people (the API's episode_idx counts from 0).
+  if (rec.episode_idx !== null && rec.kind === 'training') parts.push(`training episode ${rec.episode_idx + 1}`);
+  if (rec.evaluation_id !== null) parts.push(`evaluation ${rec.evaluation_id}, trial ${rec.episode_idx + 1}`);
   if (rec.policy_checkpoint_id !== null) parts.push(`policy checkpoint #${rec.policy_checkpoint_id}`);
   parts.push(`recorded ${rec.created_at.replace('T', ' ').slice(0, 19)} UTC`);
   return parts.join(' · ');
@@ -158,7 +168,8 @@ async function main() {
   const response = await fetch(`/api/recordings/${encodeURIComponent(id)}`);
   if (!response.ok) {
     const body = await response.json().catch(() => ({}));
-    throw new Error(response.status === 404 ? `there is no recording ${id}` : body.error ?? `HTTP ${response.status}`);
+    if (response.status === 404) throw Object.assign(new Error(`there is no recording ${id}`), { missing: true });
+    throw new Error(body.error ?? `HTTP ${response.status}`);
   }
   const text = await response.text();
   state.recording = JSON.parse(text);

@@ -77,13 +77,20 @@ test('the runs page loads with the launch form pre-filled from the defaults', as
   assert.deepEqual(pageErrors, []);
 });
 
-test("a bad value shows the server's message next to its field", async () => {
-  await page.fill('#f-episodes', '0');
+test("bad values show their messages next to their fields, all at once; the server's too", async () => {
+  // Checked in the page before sending: every problem shows, in words for people.
+  await page.fill('#f-episodes', '-5');
+  await page.fill('#f-seed', '1.5');
+  await page.fill('#f-tags', `ok, ${'x'.repeat(70)}`);
   await page.click('#launch-form button[type=submit]');
   const slot = page.locator('[data-error-for="episodes"]');
   await slot.waitFor({ state: 'visible' });
-  assert.match(await slot.textContent(), /config\.episodes: must be within \[1, 1000000\], got 0/);
+  assert.equal(await slot.textContent(), 'Episodes must be a whole number from 1 to 1,000,000 (got -5).');
+  assert.match(await page.locator('[data-error-for="seed"]').textContent(), /^The seed must be a whole number from 0 to 18446744073709551615 \(got 1\.5\)\.$/);
+  assert.match(await page.locator('[data-error-for="tags"]').textContent(), /at most 64 characters/);
   await shot('02-launch-error');
+  await page.fill('#f-seed', '0');
+  await page.fill('#f-tags', '');
 
   // A bad value inside the advanced JSON is shown next to the JSON editor.
   await page.fill('#f-episodes', '5');
@@ -94,7 +101,7 @@ test("a bad value shows the server's message next to its field", async () => {
   await page.click('#launch-form button[type=submit]');
   const advSlot = page.locator('[data-error-for="advanced"]');
   await advSlot.waitFor({ state: 'visible' });
-  assert.match(await advSlot.textContent(), /config\.td3\.gamma/);
+  assert.equal(await advSlot.textContent(), 'config.td3.gamma: must be a number, got "high"');
   assert.equal(await page.locator('[data-error-for="episodes"]').textContent(), '');
   // Nothing was created.
   assert.equal((await apiCall(baseUrl, 'GET', '/api/runs')).body.total, 0);
@@ -208,9 +215,10 @@ test('an evaluation with 2 trials renders the paper tables and figures', async (
   // names it and the checkpoint menu offers it first.
   const best = (await apiCall(baseUrl, 'GET', `/api/runs/${launchedRunId}/checkpoints`)).body.filter((c) => c.source === 'validation').pop();
   assert.ok(best.episode_idx > 0 && best.episode_idx <= RUN_EPISODES, `best after ${best.episode_idx} episodes`);
-  assert.match(await page.locator('#run-best').textContent(), new RegExp(`episode ${best.episode_idx}, [0-9.]+ % \\(#${best.id}\\)`));
+  assert.match(await page.locator('#run-best').textContent(), new RegExp(`after episode ${best.episode_idx}, [0-9.]+ % \\(#${best.id}\\)`));
   const options = await page.locator('#f-checkpoint option').allTextContents();
-  assert.equal(options[1], `best by validation (episode ${best.episode_idx}, validation ${(100 * best.validation_success_rate).toFixed(1)} % (#${best.id}))`);
+  assert.equal(await page.inputValue('#f-checkpoint'), String(best.id), 'the best policy is the default');
+  assert.equal(options[0], `best by validation (episode ${best.episode_idx}, validation ${(100 * best.validation_success_rate).toFixed(1)} % (#${best.id}))`);
   await page.selectOption('#f-checkpoint', String(best.id));
 
   await page.fill('#f-speeds', '0, 0.5, 1.0');

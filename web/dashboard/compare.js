@@ -1,12 +1,20 @@
 // Compare: groups of runs (typically one algorithm over seeds) on shared axes,
 // the per-episode mean with its 95 % band from /api/compare, and one table of the
 // groups' final success (last 20 episodes of each run, mean and 95 % CI over runs).
+//
+// What the user selected stays as they meant it: `groups=` is taken as written;
+// `runs=` ("Compare selected" on the runs page) draws one group per run; only
+// "Group checked by algorithm" merges runs, of one algorithm and scenario, into a group.
+// A group is labelled by its `label=`, else its algorithm and its run (`td3 #4`) or run
+// count (`td3 (3 runs)`), numbered where two groups would read alike.
 
 import { api } from './api.js';
 import { lineChart, PALETTE, withAlpha } from './charts.js';
-import { download as save, fmt, h, meanCi95, movingAverage, pct, statusBadge, toCsv } from './util.js';
+import { download as save, fmt, formatCi, h, meanCi95, movingAverage, pct, statusBadge, toCsv } from './util.js';
 
 const FINAL_WINDOW = 20;
+/** The moving average's default, as on the run page. */
+const DEFAULT_SMOOTHING = 20;
 
 /** `TD3=1,2,3;LCS=4,5,6` (labels optional) -> arrays of run ids, each with its `label`. */
 function parseGroups(text) {
@@ -20,6 +28,26 @@ function parseGroups(text) {
     })
     .filter((g) => g.length);
 }
+const episodesText = (n) => `${n} episode${n === 1 ? '' : 's'}`;
+const runsText = (n) => `${n} run${n === 1 ? '' : 's'}`;
+
+/** Distinct labels for the compared groups (see the module comment). */
+function labelGroups(statGroups, asked, byId) {
+  for (const [i, g] of statGroups.entries()) {
+    const algos = [...new Set(g.run_ids.map((id) => byId.get(id)?.algo ?? '?'))].join('+');
+    const base = asked[i]?.label ?? (g.run_ids.length === 1 ? `${algos} #${g.run_ids[0]}` : algos);
+    g.label = g.run_ids.length === 1 && !asked[i]?.label ? base : `${base} (${runsText(g.run_ids.length)})`;
+  }
+  const seen = new Map();
+  for (const g of statGroups) seen.set(g.label, (seen.get(g.label) ?? 0) + 1);
+  const nth = new Map();
+  for (const g of statGroups) {
+    if (seen.get(g.label) < 2) continue;
+    const k = (nth.get(g.label) ?? 0) + 1;
+    nth.set(g.label, k);
+    g.label = `${g.label} · group ${k}`;
+  }
+}
 const groupsText = (groups) => groups.map((g) => (g.label ? `${g.label}=` : '') + g.join(',')).join(';');
 const idsText = (groups) => groups.map((g) => g.join(',')).join(';');
 
@@ -27,13 +55,14 @@ export async function mount(root, params) {
   const runs = (await api.listRuns({})).runs;
   const byId = new Map(runs.map((r) => [r.id, r]));
   let groups = params.groups ? parseGroups(params.groups) : [];
-  if (!groups.length && params.runs) groups = autoGroup(parseGroups(params.runs).flat());
+  if (!groups.length && params.runs) groups = parseGroups(params.runs).flat().map((id) => [id]);
   const charts = [];
-  let smoothing = 1;
+  let smoothing = DEFAULT_SMOOTHING;
   let lastComparison = null;
 
   function autoGroup(ids) {
-    // One group per algorithm and scenario, the usual "TD3 seeds vs LCS seeds".
+    // Asked for by "Group checked by algorithm": one group per algorithm and scenario,
+    // the usual "TD3 seeds vs LCS seeds".
     const keyed = new Map();
     for (const id of ids) {
       const r = byId.get(id);
@@ -102,7 +131,7 @@ export async function mount(root, params) {
     h('div', { class: 'card-title' }, h('h2', {}, 'Compare runs'), filterInput),
     h('div', { class: 'table-wrap picker-wrap' }, h('table', { class: 'runs-table' }, h('thead', {}, h('tr', {}, ...['', 'ID', 'Name', 'Algo', 'Scen.', 'Seed', 'Status', 'Episodes'].map((t) => h('th', {}, t)))), pickerBody)),
     h('div', { class: 'group-builder' }, addGroup, byAlgo, clear, h('label', {}, 'Groups ', groupsInput), go),
-    h('p', { class: 'hint' }, 'Commas join runs into a group, semicolons separate groups, `label=` names a group (TD3=1,2,3;LCS=4,5,6); each group is drawn as its per-episode mean with a 95 % confidence band (Student t over the runs).'),
+    h('p', { class: 'hint' }, 'Commas join runs into a group, semicolons separate groups, `label=` names a group (TD3=1,2,3;LCS=4,5,6); each group is drawn as its per-episode mean with a 95 % confidence band (Student t over the runs; a one-run group has none). "Compare selected" on the runs page draws each run alone; "Group checked by algorithm" joins runs of one algorithm and scenario.'),
   );
   renderPicker();
 
@@ -117,9 +146,7 @@ export async function mount(root, params) {
   let comparison;
   try {
     comparison = await api.compare(idsText(groups));
-    comparison.groups.forEach((g, i) => {
-      if (groups[i]?.label) g.label = `${groups[i].label} (${g.run_ids.length} runs)`;
-    });
+    labelGroups(comparison.groups, groups, byId);
   } catch (e) {
     result.append(h('p', { class: 'error' }, `Cannot compare: ${e.message}`));
     return () => {};
@@ -128,7 +155,7 @@ export async function mount(root, params) {
 
   // ---- curves
   const slider = h('input', { type: 'range', min: 1, max: 100, value: smoothing, id: 'compare-smoothing' });
-  const sliderValue = h('span', { class: 'slider-value' }, '1 episode');
+  const sliderValue = h('span', { class: 'slider-value' }, episodesText(smoothing));
   const row = h('div', { class: 'charts-row' });
   const retCol = h('div', { class: 'chart-col' });
   const sucCol = h('div', { class: 'chart-col' });
@@ -187,7 +214,7 @@ export async function mount(root, params) {
   };
   slider.addEventListener('input', () => {
     smoothing = Number(slider.value);
-    sliderValue.textContent = `${smoothing} episode${smoothing === 1 ? '' : 's'}`;
+    sliderValue.textContent = episodesText(smoothing);
     redraw();
   });
   redraw();
@@ -207,7 +234,7 @@ export async function mount(root, params) {
       return { group: g, success: meanCi95(ok.map((x) => x.success)), ret: meanCi95(ok.map((x) => x.ret)), episodes: ok.map((x) => x.done) };
     }),
   );
-  const ci = (m, f) => (m.mean === null ? '—' : m.ci95 === null ? f(m.mean) : `${f(m.mean)} ± ${f(m.ci95)}`);
+  const ci = formatCi;
   const csvRows = finals.map((f) => [f.group.label, f.group.run_ids.join(' '), f.success.n, f.success.mean, f.success.ci95, f.ret.mean, f.ret.ci95, Math.min(...f.episodes), Math.max(...f.episodes)]);
   const csv = h('button', { type: 'button', class: 'small', id: 'compare-csv' }, 'Download CSV');
   csv.addEventListener('click', () =>
@@ -231,7 +258,7 @@ export async function mount(root, params) {
             h('th', {}, h('span', { class: 'swatch', style: `background:${PALETTE[i % PALETTE.length]}` }), f.group.label),
             h('td', {}, f.group.run_ids.map((id) => h('a', { href: `#/runs/${id}`, class: 'run-link' }, `#${id}`))),
             h('td', {}, f.episodes.length ? `${Math.min(...f.episodes)}–${Math.max(...f.episodes)}` : '—'),
-            h('td', {}, ci(f.success, (x) => pct(x, 1))),
+            h('td', {}, ci(f.success, (x) => pct(x, 1), 0, 1)),
             h('td', {}, ci(f.ret, (x) => fmt(x, 1))),
           ),
         ),

@@ -1,14 +1,14 @@
 // One run: its header (status, progress, config), learning curves updating live
 // over SSE, and evaluations with the paper's tables and figures.
 
-import { api, exactInteger, runEvents } from './api.js';
+import { api, exactInteger, FINAL_STATUSES, runEvents } from './api.js';
 import { lineChart, PALETTE, withAlpha } from './charts.js';
 import { renderReport } from './report.js';
 import { clearErrors, field, showError } from './forms.js';
 import { download as downloadBlob, formatTime, h, movingAverage, pct, statusBadge } from './util.js';
 
 const EVAL_POLL_MS = 1000;
-const FINAL = ['completed', 'failed', 'cancelled', 'interrupted'];
+const FINAL = FINAL_STATUSES;
 
 /** MCTD3's reflection of drawn transitions as the run was configured: a configuration
  * stored before the option existed reads as 0, as the server reads it. */
@@ -35,7 +35,7 @@ async function renderTrialStrips(holder, evaluation) {
         h('a', {
           href: `/replay/${t.id}`,
           class: `trial ${t.outcome === 'landed' ? 'ok' : 'bad'}`,
-          title: `trial ${t.episode_idx % perCondition}: ${(t.outcome ?? '?').replaceAll('_', ' ')}, ${t.steps} steps`,
+          title: `trial ${(t.episode_idx % perCondition) + 1}: ${(t.outcome ?? '?').replaceAll('_', ' ')}, ${t.steps} steps`,
         }),
       );
     const label = speed.speed_mps !== null ? `${speed.speed_mps} m/s` : speed.condition;
@@ -70,6 +70,9 @@ export async function mount(root, { id }) {
         try {
           run = await api.resumeRun(id);
           renderHeader();
+          // The failed run's stream had ended: the resumed run gets a new one.
+          source.close();
+          source = subscribe();
         } catch (e) {
           alert(e.message);
         }
@@ -91,11 +94,14 @@ export async function mount(root, { id }) {
           }
         },
       }, 'Delete'),
-      h('a', { class: 'button', id: 'live-link', href: `./live.html?run=${id}&pilot=policy`, title: 'Fly the latest policy checkpoint in the browser and coach it' }, 'Fly & coach live'),
+      FINAL.includes(run.status)
+        ? h('a', { class: 'button', id: 'live-link', href: `./live.html?run=${id}&pilot=policy`, title: 'Fly the latest policy checkpoint in the browser; you can steer it, but the run has finished, so no advice is sent to it' }, 'Fly policy live')
+        : h('a', { class: 'button', id: 'live-link', href: `./live.html?run=${id}&pilot=policy`, title: run.accepts_web_advice ? 'Fly the latest policy checkpoint in the browser and coach it: advised episodes go to the run' : 'Fly the latest policy checkpoint in the browser; this run takes no web advice' }, run.accepts_web_advice ? 'Fly & coach live' : 'Fly policy live'),
     );
-    const ckpt = latestCheckpoint ? `latest policy checkpoint: episode ${latestCheckpoint.episode_idx} (#${latestCheckpoint.id})` : 'no policy checkpoint yet';
+    // A checkpoint's episode_idx counts the episodes trained: the 1-based number of the last.
+    const ckpt = latestCheckpoint ? `latest policy checkpoint: after episode ${latestCheckpoint.episode_idx} (#${latestCheckpoint.id})` : 'no policy checkpoint yet';
     const best = bestPolicy
-      ? h('span', { id: 'run-best' }, h('b', {}, 'best by validation '), `episode ${bestPolicy.episode_idx}, ${pct(bestPolicy.validation_success_rate, 1)} (#${bestPolicy.id})`)
+      ? h('span', { id: 'run-best' }, h('b', {}, 'best by validation '), `after episode ${bestPolicy.episode_idx}, ${pct(bestPolicy.validation_success_rate, 1)} (#${bestPolicy.id})`)
       : null;
     header.replaceChildren(
       ...[
@@ -160,7 +166,7 @@ export async function mount(root, { id }) {
         const m = r.metrics ?? {};
         const d = m.landing_distance_m;
         return h('tr', { dataset: { episode: r.episode_idx } },
-          h('td', { class: 'num' }, r.episode_idx),
+          h('td', { class: 'num' }, r.episode_idx + 1),
           h('td', {}, h('span', { class: `outcome ${r.success ? 'ok' : 'bad'}` }, (m.outcome ?? (r.success ? 'landed' : 'failed')).replaceAll('_', ' '))),
           h('td', { class: 'num' }, Number(r.episode_return).toFixed(1)),
           h('td', { class: 'num' }, m.time_s !== undefined ? Number(m.time_s).toFixed(2) : '—'),
@@ -281,7 +287,7 @@ export async function mount(root, { id }) {
     if (!stopped) queueRedraw();
   }
   let snapshots = 0;
-  const source = runEvents(id, {
+  const subscribe = () => runEvents(id, {
     snapshot: (r) => {
       run = r;
       snapshots += 1;
@@ -314,7 +320,8 @@ export async function mount(root, { id }) {
       }
     },
   });
-  window.dashboard = { page: 'run', runId: id, state, episodes, charts: { returnChart, successChart, distanceChart } };
+  let source = subscribe();
+  window.dashboard = { page: 'run', runId: id, state, episodes, charts: { returnChart, successChart, distanceChart }, events: () => source };
 
   redraw();
   // A browser without working SSE still gets the stored curve.
@@ -342,6 +349,10 @@ export async function mount(root, { id }) {
   const reportHolder = h('div', { class: 'report', id: 'report' });
   evalCard.append(h('h3', {}, 'Evaluations (VI-C test protocol)'), h('div', { class: 'eval-top' }, evalForm, evalList), reportHolder);
   let shownEval = null;
+  let checkpointPicked = false; // until the user picks one, the default follows the best policy
+  checkpointSel.addEventListener('change', () => {
+    checkpointPicked = true;
+  });
 
   async function refreshCheckpoints() {
     try {
@@ -353,13 +364,15 @@ export async function mount(root, { id }) {
       const label = (c) =>
         c.source === 'validation' ? `episode ${c.episode_idx}, validation ${pct(c.validation_success_rate, 1)} (#${c.id})` : `episode ${c.episode_idx} (#${c.id})`;
       const current = checkpointSel.value;
+      // The best policy by validation comes first and is the default (what the paper
+      // evaluates); then the latest periodic one, then every stored policy.
       checkpointSel.replaceChildren(
-        h('option', { value: '' }, 'latest'),
         ...(bestPolicy ? [h('option', { value: bestPolicy.id }, `best by validation (${label(bestPolicy)})`)] : []),
+        h('option', { value: '' }, 'latest'),
         // every stored policy, the earlier bests included
         ...list.map((c) => h('option', { value: c.id }, label(c))),
       );
-      checkpointSel.value = current;
+      checkpointSel.value = checkpointPicked ? current : bestPolicy ? String(bestPolicy.id) : '';
       renderHeader();
     } catch {
       /* the run may have been deleted */

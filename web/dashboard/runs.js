@@ -92,7 +92,7 @@ export async function mount(root, params) {
     h(
       'thead',
       {},
-      h('tr', {}, ...['', 'ID', 'Name', 'Status', 'Algo', 'Scen.', 'Seed', 'Tags', 'Progress', 'Success', 'Created', ''].map((t) => h('th', t === 'Success' ? { title: 'success rate over the last 20 episodes' } : {}, t === 'Success' ? 'Success (20)' : t))),
+      h('tr', {}, ...['', 'ID', 'Name', 'Status', 'Algo', 'Scen.', 'Seed', 'Tags', 'Progress', 'Success', 'Created', ''].map((t) => h('th', t === 'Success' ? { title: 'success rate over the last 20 episodes' } : {}, t))),
     ),
     tbody,
   );
@@ -173,8 +173,8 @@ export async function mount(root, params) {
             h('td', {}, statusBadge(run.status), run.error ? h('span', { class: 'error-mark', title: run.error }, ' ⚠') : null),
             h('td', {}, run.algo),
             h('td', {}, run.scenario.toUpperCase()),
-            h('td', { class: 'num' }, run.seed),
-            h('td', {}, run.tags.map((t) => h('span', { class: 'tag' }, t))),
+            h('td', { class: 'num seed', title: `seed ${run.seed}` }, run.seed),
+            h('td', { class: 'tags' }, run.tags.map((t) => h('span', { class: 'tag', title: t }, t))),
             progressCell(run),
             h('td', { class: 'num success-cell' }, rates[i] === null ? '—' : pct(rates[i])),
             h('td', { class: 'muted small-text nowrap', title: run.created_at }, formatTime(run.created_at).slice(5, 16)),
@@ -195,6 +195,33 @@ export async function mount(root, params) {
     stopped = true;
     clearTimeout(timer);
   };
+}
+
+const MAX_EPISODES = 1_000_000; // TrainConfig::validate's bound
+const MAX_SEED = 2n ** 64n - 1n; // a u64
+const MAX_NAME_LEN = 200; // the server's bounds on a run's name and tags
+const MAX_TAGS = 20;
+const MAX_TAG_LEN = 64;
+
+/** The launch form's own fields checked before sending, all at once, in words for people:
+ * `[fieldKey, message]` for each problem. The server checks again (and the advanced JSON). */
+export function checkLaunchFields({ episodes, seed, name, tags }) {
+  const problems = [];
+  const whole = (text) => /^\d+$/.test(text.trim());
+  const e = episodes.trim();
+  if (e !== '' && (!whole(e) || Number(e) < 1 || Number(e) > MAX_EPISODES)) {
+    problems.push(['episodes', `Episodes must be a whole number from 1 to ${MAX_EPISODES.toLocaleString('en')} (got ${e}).`]);
+  }
+  const s = seed.trim();
+  if (s !== '' && (!whole(s) || BigInt(s) > MAX_SEED)) {
+    problems.push(['seed', `The seed must be a whole number from 0 to ${MAX_SEED} (got ${s}).`]);
+  }
+  if (name.trim().length > MAX_NAME_LEN) problems.push(['name', `The name can have at most ${MAX_NAME_LEN} characters (it has ${name.trim().length}).`]);
+  const list = tags.split(',').map((t) => t.trim()).filter(Boolean);
+  const long = list.filter((t) => t.length > MAX_TAG_LEN);
+  if (list.length > MAX_TAGS) problems.push(['tags', `At most ${MAX_TAGS} tags (there are ${list.length}).`]);
+  else if (long.length) problems.push(['tags', `A tag can have at most ${MAX_TAG_LEN} characters: ${long.map((t) => `"${t.slice(0, 20)}…"`).join(', ')}.`]);
+  return problems;
 }
 
 /** The launch form; on success it opens the new run's page. */
@@ -295,6 +322,7 @@ function buildLaunchForm(onLaunched) {
   form.addEventListener('submit', async (event) => {
     event.preventDefault();
     clearErrors(form);
+    const problems = checkLaunchFields({ episodes: episodes.value, seed: seed.value, name: name.value, tags: tags.value });
     let sections = {};
     if (advanced.value.trim()) {
       try {
@@ -302,9 +330,13 @@ function buildLaunchForm(onLaunched) {
         if (typeof sections !== 'object' || sections === null || Array.isArray(sections)) throw new Error('expected a JSON object');
       } catch (e) {
         form.querySelector('details.advanced').open = true;
-        showError(form, 'advanced', `not valid JSON: ${e.message}`, () => 'advanced');
-        return;
+        problems.push(['advanced', `Not valid JSON: ${e.message}`]);
       }
+    }
+    if (problems.length) {
+      // Every problem at once, next to its field; the first one gets the focus.
+      for (const [key, message] of problems.reverse()) showError(form, key, message, (k) => k);
+      return;
     }
     const integer = (el) => (el.value.trim() === '' ? undefined : exactInteger(el.value));
     const config = { ...sections, algo: algo.value, scenario: scenario.value, observation: observation.value, action_frame: actionFrame.value, episodes: integer(episodes), seed: integer(seed) };

@@ -71,6 +71,20 @@ export function meanCi95(xs) {
   return { mean, ci95: (T_975[n - 2] ?? 1.96) * Math.sqrt(variance / n), n };
 }
 
+/**
+ * A mean with its 95 % interval (`meanCi95`'s result) as text, `f` formatting each number.
+ * With fewer than two values there is no interval, and it says so; an interval reaching past
+ * what the quantity can be (`lo`, `hi`: a rate's 0 and 1) is cut there and shown by its ends.
+ */
+export function formatCi(m, f, lo = -Infinity, hi = Infinity) {
+  if (m.mean === null) return '—';
+  if (m.ci95 === null) return `${f(m.mean)} (n = ${m.n}: no interval)`;
+  const a = Math.max(lo, m.mean - m.ci95);
+  const b = Math.min(hi, m.mean + m.ci95);
+  if (a > m.mean - m.ci95 || b < m.mean + m.ci95) return `${f(m.mean)} (95 % CI ${f(a)} – ${f(b)})`;
+  return `${f(m.mean)} ± ${f(m.ci95)}`;
+}
+
 export function download(filename, content, type) {
   const blob = content instanceof Blob ? content : new Blob([content], { type });
   const url = URL.createObjectURL(blob);
