@@ -112,7 +112,7 @@ impl FileSink {
     fn progress(&self, done: usize) {
         if !self.stderr_is_terminal {
             let step = self.episodes.div_ceil(10).max(1);
-            if done % step == 0 || done == self.episodes {
+            if done.is_multiple_of(step) || done == self.episodes {
                 eprintln!(
                     "{done}/{} episodes | success (last 20) {:.1}% | {:.0} s",
                     self.episodes,
