@@ -160,3 +160,69 @@ fn serve_refuses_a_missing_web_dir() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("index.html"));
 }
+
+#[test]
+fn logs_get_plain_lines_and_help_states_the_defaults() {
+    // stderr is a pipe here, as in a log: progress as lines, no `\r` frames.
+    let out_dir = tmp("train-log");
+    let out = bin()
+        .args([
+            "train",
+            "--algo",
+            "td3",
+            "--scenario",
+            "a",
+            "--episodes",
+            "2",
+            "--seed",
+            "3",
+            "--out",
+        ])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (stdout, stderr) =
+        (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(!stderr.contains('\r'), "progress frames in a log: {stderr:?}");
+    assert!(stderr.contains("2/2 episodes | success (last 20)"), "{stderr:?}");
+    assert!(stdout.contains("80% success over 20 episodes never reached"), "{stdout}");
+    // evaluate --policy: the training seed and the evaluation seed, each named once.
+    let out = bin()
+        .args(["evaluate", "--speeds", "0", "--trials", "1", "--seed", "11", "--policy"])
+        .arg(out_dir.join("policy.llp"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("trained with seed 3") && stdout.contains("evaluation seed 11"),
+        "{stdout}"
+    );
+    assert_eq!(stdout.matches("seed").count(), 2, "{stdout}");
+
+    let help = String::from_utf8_lossy(&bin().args(["train", "--help"]).output().unwrap().stdout)
+        .to_string();
+    for want in ["policy_best.llp", "else previous_action", "else platform"] {
+        assert!(help.contains(want), "train --help lacks {want:?}:\n{help}");
+    }
+
+    // The server's log, written to a pipe, has no colour codes.
+    let mut child = bin()
+        .args(["serve", "--port", "0", "--web-dir"])
+        .arg(repo_root().join("web"))
+        .arg("--db")
+        .arg(tmp("log.db"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    child.kill().ok();
+    let mut log = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut log).unwrap();
+    child.wait().ok();
+    assert!(log.contains("INFO"), "{log:?}");
+    assert!(!log.contains('\u{1b}'), "ANSI codes in the log: {log:?}");
+}
