@@ -65,7 +65,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("policy {}", path.display()))?;
             let h = policy.header();
             let name = format!(
-                "{} (seed {}, {} episodes, {} observation, {} frame)",
+                "{} policy (trained with seed {}, {} episodes, {} observation, {} frame)",
                 h.algo.as_str(),
                 h.seed,
                 h.episodes,
@@ -115,7 +115,7 @@ fn condition_names(r: &EvalReport) -> Vec<String> {
 
 fn print_table(r: &EvalReport) {
     println!(
-        "controller {}  seed {}  trials/condition {}",
+        "controller {}  evaluation seed {}  trials/condition {}",
         r.controller, r.seed, r.trials_per_condition
     );
     let names = condition_names(r);
