@@ -83,7 +83,7 @@ fn evaluate_on_a_trajectory_file() {
 #[test]
 fn bad_input_is_a_clear_error_not_a_panic() {
     let bad = tmp("bad.toml");
-    std::fs::write(&bad, "[[segments]]\nduration_s = 2\nspeed_mps = 0.3\n\n[[segments]]\nduration_s = 2\nspeed_mps = -4\n").unwrap();
+    std::fs::write(&bad, "[[segments]]\nduration_s = 2\nspeed_mps = 0.3\n\n[[segments]]\nduration_s = 2\nspeed_mps = -7\n").unwrap();
     let cases: Vec<(Vec<String>, &str)> = vec![
         (vec!["evaluate".into(), "--speeds".into(), "0,fast".into()], "--speeds"),
         (vec!["evaluate".into(), "--speeds".into(), "9".into()], "--speeds"),

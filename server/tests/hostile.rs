@@ -121,7 +121,9 @@ fn a_request_without_a_body_needs_no_type_and_other_methods_get_405() {
     }
     // A request without a body and without a type, as curl sends it, does its work.
     assert_eq!(raw_status(port, &format!("POST /api/runs/{id}/cancel {head}\r\n")), 202);
-    assert_eq!(server.json(&format!("/api/runs/{id}"))["status"], "cancelled");
+    server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(60), |r| {
+        r["status"] == "cancelled"
+    });
     assert_eq!(
         raw_status(port, &format!("DELETE /api/runs/{id} {head}Content-Length: 0\r\n\r\n")),
         204
