@@ -96,22 +96,56 @@ impl UgvGeometry {
     }
 }
 
-/// Downward camera, fixed to the frame (VI-A). 90 degrees of diagonal-ish field
-/// of view is typical of the Gazebo Iris downward camera.
+/// Downward pinhole camera, fixed under the UAV's body (VI-A), so that roll and pitch
+/// move the image as in flight. The image's width runs along the body's forward axis
+/// (x), its rows from the body's left to its right; square pixels, the principal point
+/// at the image centre. [`crate::camera`] renders what it sees.
+///
+/// Every field has a serde default, so a stored config written before a field existed
+/// reads with today's value; nothing but the renderer reads the fields added with it.
+/// The default resolution is small to keep training fast (decision 0033); the paper's
+/// camera was 640x480.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CameraConfig {
-    /// Full horizontal field of view.
+    /// Full horizontal field of view (along the image's width, the body's forward axis).
     pub fov_deg: f32,
     pub image_width_px: u32,
     pub image_height_px: u32,
+    /// Frames per second (the control rate, 20 Hz, gives one frame per decision).
+    pub frame_rate_hz: f32,
+    /// Exposure gain, drawn uniformly per frame from `[gain_min, gain_max]`: lighting and
+    /// auto-exposure changes. 1 is the nominal exposure.
+    pub gain_min: f32,
+    pub gain_max: f32,
+    /// Standard deviation of the per-pixel sensor noise, as a fraction of full scale
+    /// (0.02 is about 5 of 255 grey levels).
+    pub noise_std: f32,
+    /// Renders averaged over the exposure for motion blur; 1 is no blur.
+    pub motion_blur_samples: u32,
+    /// Shutter time the blur samples span, centred on the frame's instant.
+    pub exposure_s: f32,
 }
 
 impl Default for CameraConfig {
     fn default() -> Self {
-        Self { fov_deg: 80.0, image_width_px: 640, image_height_px: 480 }
+        Self {
+            fov_deg: 80.0,
+            image_width_px: 80,
+            image_height_px: 60,
+            frame_rate_hz: 20.0,
+            gain_min: 0.75,
+            gain_max: 1.25,
+            noise_std: 0.02,
+            motion_blur_samples: 1,
+            exposure_s: 0.01,
+        }
     }
 }
+
+/// Largest image side accepted: far above the paper's 640x480, small enough that a
+/// frame buffer cannot exhaust memory.
+pub const MAX_IMAGE_SIDE_PX: u32 = 4096;
 
 impl CameraConfig {
     /// Half-extents (x along body forward, y along body left) of the ground
@@ -121,12 +155,34 @@ impl CameraConfig {
         let aspect = self.image_height_px as f32 / self.image_width_px.max(1) as f32;
         (half_h, half_h * aspect)
     }
-    fn validate(&self) -> Result<(), ConfigError> {
+    /// Focal length in pixels (the same along both image axes).
+    pub fn focal_px(&self) -> f32 {
+        0.5 * self.image_width_px as f32 / crate::fmath::tan(self.fov_deg.to_radians() * 0.5)
+    }
+    pub(crate) fn validate(&self) -> Result<(), ConfigError> {
         check_range("camera.fov_deg", self.fov_deg, 10.0, 170.0)?;
-        if self.image_width_px == 0 || self.image_height_px == 0 {
-            return Err(ConfigError::new("camera.image_width_px", "image size must be non-zero"));
+        for (field, side) in [
+            ("camera.image_width_px", self.image_width_px),
+            ("camera.image_height_px", self.image_height_px),
+        ] {
+            if !(8..=MAX_IMAGE_SIDE_PX).contains(&side) {
+                return Err(ConfigError::new(
+                    field,
+                    format!("must be within [8, {MAX_IMAGE_SIDE_PX}] pixels, got {side}"),
+                ));
+            }
         }
-        Ok(())
+        check_range("camera.frame_rate_hz", self.frame_rate_hz, 1.0, 1000.0)?;
+        check_range("camera.gain_min", self.gain_min, 0.05, 10.0)?;
+        check_range("camera.gain_max", self.gain_max, self.gain_min, 10.0)?;
+        check_range("camera.noise_std", self.noise_std, 0.0, 0.5)?;
+        if !(1..=16).contains(&self.motion_blur_samples) {
+            return Err(ConfigError::new(
+                "camera.motion_blur_samples",
+                format!("must be within [1, 16], got {}", self.motion_blur_samples),
+            ));
+        }
+        check_range("camera.exposure_s", self.exposure_s, 0.0, 0.5)
     }
 }
 

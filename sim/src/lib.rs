@@ -16,6 +16,7 @@
 #![forbid(unsafe_code)]
 
 pub mod baseline;
+pub mod camera;
 pub mod config;
 pub mod env;
 pub mod evaluate;

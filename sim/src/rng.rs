@@ -16,6 +16,7 @@ pub enum Stream {
     Wind = 3,
     Perception = 4,
     Controller = 5,
+    Camera = 6,
 }
 
 impl SimRng {

@@ -1,13 +1,18 @@
 //! Same seed, config and actions give a bit-identical trajectory; the golden
-//! hash is shared with the wasm32 test (tests/wasm/golden.test.mjs).
+//! hashes (episode and camera frames) are shared with the wasm32 test
+//! (tests/wasm/golden.test.mjs).
 
 use landing_sim::evaluate::run_episode;
-use landing_sim::golden::golden_episode_hash;
+use landing_sim::golden::{golden_episode_hash, golden_frame_hash};
 use landing_sim::{Action, LandingEnv, PdLander, SimConfig};
 
 fn golden_file() -> serde_json::Value {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/golden/episode_hash.json");
-    let text = std::fs::read_to_string(path).expect("tests/golden/episode_hash.json is committed");
+    read_golden("episode_hash.json")
+}
+
+fn read_golden(name: &str) -> serde_json::Value {
+    let path = format!("{}/../tests/golden/{name}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     serde_json::from_str(&text).expect("golden file is JSON")
 }
 
@@ -18,6 +23,15 @@ fn golden_hash_matches_the_committed_value() {
     let want = golden["hash"].as_str().expect("hash");
     let got = golden_episode_hash(seed);
     assert_eq!(got, want, "native golden hash changed: if the change to the simulation is intended, update tests/golden/episode_hash.json");
+}
+
+#[test]
+fn golden_frame_hash_matches_the_committed_value() {
+    let golden = read_golden("frame_hash.json");
+    let seed = golden["seed"].as_u64().expect("seed");
+    let want = golden["hash"].as_str().expect("hash");
+    let got = golden_frame_hash(seed);
+    assert_eq!(got, want, "native golden frame hash changed: if the change to the renderer is intended, update tests/golden/frame_hash.json");
 }
 
 #[test]
