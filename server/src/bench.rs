@@ -16,6 +16,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             crate::bench_learn::run(updates.max(10), episodes, &batch_sizes)
         }
         BenchWhat::Api { rate, seconds, web_dir } => crate::bench_api::run(rate, seconds, &web_dir),
+        BenchWhat::Vision { frames } => crate::bench_vision::run(frames),
     }
 }
 

@@ -27,6 +27,37 @@ pub enum Command {
     Bench(BenchArgs),
     /// Train a landing policy (TD3, TD3+ACOACH, MCTD3 or LCS) on the simulator.
     Train(TrainArgs),
+    /// The downward camera: render an episode's frames with their true LP boxes.
+    Vision(VisionArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct VisionArgs {
+    #[command(subcommand)]
+    pub what: VisionWhat,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum VisionWhat {
+    /// Write frames of an episode flown by the PD baseline as PNG (true box drawn) and
+    /// their labels as labels.json.
+    Render {
+        /// The episode's seed (start, UGV motion, wind, ground texture, camera noise).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Directory for the PNG files and labels.json (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Frames to write, spread over the episode's altitudes from start to landing.
+        #[arg(long, default_value_t = 6)]
+        frames: usize,
+        /// A SimConfig JSON file (scenario B otherwise), e.g. for another camera.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Each camera pixel is drawn as a square of this side in the PNG.
+        #[arg(long, default_value_t = 4)]
+        scale: u32,
+    },
 }
 
 #[derive(Args, Debug)]
@@ -133,6 +164,12 @@ pub enum BenchWhat {
         seconds: u32,
         #[arg(long, default_value = "web")]
         web_dir: PathBuf,
+    },
+    /// Camera frames rendered per second on one core, at the default size and 640x480.
+    Vision {
+        /// Frames timed at the default size (fewer at the larger ones).
+        #[arg(long, default_value_t = 20_000)]
+        frames: u32,
     },
     /// Simulator throughput on one core.
     Sim {

@@ -8,6 +8,7 @@ mod bench;
 mod bench_api;
 mod bench_learn;
 mod bench_roofline;
+mod bench_vision;
 mod cli;
 mod evaluate_cmd;
 mod ids;
@@ -16,6 +17,7 @@ mod listen;
 mod serve;
 mod train_cmd;
 mod user_config;
+mod vision_cmd;
 
 use clap::Parser;
 
@@ -31,6 +33,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Evaluate(a) => evaluate_cmd::run(a),
         cli::Command::Bench(a) => bench::run(a),
         cli::Command::Train(a) => train_cmd::run(a),
+        cli::Command::Vision(a) => vision_cmd::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

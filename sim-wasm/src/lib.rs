@@ -1,5 +1,5 @@
 //! The browser face of the simulator, and the only crate that knows wasm-bindgen:
-//! the golden hash (to prove wasm32 == native), a step-rate benchmark, and
+//! the golden hashes of an episode and of camera frames (to prove wasm32 == native), a step-rate benchmark, and
 //! `LiveView` (wasm32 only), which flies an episode in real time and draws it with three-d into
 //! a page's canvas. The page's JavaScript owns the animation loop.
 #![forbid(unsafe_code)]
@@ -27,6 +27,12 @@ pub use playback::Playback;
 #[wasm_bindgen]
 pub fn golden_episode_hash(seed: u64) -> String {
     landing_sim::golden::golden_episode_hash(seed)
+}
+
+/// The golden camera frames' hash (hex); equal to the native build's by design.
+#[wasm_bindgen]
+pub fn golden_frame_hash(seed: u64) -> String {
+    landing_sim::golden::golden_frame_hash(seed)
 }
 
 /// Control steps per second of the baseline flying default-config episodes here.

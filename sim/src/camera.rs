@@ -483,6 +483,40 @@ impl Camera {
     }
 }
 
+/// One frame's worth of an episode: the control step it was taken at and the poses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RecordedScene {
+    pub step_idx: u32,
+    /// Height of the UAV's centre above the LP's top.
+    pub height_above_lp_m: f32,
+    pub scene: SceneState,
+}
+
+/// Flies one episode from `seed` with `controller` and keeps the scene after the reset and
+/// after every control step: frames to render, e.g. for `landing-lab vision render`.
+pub fn record_scenes(
+    env: &mut crate::env::LandingEnv,
+    controller: &mut dyn crate::evaluate::Controller,
+    seed: u64,
+) -> Vec<RecordedScene> {
+    controller.reset();
+    let mut obs = env.reset(seed);
+    let keep = |info: &StepInfo| RecordedScene {
+        step_idx: info.step_idx,
+        height_above_lp_m: info.truth.dz_m,
+        scene: SceneState::from_info(info),
+    };
+    let mut scenes = vec![keep(&env.info())];
+    while let Ok(r) = env.step(controller.act(&obs)) {
+        scenes.push(keep(&r.info));
+        if r.terminated || r.truncated {
+            break;
+        }
+        obs = r.observation;
+    }
+    scenes
+}
+
 fn neg(v: Vec3) -> Vec3 {
     [-v[0], -v[1], -v[2]]
 }

@@ -1,5 +1,6 @@
-// The golden episode hash computed by the wasm32 build must equal the constant that
-// the native test checks: the simulator is bit-identical across the two platforms.
+// The golden episode and camera frame hashes computed by the wasm32 build must equal the
+// constants that the native tests check: the simulator and its renderer are bit-identical
+// across the two platforms.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { existsSync, readFileSync } from 'node:fs';
@@ -9,6 +10,7 @@ const root = fileURLToPath(new URL('../../', import.meta.url));
 const pkgJs = `${root}web/pkg/sim_wasm.js`;
 const pkgWasm = `${root}web/pkg/sim_wasm_bg.wasm`;
 const goldenFile = `${root}tests/golden/episode_hash.json`;
+const frameGoldenFile = `${root}tests/golden/frame_hash.json`;
 
 test('wasm32 golden episode hash equals the native one', async () => {
   assert.ok(existsSync(pkgWasm), `${pkgWasm} is missing: run scripts/build-wasm.sh first`);
@@ -20,4 +22,15 @@ test('wasm32 golden episode hash equals the native one', async () => {
   wasm.initSync({ module: readFileSync(pkgWasm) });
   const hash = wasm.golden_episode_hash(BigInt(golden.seed));
   assert.equal(hash, golden.hash);
+});
+
+test('wasm32 golden camera frame hash equals the native one', async () => {
+  assert.ok(existsSync(pkgWasm), `${pkgWasm} is missing: run scripts/build-wasm.sh first`);
+  const golden = JSON.parse(readFileSync(frameGoldenFile, 'utf8'));
+  assert.equal(typeof golden.seed, 'number', `${frameGoldenFile} needs a numeric "seed"`);
+  assert.match(golden.hash, /^[0-9a-f]+$/, `${frameGoldenFile} needs a hex "hash"`);
+
+  const wasm = await import(pkgJs);
+  wasm.initSync({ module: readFileSync(pkgWasm) });
+  assert.equal(wasm.golden_frame_hash(BigInt(golden.seed)), golden.hash);
 });
