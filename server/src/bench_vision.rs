@@ -49,7 +49,9 @@ pub fn run(frames: u32) -> anyhow::Result<()> {
         edit(&mut cfg);
         rows.push((name.to_string(), cfg, n));
     };
-    let size = |w: u32, h: u32| move |c: &mut SimConfig| (c.camera.image_width_px, c.camera.image_height_px) = (w, h);
+    let size = |w: u32, h: u32| {
+        move |c: &mut SimConfig| (c.camera.image_width_px, c.camera.image_height_px) = (w, h)
+    };
     add("default (80x60, noise on)", &|_| {}, frames);
     add("80x60, no noise", &|c| c.camera.noise_std = 0.0, frames);
     add("80x60, motion blur 4 samples", &|c| c.camera.motion_blur_samples = 4, frames / 4);

@@ -18,7 +18,8 @@ pub fn run(args: VisionArgs) -> anyhow::Result<()> {
                 Some(p) => {
                     let text = std::fs::read_to_string(&p)
                         .with_context(|| format!("reading {}", p.display()))?;
-                    SimConfig::from_json(&text).with_context(|| format!("config {}", p.display()))?
+                    SimConfig::from_json(&text)
+                        .with_context(|| format!("config {}", p.display()))?
                 }
                 None => SimConfig::scenario_b(),
             };
@@ -54,7 +55,13 @@ fn spread_by_height(scenes: &[RecordedScene], n: usize) -> Vec<RecordedScene> {
     picked
 }
 
-fn render(cfg: &SimConfig, seed: u64, n_frames: usize, scale: u32, out: &Path) -> anyhow::Result<()> {
+fn render(
+    cfg: &SimConfig,
+    seed: u64,
+    n_frames: usize,
+    scale: u32,
+    out: &Path,
+) -> anyhow::Result<()> {
     let camera = Camera::new(cfg)?;
     let mut env = LandingEnv::new(cfg.clone())?;
     let mut pd = PdLander::for_env(&env);
@@ -119,7 +126,8 @@ fn annotated_rgb(frame: &Frame, scale: u32) -> (u32, u32, Vec<u8>) {
     };
     let s = scale as f32;
     if let Some(b) = frame.label.box_px {
-        let colour = if frame.label.visibility == Visibility::Full { [255, 0, 0] } else { [255, 220, 0] };
+        let colour =
+            if frame.label.visibility == Visibility::Full { [255, 0, 0] } else { [255, 220, 0] };
         let (x0, y0) = ((b.x_min_px * s) as i64, (b.y_min_px * s) as i64);
         let (x1, y1) = (((b.x_max_px * s).ceil() as i64 - 1), ((b.y_max_px * s).ceil() as i64 - 1));
         for x in x0..=x1 {

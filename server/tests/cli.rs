@@ -160,3 +160,42 @@ fn serve_refuses_a_missing_web_dir() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("index.html"));
 }
+
+#[test]
+fn vision_render_writes_pngs_and_their_labels() {
+    let dir = tmp("frames");
+    let _ = std::fs::remove_dir_all(&dir);
+    let status = bin()
+        .args(["vision", "render", "--seed", "3", "--frames", "3", "--out"])
+        .arg(&dir)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let labels: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
+    let labels = labels.as_array().unwrap();
+    assert_eq!(labels.len(), 3);
+    for l in labels {
+        let png = std::fs::read(dir.join(l["file"].as_str().unwrap())).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{l}");
+        assert!(l["label"]["visibility"].is_string(), "{l}");
+    }
+    // Spread from the start height down to the end of the descent.
+    let first = labels[0]["height_above_lp_m"].as_f64().unwrap();
+    let last = labels[2]["height_above_lp_m"].as_f64().unwrap();
+    assert!(first > 3.0 && last < 0.5, "{first} .. {last}");
+
+    // A camera that cannot exist is refused, naming the field.
+    let cfg = tmp("bad-camera.json");
+    std::fs::write(&cfg, r#"{"camera": {"image_width_px": 0}}"#).unwrap();
+    let out = bin()
+        .args(["vision", "render", "--out"])
+        .arg(&dir)
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("camera.image_width_px"), "{stderr}");
+}

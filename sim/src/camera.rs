@@ -5,7 +5,7 @@
 //!
 //! The scene is two boxes on a plane, so each pixel's ray is intersected with them by
 //! hand (decision 0033). Everything is done in the UGV's frame, where both boxes are
-//! axis-aligned and the ground is still `z = 0`. Only `+ - * /`, `sqrt` and `floor` touch
+//! axis-aligned and the ground is still `z = 0`. Only `+ - * /` and casts touch
 //! a pixel, all correctly rounded under IEEE-754, and the rotations come from
 //! [`crate::fmath`]; so a frame is bit-identical natively and in wasm32 (the golden frame
 //! hash checks it).
@@ -441,18 +441,22 @@ impl Camera {
         let (w, h) = (self.cfg.image_width_px, self.cfg.image_height_px);
         let [cx, cy] = self.principal_point_px();
         let inv_f = 1.0 / self.focal_px;
+        // Only rays through the UGV's box on screen can hit it; the others hit the ground
+        // (or the sky) and skip the box tests, which most pixels would pay otherwise.
+        let [col_lo, row_lo, col_hi, row_hi] = self.ugv_screen_rect(origin, &axes);
         let mut i = 0;
         for row in 0..h {
             let yn = (row as f32 + 0.5 - cy) * inv_f;
+            let row_near_ugv = row >= row_lo && row < row_hi;
             for col in 0..w {
                 let xn = (col as f32 + 0.5 - cx) * inv_f;
                 let d = mat_vec(&axes, [xn, yn, 1.0]);
-                let inv = [1.0 / d[0], 1.0 / d[1], 1.0 / d[2]];
                 let mut hit = (Surface::Sky, f32::INFINITY, 2);
                 if d[2] < 0.0 {
-                    hit = (Surface::Ground, -origin[2] * inv[2], 2);
+                    hit = (Surface::Ground, -origin[2] * (1.0 / d[2]), 2);
                 }
-                if self.ugv_bounds.enter(origin, inv).is_some() || inside(&self.ugv_bounds, origin) {
+                if row_near_ugv && col >= col_lo && col < col_hi {
+                    let inv = [1.0 / d[0], 1.0 / d[1], 1.0 / d[2]];
                     if let Some((t, axis)) = self.chassis.enter(origin, inv) {
                         if t < hit.1 {
                             hit = (Surface::Chassis, t, axis);
@@ -474,12 +478,44 @@ impl Camera {
                         ground_shade * ground_albedo(texture_seed, gx, gy)
                     }
                     Surface::Chassis => shade(axis, d) * CHASSIS_ALBEDO,
-                    Surface::Lp if axis == 2 && d[2] < 0.0 => ground_shade * marker_albedo(p[0], p[1]),
+                    Surface::Lp if axis == 2 && d[2] < 0.0 => {
+                        ground_shade * marker_albedo(p[0], p[1])
+                    }
                     Surface::Lp => shade(axis, d) * LP_SIDE_ALBEDO,
                 };
                 i += 1;
             }
         }
+    }
+
+    /// Columns and rows `[col_lo, row_lo, col_hi, row_hi)` whose pixel centres may see the
+    /// UGV: the bounds of its box's projected corners (the projection of a box in front of
+    /// the camera lies within them), a pixel wider each way; the whole image when a corner
+    /// is behind the camera.
+    fn ugv_screen_rect(&self, origin: Vec3, axes: &Mat3) -> [u32; 4] {
+        let (w, h) = (self.cfg.image_width_px, self.cfg.image_height_px);
+        let (lo, hi) = (self.ugv_bounds.lo, self.ugv_bounds.hi);
+        let (mut u_lo, mut v_lo, mut u_hi, mut v_hi) =
+            (f32::INFINITY, f32::INFINITY, f32::NEG_INFINITY, f32::NEG_INFINITY);
+        for k in 0..8 {
+            let corner = [
+                if k & 1 == 0 { lo[0] } else { hi[0] },
+                if k & 2 == 0 { lo[1] } else { hi[1] },
+                if k & 4 == 0 { lo[2] } else { hi[2] },
+            ];
+            let Some(([u, v], _)) = self.project_ugv(origin, axes, corner) else {
+                return [0, 0, w, h];
+            };
+            (u_lo, v_lo, u_hi, v_hi) = (u_lo.min(u), v_lo.min(v), u_hi.max(u), v_hi.max(v));
+        }
+        let to_index =
+            |x: f32, n: u32| (x.clamp(-1.0, n as f32 + 1.0) as i64).clamp(0, n as i64) as u32;
+        [
+            to_index(u_lo - 1.0, w),
+            to_index(v_lo - 1.0, h),
+            to_index(u_hi + 2.0, w),
+            to_index(v_hi + 2.0, h),
+        ]
     }
 }
 
@@ -521,17 +557,13 @@ fn neg(v: Vec3) -> Vec3 {
     [-v[0], -v[1], -v[2]]
 }
 
-fn inside(b: &Aabb, p: Vec3) -> bool {
-    (0..3).all(|i| p[i] >= b.lo[i] && p[i] <= b.hi[i])
-}
-
 /// The LP top's albedo at (x, y) metres from its centre: the H and the ring are black.
 fn marker_albedo(x: f32, y: f32) -> f32 {
     let (ax, ay) = (x.abs(), y.abs());
     let ring = ax.max(ay);
     let in_ring = (MARKER_RING_INNER_M..=MARKER_RING_OUTER_M).contains(&ring);
-    let in_legs = ax <= MARKER_H_HALF_LENGTH_M
-        && (MARKER_H_LEG_INNER_M..=MARKER_H_LEG_OUTER_M).contains(&ay);
+    let in_legs =
+        ax <= MARKER_H_HALF_LENGTH_M && (MARKER_H_LEG_INNER_M..=MARKER_H_LEG_OUTER_M).contains(&ay);
     let in_bar = ax <= MARKER_H_BAR_HALF_M && ay <= MARKER_H_LEG_INNER_M;
     if in_ring || in_legs || in_bar {
         LP_BLACK_ALBEDO
@@ -546,10 +578,21 @@ fn cell_unit(seed: u64, ix: i32, iy: i32) -> f32 {
     (v >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
 }
 
+/// The floor of `x` as an integer, exact for |x| < 2^31 (a cast truncates towards zero,
+/// so negative non-integers step down one); the cells of ground this far out look alike.
+fn floor_i32(x: f32) -> i32 {
+    let i = x as i32;
+    if (i as f32) > x {
+        i - 1
+    } else {
+        i
+    }
+}
+
 /// Procedural ground: a checker of tiles with random brightness and finer cells.
 fn ground_albedo(seed: u64, x: f32, y: f32) -> f32 {
-    let (tx, ty) = (libm::floorf(x / TILE_M) as i32, libm::floorf(y / TILE_M) as i32);
-    let (fx, fy) = (libm::floorf(x / CELL_M) as i32, libm::floorf(y / CELL_M) as i32);
+    let (tx, ty) = (floor_i32(x / TILE_M), floor_i32(y / TILE_M));
+    let (fx, fy) = (floor_i32(x / CELL_M), floor_i32(y / CELL_M));
     let checker = if (tx + ty) & 1 == 0 { 0.05 } else { 0.0 };
     0.28 + checker + 0.22 * cell_unit(seed, tx, ty) + 0.08 * cell_unit(seed ^ 1, fx, fy)
 }
@@ -636,7 +679,8 @@ mod tests {
         let b = f.label.box_px.unwrap();
         // White plate between the ring and the edge, black H leg, darker ground far out.
         let focal = cam.focal_px();
-        let px = |x_m: f32, y_m: f32| f.pixel((40.0 + focal * x_m) as u32, (30.0 - focal * y_m) as u32);
+        let px =
+            |x_m: f32, y_m: f32| f.pixel((40.0 + focal * x_m) as u32, (30.0 - focal * y_m) as u32);
         assert!(px(0.0, 0.27) > 200, "plate {}", px(0.0, 0.27));
         assert!(px(0.0, 0.11) < 40, "H leg {}", px(0.0, 0.11));
         assert!(f.pixel(0, 0) < 180 && f.pixel(0, 0) > 40);
