@@ -726,7 +726,8 @@ mod tests {
 
     #[test]
     fn bad_cameras_are_refused_by_field() {
-        let cases: [(&str, fn(&mut CameraConfig)); 6] = [
+        type Spoil = fn(&mut CameraConfig);
+        let cases: [(&str, Spoil); 6] = [
             ("camera.image_width_px", |c| c.image_width_px = 0),
             ("camera.image_height_px", |c| c.image_height_px = 0),
             ("camera.image_width_px", |c| c.image_width_px = 100_000),
