@@ -8,6 +8,7 @@ mod bench;
 mod bench_api;
 mod bench_learn;
 mod bench_roofline;
+mod bench_vision;
 mod cli;
 mod evaluate_cmd;
 mod ids;
@@ -18,6 +19,7 @@ mod serve;
 mod token;
 mod train_cmd;
 mod user_config;
+mod vision_cmd;
 
 use clap::Parser;
 
@@ -33,6 +35,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Evaluate(a) => evaluate_cmd::run(a),
         cli::Command::Bench(a) => bench::run(a),
         cli::Command::Train(a) => train_cmd::run(a),
+        cli::Command::Vision(a) => vision_cmd::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
