@@ -219,6 +219,9 @@ fn logs_get_plain_lines_and_help_states_the_defaults() {
         .unwrap();
     let mut line = String::new();
     BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    // The start-up log lines follow the listening line (after a warning when web/pkg is not
+    // built yet, as on a fresh clone): give them a moment before stopping the server.
+    std::thread::sleep(std::time::Duration::from_secs(2));
     child.kill().ok();
     let mut log = String::new();
     child.stderr.take().unwrap().read_to_string(&mut log).unwrap();
