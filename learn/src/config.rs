@@ -459,7 +459,7 @@ impl Default for ValidationConfig {
         Self {
             every_episodes: 10,
             trials_per_speed: 20,
-            speeds_mps: vec![0.0, 0.2, 0.5, 1.0],
+            speeds_mps: landing_sim::suites::PAPER_SPEEDS_MPS.to_vec(),
             rollback_drop: 0.0,
             success_tolerance: 0.025,
         }

@@ -131,8 +131,8 @@ pub struct EvaluateArgs {
     pub trajectory: Option<PathBuf>,
     /// A named benchmark suite instead of --speeds: `paper` (VI-C's four speeds) or `hard`
     /// (turning, weaving, stop-and-go, 1.5 m/s, reversing, strong gusts, sensor latency).
-    #[arg(long, value_enum, conflicts_with_all = ["trajectory", "speeds"])]
-    pub suite: Option<SuiteArg>,
+    #[arg(long, value_parser = suite_parser(), conflicts_with_all = ["trajectory", "speeds"])]
+    pub suite: Option<landing_sim::suites::Suite>,
     /// Episodes per speed (per condition of a suite).
     #[arg(long, default_value_t = 100)]
     pub trials: u32,
@@ -151,20 +151,12 @@ pub struct EvaluateArgs {
     pub json: Option<PathBuf>,
 }
 
-/// `landing_sim::suites::Suite` on the command line.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum SuiteArg {
-    Paper,
-    Hard,
-}
-
-impl From<SuiteArg> for landing_sim::suites::Suite {
-    fn from(s: SuiteArg) -> Self {
-        match s {
-            SuiteArg::Paper => Self::Paper,
-            SuiteArg::Hard => Self::Hard,
-        }
-    }
+/// `--suite`: the names `landing_sim::suites::Suite` knows, listed in `--help`.
+fn suite_parser() -> impl clap::builder::TypedValueParser<Value = landing_sim::suites::Suite> {
+    use clap::builder::TypedValueParser;
+    use landing_sim::suites::Suite;
+    clap::builder::PossibleValuesParser::new(Suite::ALL.map(Suite::as_str))
+        .map(|name: String| Suite::parse(&name).expect("only listed names get here"))
 }
 
 #[derive(Args, Debug)]

@@ -52,7 +52,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         (Some(path), _) => {
             TestConditions::Trajectory(TrajectorySpec::Segments(TrajectoryFile::load(path)?))
         }
-        (None, Some(suite)) => TestConditions::Suite(suite.into()),
+        (None, Some(suite)) => TestConditions::Suite(suite),
         (None, None) => TestConditions::Speeds(parse_speeds(&args.speeds)?),
     };
     let settings = EvalSettings { conditions, trials: args.trials, seed: args.seed };

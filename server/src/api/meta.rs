@@ -55,7 +55,7 @@ pub async fn default_config() -> Json<Defaults> {
         default: SimConfig::default(),
         scenario_a: SimConfig::scenario_a(),
         scenario_b: SimConfig::scenario_b(),
-        test_speeds_mps: [0.0, 0.2, 0.5, 1.0],
+        test_speeds_mps: landing_sim::suites::PAPER_SPEEDS_MPS,
         train: TrainConfig::default(),
     })
 }
