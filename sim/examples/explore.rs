@@ -13,6 +13,7 @@ fn main() {
                 trials: 50,
                 seed: 1,
             },
+            &landing_sim::perception::GroundTruth,
         )
         .unwrap();
         for s in &r.speeds {

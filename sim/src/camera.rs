@@ -287,7 +287,29 @@ impl Camera {
     pub fn focal_px(&self) -> f32 {
         self.focal_px
     }
-    fn principal_point_px(&self) -> [f32; 2] {
+    /// Width of the LP's top, along the UGV's heading and across it.
+    pub fn lp_size_m(&self) -> [f32; 2] {
+        [self.geometry.lp_length_m, self.geometry.lp_width_m]
+    }
+
+    /// The camera's position relative to the UAV's centre and the direction of the ray
+    /// through pixel `(u, v)` (continuous coordinates), both in the world frame, for a
+    /// body attitude `uav_rotation_xyzw`; the ray is `K^-1 [u v 1]` rotated to the world,
+    /// so its camera-frame depth component is 1 (eq. 11 of the paper).
+    pub fn pixel_ray_world(
+        &self,
+        uav_rotation_xyzw: [f32; 4],
+        u_px: f32,
+        v_px: f32,
+    ) -> (Vec3, Vec3) {
+        let body = quat_columns(uav_rotation_xyzw);
+        let cam_world: Mat3 = [body[0], neg(body[1]), neg(body[2])];
+        let [cx, cy] = self.principal_point_px();
+        let ray = [(u_px - cx) / self.focal_px, (v_px - cy) / self.focal_px, 1.0];
+        (mat_vec(&body, self.mount_body_m), mat_vec(&cam_world, ray))
+    }
+
+    pub fn principal_point_px(&self) -> [f32; 2] {
         [0.5 * self.cfg.image_width_px as f32, 0.5 * self.cfg.image_height_px as f32]
     }
 

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{ConfigError, Ending, SimConfig};
 use crate::fmath;
 use crate::hash::{StateHash, StateHasher};
-use crate::perception::{ExactPerception, Perception, RelativeState};
+use crate::perception::{ExactPerception, Perception, PerceptionSnapshot, RelativeState};
 use crate::quadrotor::{FlightController, KinematicState};
 use crate::reward::{RewardState, RewardTerms, Terminal};
 use crate::rng::{SimRng, Stream};
@@ -207,6 +207,13 @@ impl LandingEnv {
     pub fn state_hash(&self) -> StateHash {
         self.hasher.state_hash()
     }
+    /// What the perception saw on the last reset or step (`None` for the exact state).
+    pub fn perception_snapshot(&self) -> Option<&PerceptionSnapshot> {
+        self.perception.snapshot()
+    }
+    pub fn perception_name(&self) -> &'static str {
+        self.perception.name()
+    }
 
     /// Starts a new episode; everything random in it derives from `seed`.
     pub fn reset(&mut self, seed: u64) -> Observation {
@@ -237,8 +244,8 @@ impl LandingEnv {
         self.last_wind_mps = [0.0; 3];
         self.touchdown_s = None;
         self.ever_touched = Contacts::default();
-        let truth = self.relative_state();
-        self.perception.observe(&truth, &self.cfg.reward)
+        let info = self.info();
+        self.perception.observe(&info, &self.cfg.reward)
     }
 
     fn relative_state(&self) -> RelativeState {
@@ -338,7 +345,7 @@ impl LandingEnv {
         h.write_f32(info.ugv.yaw_rad);
         h.write_f32(terms.total);
         info.state_hash = h.state_hash();
-        let observation = self.perception.observe(&truth, &self.cfg.reward);
+        let observation = self.perception.observe(&info, &self.cfg.reward);
         Ok(StepResult {
             observation,
             reward: terms.total,

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{ConfigError, SimConfig};
 use crate::env::{Action, LandingEnv, Observation, Outcome};
 use crate::hash::StateHash;
-use crate::perception::DelayedPerception;
+use crate::perception::{DelayedPerception, MakePerception, PerceptionMode};
 use crate::rng::derive_seed;
 pub use crate::suites::{Condition, Suite};
 use crate::trajectory::TrajectorySpec;
@@ -288,6 +288,13 @@ pub struct EvalReport {
     pub trials_per_condition: u32,
     pub speeds: Vec<SpeedReport>,
     pub mean_success_rate: f64,
+    /// Where the controller's observations came from in these tests.
+    #[serde(default)]
+    pub perception: PerceptionMode,
+    /// The perception the policy was trained with, when the caller knows (a policy may be
+    /// tested with another one than it learned with; reports say so).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trained_perception: Option<PerceptionMode>,
 }
 
 const TABLE_V_EPISODES: usize = 10;
@@ -298,8 +305,9 @@ pub fn evaluate(
     controller: &mut dyn Controller,
     name: &str,
     s: &EvalSettings,
+    perception: &dyn MakePerception,
 ) -> Result<EvalReport, ConfigError> {
-    evaluate_with(base, controller, name, s, &mut |_| {})
+    evaluate_with(base, controller, name, s, perception, &mut |_| {})
 }
 
 /// One finished test episode, as [`evaluate_with`] hands it out: enough to store
@@ -319,16 +327,16 @@ pub fn evaluate_with(
     controller: &mut dyn Controller,
     name: &str,
     s: &EvalSettings,
+    perception: &dyn MakePerception,
     on_trial: &mut dyn FnMut(TrialRecord<'_>),
 ) -> Result<EvalReport, ConfigError> {
     let mut speeds = Vec::new();
     for (ci, condition) in s.conditions.resolve(base).into_iter().enumerate() {
-        let mut env = if condition.latency_steps == 0 {
-            LandingEnv::new(condition.sim)?
-        } else {
-            let delayed = DelayedPerception::new(condition.latency_steps);
-            LandingEnv::with_perception(condition.sim, Box::new(delayed))?
-        };
+        let mut seen = perception.make(&condition.sim)?;
+        if condition.latency_steps > 0 {
+            seen = Box::new(DelayedPerception::new(seen, condition.latency_steps));
+        }
+        let mut env = LandingEnv::with_perception(condition.sim, seen)?;
         let mut episodes = Vec::with_capacity(s.trials as usize);
         let mut recorded = 0;
         for trial in 0..s.trials {
@@ -354,6 +362,8 @@ pub fn evaluate_with(
         trials_per_condition: s.trials,
         speeds,
         mean_success_rate,
+        perception: perception.mode(),
+        trained_perception: None,
     })
 }
 

@@ -3,6 +3,7 @@
 //! rejected with a named field.
 
 use landing_sim::evaluate::{evaluate, run_episode, EvalSettings, TestConditions};
+use landing_sim::perception::GroundTruth;
 use landing_sim::{
     Action, Controller, Ending, EnvError, LandingEnv, Observation, Outcome, PdLander, SimConfig,
 };
@@ -24,7 +25,8 @@ fn baseline_lands_at_every_test_speed() {
         seed: 3,
     };
     let report =
-        evaluate(&SimConfig::default(), &mut PdLander::default(), "pd", &settings).unwrap();
+        evaluate(&SimConfig::default(), &mut PdLander::default(), "pd", &settings, &GroundTruth)
+            .unwrap();
     assert_eq!(report.speeds.len(), 4);
     for s in &report.speeds {
         assert!(s.success_rate >= 0.9, "{:?}: {:?}", s.speed_mps, s.outcomes);

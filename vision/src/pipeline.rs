@@ -1,0 +1,240 @@
+//! `VisionPerception`: camera frame -> detector -> depth -> back-projection -> velocity
+//! -> the agent's observation, with the track kept through frames where the LP is not
+//! seen.
+
+use landing_sim::camera::{Camera, Frame, SceneState};
+use landing_sim::env::{Observation, StepInfo};
+use landing_sim::perception::{
+    MakePerception, Perception, PerceptionMode, PerceptionSnapshot, RelativeState,
+};
+use landing_sim::reward::RewardConfig;
+use landing_sim::{ConfigError, SimConfig};
+
+use crate::config::{DepthKind, DetectorKind, VisionConfig};
+use crate::detection::{DepthContext, DepthEstimator, Detection, Detector};
+use crate::geometry::{self, BoxSizeDepth};
+use crate::marker::MarkerDetector;
+use crate::velocity::{self, VelocityEstimator};
+
+/// The detector a config names.
+pub fn build_detector(cfg: &VisionConfig) -> Result<Box<dyn Detector>, ConfigError> {
+    Ok(match cfg.detector {
+        DetectorKind::Marker => Box::new(MarkerDetector::new()),
+    })
+}
+
+/// The depth estimator a config names.
+pub fn build_depth(cfg: &VisionConfig) -> Result<Box<dyn DepthEstimator>, ConfigError> {
+    Ok(match cfg.depth {
+        DepthKind::BoxSize => Box::new(BoxSizeDepth),
+    })
+}
+
+/// The height estimate carried between frames, for frames where it cannot be measured.
+#[derive(Clone, Copy, Debug)]
+struct Height {
+    height_m: f32,
+    /// The UAV's own altitude when it was measured: the height follows the UAV's own
+    /// vertical motion (its navigation knows it) until it is measured again.
+    uav_z_m: f32,
+}
+
+pub struct VisionPerception {
+    cfg: VisionConfig,
+    camera: Camera,
+    detector: Box<dyn Detector>,
+    depth: Box<dyn DepthEstimator>,
+    velocity: Box<dyn VelocityEstimator>,
+    seed: u64,
+    height: Option<Height>,
+    snapshot: PerceptionSnapshot,
+}
+
+impl VisionPerception {
+    pub fn new(sim: &SimConfig, cfg: &VisionConfig) -> Result<Self, ConfigError> {
+        cfg.validate().map_err(|e| e.within("vision"))?;
+        let camera = Camera::new(sim).map_err(|e| e.within("camera"))?;
+        Ok(Self::with_stages(
+            cfg.clone(),
+            camera,
+            build_detector(cfg).map_err(|e| e.within("vision"))?,
+            build_depth(cfg).map_err(|e| e.within("vision"))?,
+        ))
+    }
+
+    /// A pipeline with the given detector and depth estimator (for tests and benchmarks).
+    pub fn with_stages(
+        cfg: VisionConfig,
+        camera: Camera,
+        detector: Box<dyn Detector>,
+        depth: Box<dyn DepthEstimator>,
+    ) -> Self {
+        let frame = Frame {
+            width_px: 0,
+            height_px: 0,
+            pixels: Vec::new(),
+            label: camera.label(&SceneState::default()),
+            gain: 1.0,
+        };
+        Self {
+            velocity: velocity::build(&cfg),
+            cfg,
+            camera,
+            detector,
+            depth,
+            seed: 0,
+            height: None,
+            snapshot: PerceptionSnapshot {
+                frame,
+                detection_px: None,
+                detection_confidence: 0.0,
+                estimate: RelativeState::default(),
+                track_lost: true,
+            },
+        }
+    }
+
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The centre to back-project: the detector's, unless the box is cut by an image
+    /// edge on one side only, where the centre lies half the LP's expected size (from
+    /// the depth) in from the box's other side.
+    fn center_px(&self, d: &Detection, height_m: f32, rotation: [f32; 4]) -> [f32; 2] {
+        let (w, h) = (
+            self.camera.config().image_width_px as f32,
+            self.camera.config().image_height_px as f32,
+        );
+        let m = self.cfg.edge_margin_px;
+        let b = &d.box_px;
+        let depth = geometry::depth_along_axis_m(&self.camera, rotation, d.center_px, height_m);
+        let [l, wd] = self.camera.lp_size_m();
+        let half = 0.5 * self.camera.focal_px() / depth;
+        let (half_x, half_y) = (half * l, half * wd);
+        let mut c = d.center_px;
+        match (b.x_min_px <= m, b.x_max_px >= w - m) {
+            (true, false) => c[0] = b.x_max_px - half_x,
+            (false, true) => c[0] = b.x_min_px + half_x,
+            _ => {}
+        }
+        match (b.y_min_px <= m, b.y_max_px >= h - m) {
+            (true, false) => c[1] = b.y_max_px - half_y,
+            (false, true) => c[1] = b.y_min_px + half_y,
+            _ => {}
+        }
+        c
+    }
+}
+
+impl Perception for VisionPerception {
+    fn reset(&mut self, seed: u64) {
+        self.seed = seed;
+        self.height = None;
+        self.velocity.reset();
+    }
+
+    fn observe(&mut self, info: &StepInfo, reward: &RewardConfig) -> Observation {
+        let scene = SceneState::from_info(info);
+        self.camera.render_into(&scene, self.seed, info.step_idx, &mut self.snapshot.frame);
+        let frame = &self.snapshot.frame;
+        let detection = self.detector.detect(frame);
+        let uav = &info.uav;
+        let rotation = uav.rotation_xyzw;
+        let clipped = detection.is_some_and(|d| {
+            d.is_clipped(frame.width_px, frame.height_px, self.cfg.edge_margin_px)
+        });
+        let carried = self.height.map(|h| h.height_m + (uav.position_m[2] - h.uav_z_m));
+        // A clipped box understates the LP's size: its depth is carried instead, once
+        // there is one to carry.
+        let measurable = detection.filter(|_| !clipped || carried.is_none());
+        let height_m = if let Some(d) = measurable {
+            let ctx = DepthContext { camera: &self.camera, uav_rotation_xyzw: rotation };
+            let estimate = self.depth.estimate_m(frame, &d, &ctx);
+            self.depth.learn(info.truth.dz_m);
+            let estimate = if estimate.is_finite() {
+                estimate.clamp(0.0, 50.0)
+            } else {
+                carried.unwrap_or(0.0)
+            };
+            self.height = Some(Height { height_m: estimate, uav_z_m: uav.position_m[2] });
+            estimate
+        } else {
+            // Nothing seen yet: the altitude above the ground is the best guess there is.
+            carried.unwrap_or(uav.position_m[2])
+        };
+        let measured = detection.and_then(|d| {
+            let c = self.center_px(&d, height_m, rotation);
+            let p =
+                geometry::lp_position_world(&self.camera, uav.position_m, rotation, c, height_m)?;
+            let depth = geometry::depth_along_axis_m(&self.camera, rotation, c, height_m);
+            Some((p, self.cfg.center_std_px * depth / self.camera.focal_px()))
+        });
+        let track = self.velocity.update(info.t_s, measured);
+        let track_lost = measured.is_none();
+        let (lp_xy, lp_v) = match track {
+            Some(t) => (t.position_m, t.velocity_mps),
+            None => ([uav.position_m[0], uav.position_m[1]], [0.0, 0.0]),
+        };
+        let estimate = RelativeState {
+            dx_m: uav.position_m[0] - lp_xy[0],
+            dy_m: uav.position_m[1] - lp_xy[1],
+            dz_m: height_m,
+            dvx_mps: uav.velocity_mps[0] - lp_v[0],
+            dvy_mps: uav.velocity_mps[1] - lp_v[1],
+            lp_velocity_mps: lp_v,
+        };
+        let d_t = if track_lost || clipped {
+            -1.0
+        } else {
+            reward.warning_indicator(estimate.horizontal_distance_m())
+        };
+        self.snapshot.detection_px = detection.map(|d| d.box_px);
+        self.snapshot.detection_confidence = detection.map_or(0.0, |d| d.confidence);
+        self.snapshot.estimate = estimate;
+        self.snapshot.track_lost = track_lost;
+        Observation {
+            values: [
+                estimate.dx_m,
+                estimate.dy_m,
+                estimate.dz_m,
+                estimate.dvx_mps,
+                estimate.dvy_mps,
+                d_t,
+            ],
+            lp_velocity_mps: lp_v,
+        }
+    }
+
+    fn snapshot(&self) -> Option<&PerceptionSnapshot> {
+        Some(&self.snapshot)
+    }
+
+    fn name(&self) -> &'static str {
+        "vision"
+    }
+}
+
+/// Builds a [`VisionPerception`] for each condition of an evaluation or each
+/// environment of a trainer.
+#[derive(Clone, Debug, Default)]
+pub struct VisionMaker {
+    pub cfg: VisionConfig,
+}
+
+impl MakePerception for VisionMaker {
+    fn make(&self, sim: &SimConfig) -> Result<Box<dyn Perception>, ConfigError> {
+        Ok(Box::new(VisionPerception::new(sim, &self.cfg)?))
+    }
+    fn mode(&self) -> PerceptionMode {
+        PerceptionMode::Vision
+    }
+}
+
+/// The perception a mode names, vision with `cfg`.
+pub fn maker(mode: PerceptionMode, cfg: &VisionConfig) -> Box<dyn MakePerception> {
+    match mode {
+        PerceptionMode::GroundTruth => Box::new(landing_sim::perception::GroundTruth),
+        PerceptionMode::Vision => Box::new(VisionMaker { cfg: cfg.clone() }),
+    }
+}
