@@ -205,6 +205,7 @@ impl Trainer {
             &mut policy,
             "validation",
             &settings,
+            &landing_sim::perception::GroundTruth,
         )
         .expect("the default config is valid");
         let landed: Vec<(f64, u32)> = report

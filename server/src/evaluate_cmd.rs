@@ -2,6 +2,7 @@
 
 use anyhow::{bail, Context};
 use landing_sim::evaluate::{evaluate, EvalReport, EvalSettings, TestConditions};
+use landing_sim::perception::GroundTruth;
 use landing_sim::trajectory::TrajectoryFile;
 use landing_sim::{Ending, PdLander, SimConfig, TrajectorySpec};
 
@@ -72,14 +73,14 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
                 h.net.observation.as_str(),
                 h.action_scale.frame.as_str()
             );
-            evaluate(&base, &mut policy, &name, &settings)?
+            evaluate(&base, &mut policy, &name, &settings, &GroundTruth)?
         }
         (None, ControllerKind::Pd) => {
             let mut pd = PdLander::new(landing_sim::baseline::PdConfig {
                 dt_s: 1.0 / base.control_hz,
                 ..Default::default()
             });
-            evaluate(&base, &mut pd, "pd", &settings)?
+            evaluate(&base, &mut pd, "pd", &settings, &GroundTruth)?
         }
     };
     print_table(&report);

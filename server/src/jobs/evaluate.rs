@@ -45,6 +45,7 @@ impl Jobs {
                         &mut policy,
                         &job.label,
                         &job.settings,
+                        &landing_sim::perception::GroundTruth,
                         &mut |t: TrialRecord<'_>| {
                             if config_json.len() <= t.condition_idx {
                                 match serde_json::to_string(t.config) {
