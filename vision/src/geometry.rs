@@ -67,3 +67,42 @@ impl DepthEstimator for BoxSizeDepth {
         "box-size"
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use landing_sim::camera::SceneState;
+    use landing_sim::SimConfig;
+
+    /// Rotation about a world axis by `angle_rad`, as (x, y, z, w).
+    fn about(axis: [f32; 3], angle_rad: f32) -> [f32; 4] {
+        let (s, c) = (0.5 * angle_rad).sin_cos();
+        [axis[0] * s, axis[1] * s, axis[2] * s, c]
+    }
+
+    #[test]
+    fn the_true_centre_back_projects_onto_the_lp_whatever_the_attitude() {
+        let sim = SimConfig::default();
+        let camera = Camera::new(&sim).unwrap();
+        let lp_top_z = sim.ugv.lp_top_z_m();
+        for (rotation, ugv_xy, yaw) in [
+            ([0.0, 0.0, 0.0, 1.0], [0.3, -0.2], 0.0),
+            (about([1.0, 0.0, 0.0], 0.2), [1.0, 0.5], 0.4),
+            (about([0.0, 1.0, 0.0], -0.25), [-0.5, 0.2], -1.0),
+            (about([0.0, 0.0, 1.0], 0.7), [0.2, 0.2], 0.3),
+        ] {
+            let uav = [0.1, -0.3, lp_top_z + 2.5];
+            let scene = SceneState {
+                uav_position_m: uav,
+                uav_rotation_xyzw: rotation,
+                ugv_position_m: ugv_xy,
+                ugv_yaw_rad: yaw,
+                ..Default::default()
+            };
+            let center = camera.label(&scene).center_px.unwrap();
+            let p = lp_position_world(&camera, uav, rotation, center, 2.5).unwrap();
+            let err = (p[0] - ugv_xy[0]).hypot(p[1] - ugv_xy[1]);
+            assert!(err < 1e-3, "{rotation:?}: {p:?} vs {ugv_xy:?}");
+        }
+    }
+}
