@@ -15,8 +15,11 @@ use crate::detection::{Detection, Detector};
 const THRESHOLD_AT_UNIT_GAIN: f32 = 0.76 * 255.0;
 /// Blobs smaller than this are noise.
 const MIN_PIXELS: u32 = 3;
-/// Blobs whose boxes come this close to the largest one's are part of the LP.
+/// Blobs whose boxes come this close to the largest one's are part of the LP: a few
+/// pixels, or, close up, a share of its size (the black ring and the H's legs are 5 and
+/// 7.5 % of the LP's length wide).
 const MERGE_GAP_PX: i32 = 2;
+const MERGE_GAP_SHARE: f32 = 0.2;
 
 #[derive(Clone, Copy, Debug)]
 struct Blob {
@@ -95,15 +98,17 @@ impl Detector for MarkerDetector {
             }
         }
         let largest = *self.blobs.iter().max_by_key(|b| b.pixels)?;
+        let size = (largest.x1 - largest.x0).max(largest.y1 - largest.y0) + 1;
+        let gap = MERGE_GAP_PX.max((MERGE_GAP_SHARE * size as f32) as i32);
         let mut lp = largest;
         lp.pixels = 0;
         lp.sum_x = 0.0;
         lp.sum_y = 0.0;
         for b in &self.blobs {
-            let near = b.x0 <= largest.x1 + MERGE_GAP_PX
-                && b.x1 >= largest.x0 - MERGE_GAP_PX
-                && b.y0 <= largest.y1 + MERGE_GAP_PX
-                && b.y1 >= largest.y0 - MERGE_GAP_PX;
+            let near = b.x0 <= largest.x1 + gap
+                && b.x1 >= largest.x0 - gap
+                && b.y0 <= largest.y1 + gap
+                && b.y1 >= largest.y0 - gap;
             if near {
                 lp.pixels += b.pixels;
                 lp.sum_x += b.sum_x;

@@ -98,32 +98,32 @@ impl VisionPerception {
         &self.camera
     }
 
-    /// The centre to back-project: the detector's, unless the box is cut by an image
-    /// edge on one side only, where the centre lies half the LP's expected size (from
-    /// the depth) in from the box's other side.
-    fn center_px(&self, d: &Detection, height_m: f32, rotation: [f32; 4]) -> [f32; 2] {
-        let (w, h) = (
-            self.camera.config().image_width_px as f32,
-            self.camera.config().image_height_px as f32,
-        );
+    /// The centre to back-project, per image axis: the detector's, unless the box is cut
+    /// by an image edge. Cut on one side, the centre lies half the LP's expected size (from
+    /// the depth) in from the other side; cut on both (the LP fills the image that way),
+    /// the axis is not measured, unless the detector regresses whole-LP centres.
+    fn center_px(&self, d: &Detection, height_m: f32, rotation: [f32; 4]) -> [Option<f32>; 2] {
+        if self.detector.centers_clipped_boxes() {
+            return d.center_px.map(Some);
+        }
+        let c = self.camera.config();
+        let (w, h) = (c.image_width_px as f32, c.image_height_px as f32);
         let m = self.cfg.edge_margin_px;
         let b = &d.box_px;
         let depth = geometry::depth_along_axis_m(&self.camera, rotation, d.center_px, height_m);
         let [l, wd] = self.camera.lp_size_m();
         let half = 0.5 * self.camera.focal_px() / depth;
-        let (half_x, half_y) = (half * l, half * wd);
-        let mut c = d.center_px;
-        match (b.x_min_px <= m, b.x_max_px >= w - m) {
-            (true, false) => c[0] = b.x_max_px - half_x,
-            (false, true) => c[0] = b.x_min_px + half_x,
-            _ => {}
-        }
-        match (b.y_min_px <= m, b.y_max_px >= h - m) {
-            (true, false) => c[1] = b.y_max_px - half_y,
-            (false, true) => c[1] = b.y_min_px + half_y,
-            _ => {}
-        }
-        c
+        let axis =
+            |lo: f32, hi: f32, size: f32, half: f32, center: f32| match (lo <= m, hi >= size - m) {
+                (false, false) => Some(center),
+                (true, false) => Some(hi - half),
+                (false, true) => Some(lo + half),
+                (true, true) => None,
+            };
+        [
+            axis(b.x_min_px, b.x_max_px, w, half * l, d.center_px[0]),
+            axis(b.y_min_px, b.y_max_px, h, half * wd, d.center_px[1]),
+        ]
     }
 }
 
@@ -163,15 +163,37 @@ impl Perception for VisionPerception {
             // Nothing seen yet: the altitude above the ground is the best guess there is.
             carried.unwrap_or(uav.position_m[2])
         };
-        let measured = detection.and_then(|d| {
+        // Each image axis measured gives one world axis when the image is aligned with the
+        // world's axes; the UAV holds its yaw, so they are, up to the turn of its attitude:
+        // the point is back-projected with the other axis at the image centre's value.
+        let mut measured = [None, None];
+        let mut std_m = 0.0;
+        if let Some(d) = detection {
             let c = self.center_px(&d, height_m, rotation);
-            let p =
-                geometry::lp_position_world(&self.camera, uav.position_m, rotation, c, height_m)?;
-            let depth = geometry::depth_along_axis_m(&self.camera, rotation, c, height_m);
-            Some((p, self.cfg.center_std_px * depth / self.camera.focal_px()))
-        });
-        let track = self.velocity.update(info.t_s, measured);
-        let track_lost = measured.is_none();
+            let principal = self.camera.principal_point_px();
+            let full = [c[0].unwrap_or(principal[0]), c[1].unwrap_or(principal[1])];
+            if let Some(p) =
+                geometry::lp_position_world(&self.camera, uav.position_m, rotation, full, height_m)
+            {
+                // Image x is body forward, image y body right: which world axis each one
+                // informs follows the UAV's yaw; a measured image axis measures the world
+                // axis closest to it.
+                let (yaw_c, yaw_s) = yaw_cos_sin(rotation);
+                let forward_is_x = yaw_c.abs() >= yaw_s.abs();
+                let world_axis_of =
+                    |image_axis: usize| if (image_axis == 0) == forward_is_x { 0 } else { 1 };
+                for (image_axis, value) in c.iter().enumerate() {
+                    if value.is_some() {
+                        let k = world_axis_of(image_axis);
+                        measured[k] = Some(p[k]);
+                    }
+                }
+                let depth = geometry::depth_along_axis_m(&self.camera, rotation, full, height_m);
+                std_m = self.cfg.center_std_px * depth / self.camera.focal_px();
+            }
+        }
+        let track = self.velocity.update_axes(info.t_s, measured, std_m);
+        let track_lost = measured.iter().all(Option::is_none);
         let (lp_xy, lp_v) = match track {
             Some(t) => (t.position_m, t.velocity_mps),
             None => ([uav.position_m[0], uav.position_m[1]], [0.0, 0.0]),
@@ -213,6 +235,12 @@ impl Perception for VisionPerception {
     fn name(&self) -> &'static str {
         "vision"
     }
+}
+
+/// The cosine and sine of the yaw of a body rotation (x, y, z, w).
+fn yaw_cos_sin(q: [f32; 4]) -> (f32, f32) {
+    let [x, y, z, w] = q;
+    (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z))
 }
 
 /// Builds a [`VisionPerception`] for each condition of an evaluation or each

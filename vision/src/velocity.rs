@@ -17,6 +17,15 @@ pub trait VelocityEstimator: Send {
     /// with the standard deviation of that measurement. Returns the LP's estimated
     /// position and velocity after it.
     fn update(&mut self, t_s: f32, measured: Option<([f32; 2], f32)>) -> Option<LpTrack>;
+    /// Like [`VelocityEstimator::update`] when only some world axes are measured (the
+    /// LP fills the image along one of them). Estimators without per-axis updates treat
+    /// a partial measurement as none.
+    fn update_axes(&mut self, t_s: f32, measured: [Option<f32>; 2], std_m: f32) -> Option<LpTrack> {
+        match measured {
+            [Some(x), Some(y)] => self.update(t_s, Some(([x, y], std_m))),
+            _ => self.update(t_s, None),
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -94,6 +103,7 @@ pub struct KalmanTrack {
     t_s: f32,
     /// Per axis: position, velocity, and the covariance [[pp, pv], [pv, vv]].
     axes: Option<[AxisState; 2]>,
+    rejected: [u32; 2],
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -118,8 +128,14 @@ impl AxisState {
         self.vv = vv + q * dt * dt;
     }
 
-    fn correct(&mut self, z: f32, r: f32) {
+    /// Folds in a measurement unless it is an outlier (a wrong blob, a misjudged
+    /// clipped box): more than [`GATE_SIGMAS`] from the prediction. Returns whether it
+    /// was used.
+    fn correct(&mut self, z: f32, r: f32) -> bool {
         let s = self.pp + r;
+        if (z - self.p) * (z - self.p) > GATE_SIGMAS * GATE_SIGMAS * s {
+            return false;
+        }
         let (kp, kv) = (self.pp / s, self.pv / s);
         let innovation = z - self.p;
         self.p += kp * innovation;
@@ -128,23 +144,43 @@ impl AxisState {
         self.pp = (1.0 - kp) * pp;
         self.pv = (1.0 - kp) * pv;
         self.vv = vv - kv * pv;
+        true
     }
 }
 
+/// Measurements farther than this many standard deviations from the prediction are
+/// rejected, and after [`MAX_REJECTED`] rejections in a row on an axis the filter takes
+/// the measurement as truth again (the track was wrong, not the measurements).
+const GATE_SIGMAS: f32 = 4.0;
+const MAX_REJECTED: u32 = 4;
+
 impl KalmanTrack {
     pub fn new(acceleration_std_mps2: f32) -> Self {
-        Self { acceleration_std_mps2, t_s: 0.0, axes: None }
+        Self { acceleration_std_mps2, t_s: 0.0, axes: None, rejected: [0; 2] }
     }
 }
 
 impl VelocityEstimator for KalmanTrack {
     fn reset(&mut self) {
         self.axes = None;
+        self.rejected = [0; 2];
     }
 
     fn update(&mut self, t_s: f32, measured: Option<([f32; 2], f32)>) -> Option<LpTrack> {
+        match measured {
+            Some((z, std)) => self.update_axes(t_s, [Some(z[0]), Some(z[1])], std),
+            None => self.update_axes(t_s, [None, None], 0.0),
+        }
+    }
+
+    fn update_axes(&mut self, t_s: f32, measured: [Option<f32>; 2], std: f32) -> Option<LpTrack> {
         let q = self.acceleration_std_mps2 * self.acceleration_std_mps2;
-        match (&mut self.axes, measured) {
+        let both = match measured {
+            [Some(x), Some(y)] => Some(([x, y], std)),
+            _ => None,
+        };
+        match (&mut self.axes, both) {
+            // The track starts with a full measurement.
             (None, None) => return None,
             (None, Some((z, std))) => {
                 let r = std * std;
@@ -157,12 +193,19 @@ impl VelocityEstimator for KalmanTrack {
                 };
                 self.axes = Some([axis(z[0]), axis(z[1])]);
             }
-            (Some(axes), m) => {
+            (Some(axes), _) => {
                 let dt = (t_s - self.t_s).max(0.0);
-                for (i, a) in axes.iter_mut().enumerate() {
+                for ((a, z), rejected) in axes.iter_mut().zip(measured).zip(&mut self.rejected) {
                     a.predict(dt, q);
-                    if let Some((z, std)) = m {
-                        a.correct(z[i], std * std);
+                    let Some(z) = z else { continue };
+                    if a.correct(z, std * std) {
+                        *rejected = 0;
+                    } else {
+                        *rejected += 1;
+                        if *rejected >= MAX_REJECTED {
+                            *a = AxisState { p: z, pp: std * std, ..*a };
+                            *rejected = 0;
+                        }
                     }
                 }
             }
