@@ -6,7 +6,7 @@
 //! observations and |A_e| all come from the replay.
 
 use landing_sim::env::{Action, Outcome};
-use landing_sim::replay::{replay, ReplayError};
+use landing_sim::replay::{replay_seen_until, ReplayError};
 use landing_sim::{SimConfig, StateHash};
 
 use crate::config::TrainConfig;
@@ -151,17 +151,25 @@ pub fn verify(
     let scale = ActionScale::new(&sim.action_limits, run.action_frame);
     check_checkpoint_fits(policy.header(), run, &scale)?;
 
-    let r = replay(&sim, s.seed, s.actions).map_err(|e| match e {
-        ReplayError::Config(e) => AdviceError::RunConfig(e),
-        ReplayError::Empty => AdviceError::ActionCount { given: 0, max },
-        // The action count is already bounded by the run's episode length.
-        ReplayError::TooCostly { .. } => AdviceError::ActionCount { given: s.actions.len(), max },
-        ReplayError::AfterEnd { index, .. }
-        | ReplayError::Step { index, .. }
-        | ReplayError::Stopped { index } => AdviceError::Replay { index, message: e.to_string() },
-        // `replay` does not compare hashes; the check is below, after the ending's.
-        e @ ReplayError::HashMismatch { .. } => AdviceError::HashMismatch(e),
-    })?;
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let perception = run.perception_maker();
+    let r = replay_seen_until(&sim, s.seed, s.actions, perception.as_ref(), &never).map_err(
+        |e| match e {
+            ReplayError::Config(e) => AdviceError::RunConfig(e),
+            ReplayError::Empty => AdviceError::ActionCount { given: 0, max },
+            // The action count is already bounded by the run's episode length.
+            ReplayError::TooCostly { .. } => {
+                AdviceError::ActionCount { given: s.actions.len(), max }
+            }
+            ReplayError::AfterEnd { index, .. }
+            | ReplayError::Step { index, .. }
+            | ReplayError::Stopped { index } => {
+                AdviceError::Replay { index, message: e.to_string() }
+            }
+            // `replay` does not compare hashes; the check is below, after the ending's.
+            e @ ReplayError::HashMismatch { .. } => AdviceError::HashMismatch(e),
+        },
+    )?;
     let Some(outcome) = r.outcome else {
         return Err(AdviceError::Unfinished { steps: s.actions.len() });
     };
@@ -347,7 +355,7 @@ mod tests {
     }
 
     fn hash_of(sim: &SimConfig, seed: u64, actions: &[[f32; 3]]) -> StateHash {
-        replay(sim, seed, actions).unwrap().final_state_hash
+        landing_sim::replay::replay(sim, seed, actions).unwrap().final_state_hash
     }
 
     #[test]

@@ -8,10 +8,12 @@
 //! `updates_per_step`), the batch (64 where Table II says 16 and VI-B 32) and the
 //! actor and critic-1 learning rates; see [`Td3Config`].
 
+use landing_sim::perception::{MakePerception, PerceptionMode};
 /// An invalid value, named by its dotted path (`td3.batch_size`, `sim.control_hz`): the
 /// simulator's error type, so that a training config and its `sim` share one.
 pub use landing_sim::ConfigError;
 use landing_sim::SimConfig;
+use landing_vision::VisionConfig;
 use serde::{Deserialize, Serialize};
 
 fn check_f(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
@@ -416,6 +418,11 @@ pub struct TrainConfig {
     /// paper's, see docs/decisions/0016-action-frame-platform.md). Stored configs of version 1
     /// trained in the world frame (`stored_config`).
     pub action_frame: ActionFrame,
+    /// Where the agent's state comes from: `ground-truth` (the simulator's exact relative
+    /// state) or `vision` (the Landing Vision System of section IV, configured by `vision`).
+    /// Rewards and outcomes are computed from the truth either way.
+    pub perception: PerceptionMode,
+    pub vision: VisionConfig,
     /// Replaces the scenario's simulator config when set.
     pub sim: Option<SimConfig>,
     pub td3: Td3Config,
@@ -476,6 +483,8 @@ impl Default for TrainConfig {
             seed: 0,
             observation: ObservationMode::default(),
             action_frame: ActionFrame::Platform,
+            perception: PerceptionMode::GroundTruth,
+            vision: VisionConfig::default(),
             sim: None,
             td3: Td3Config::default(),
             mctd3: Mctd3Config::default(),
@@ -486,6 +495,11 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// What builds the run's perception (for its environments, validations and replays).
+    pub fn perception_maker(&self) -> Box<dyn MakePerception> {
+        landing_vision::pipeline::maker(self.perception, &self.vision)
+    }
+
     /// The simulator config the run trains on.
     pub fn sim_config(&self) -> SimConfig {
         self.sim.clone().unwrap_or_else(|| self.scenario.sim_config())
@@ -523,6 +537,7 @@ impl TrainConfig {
         if let Some(sim) = &self.sim {
             sim.validate().map_err(|e| e.within("sim"))?;
         }
+        self.vision.validate().map_err(|e| e.within("vision"))?;
         let t = &self.td3;
         for (i, h) in t.actor_hidden.iter().enumerate() {
             check_u(&format!("td3.actor_hidden[{i}]"), *h, 1, 4096)?;

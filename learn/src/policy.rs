@@ -5,6 +5,7 @@
 
 use burn::tensor::{Device, Tensor, TensorData};
 use landing_sim::evaluate::Controller;
+use landing_sim::perception::PerceptionMode;
 use landing_sim::{Action, Observation};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -27,6 +28,9 @@ pub struct PolicyHeader {
     pub algo: Algo,
     pub seed: u64,
     pub episodes: usize,
+    /// The perception the policy was trained with (checkpoints from before it: the exact state).
+    #[serde(default)]
+    pub perception: PerceptionMode,
 }
 
 pub(crate) fn write_checkpoint(
@@ -41,6 +45,7 @@ pub(crate) fn write_checkpoint(
         algo: cfg.algo,
         seed: cfg.seed,
         episodes: cfg.episodes,
+        perception: cfg.perception,
     };
     let h = serde_json::to_vec(&header).expect("serialisable header");
     write_container(POLICY_MAGIC, &[("header", &h), ("actor", actor_burnpack)])

@@ -11,6 +11,7 @@
 //! | --- | --- |
 //! | 1 (no `version` key) | the first stored form |
 //! | 2 | `action_frame` (before: the world frame) and `mctd3.mirror_probability` (before: no reflection) |
+//! | 3 | `perception` (before: the exact state, `ground-truth`) and `vision` (unused before) |
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use serde_json::{Map, Value};
@@ -18,7 +19,7 @@ use serde_json::{Map, Value};
 use crate::config::{ConfigError, TrainConfig};
 
 /// The version [`TrainConfig::to_stored`] writes.
-pub const CONFIG_VERSION: u32 = 2;
+pub const CONFIG_VERSION: u32 = 3;
 
 /// The key that holds the version, beside the config's own fields.
 pub const VERSION_KEY: &str = "version";
@@ -27,7 +28,7 @@ pub const VERSION_KEY: &str = "version";
 type Migration = fn(&mut Map<String, Value>);
 
 /// `MIGRATIONS[i]` takes version `i + 1` to `i + 2`.
-const MIGRATIONS: [Migration; (CONFIG_VERSION - 1) as usize] = [v1_to_v2];
+const MIGRATIONS: [Migration; (CONFIG_VERSION - 1) as usize] = [v1_to_v2, v2_to_v3];
 
 /// Version 1 knew neither the action frame nor MCTD3's reflection: it trained in the world
 /// frame and reflected nothing.
@@ -37,6 +38,11 @@ fn v1_to_v2(config: &mut Map<String, Value>) {
     if let Value::Object(mctd3) = mctd3 {
         mctd3.entry("mirror_probability").or_insert_with(|| Value::from(0.0));
     }
+}
+
+/// Version 2 had no perception setting: its agents read the exact state.
+fn v2_to_v3(config: &mut Map<String, Value>) {
+    config.entry("perception").or_insert_with(|| Value::from("ground-truth"));
 }
 
 /// Brings a stored config object of any version to the current one, in place, and removes

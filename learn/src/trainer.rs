@@ -153,10 +153,17 @@ fn new_buffers(cfg: &TrainConfig) -> (ReplayBuffer, Option<ReplayBuffer>) {
     }
 }
 
+/// The training environment: the run's simulator, seen through the run's perception.
+fn new_env(cfg: &TrainConfig) -> Result<LandingEnv, LearnError> {
+    let sim = cfg.sim_config();
+    let perception = cfg.perception_maker().make(&sim).map_err(|e| e.within("sim"))?;
+    Ok(LandingEnv::with_perception(sim, perception).map_err(|e| e.within("sim"))?)
+}
+
 impl Trainer {
     pub fn new(cfg: TrainConfig, advisor: Box<dyn Advisor + Send>) -> Result<Trainer, LearnError> {
         cfg.validate()?;
-        let env = LandingEnv::new(cfg.sim_config()).map_err(|e| e.within("sim"))?;
+        let env = new_env(&cfg)?;
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, TRAIN_SEED_SALT, u64::MAX));
         let learner = Learner::new(&cfg, &mut rng);
         let (buffer, mandatory) = new_buffers(&cfg);
@@ -205,7 +212,7 @@ impl Trainer {
             &mut policy,
             "validation",
             &settings,
-            &landing_sim::perception::GroundTruth,
+            self.cfg.perception_maker().as_ref(),
         )
         .expect("the default config is valid");
         let landed: Vec<(f64, u32)> = report
@@ -573,7 +580,7 @@ impl Trainer {
         };
         let get = |name: &str| c.get(name).map(<[u8]>::to_vec);
         let learner = Learner::restore(&cfg, &get, meta.updates_done)?;
-        let env = LandingEnv::new(cfg.sim_config()).map_err(|e| e.within("sim"))?;
+        let env = new_env(&cfg)?;
         let scale = ActionScale::new(&env.config().action_limits, cfg.action_frame);
         let best = match (c.get("best_meta"), c.get("best_policy")) {
             (Ok(m), Ok(p)) => {

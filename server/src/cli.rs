@@ -133,6 +133,11 @@ pub struct EvaluateArgs {
     /// (turning, weaving, stop-and-go, 1.5 m/s, reversing, strong gusts, sensor latency).
     #[arg(long, value_parser = suite_parser(), conflicts_with_all = ["trajectory", "speeds"])]
     pub suite: Option<landing_sim::suites::Suite>,
+    /// Where the controller's state comes from: `ground-truth` or `vision` (the camera and
+    /// the Landing Vision System). Default: what the policy was trained with; for the PD
+    /// baseline, ground-truth.
+    #[arg(long, value_parser = perception_parser())]
+    pub perception: Option<landing_sim::perception::PerceptionMode>,
     /// Episodes per speed (per condition of a suite).
     #[arg(long, default_value_t = 100)]
     pub trials: u32,
@@ -149,6 +154,15 @@ pub struct EvaluateArgs {
     /// Write the report here as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+}
+
+/// `--perception`: the names `landing_sim::perception::PerceptionMode` knows.
+pub fn perception_parser(
+) -> impl clap::builder::TypedValueParser<Value = landing_sim::perception::PerceptionMode> {
+    use clap::builder::TypedValueParser;
+    use landing_sim::perception::PerceptionMode;
+    clap::builder::PossibleValuesParser::new(PerceptionMode::ALL.map(PerceptionMode::as_str))
+        .map(|name: String| PerceptionMode::parse(&name).expect("only listed names get here"))
 }
 
 /// `--suite`: the names `landing_sim::suites::Suite` knows, listed in `--help`.
@@ -303,6 +317,10 @@ pub struct TrainArgs {
     /// The frame of the velocity commands (default: the config file's, else platform).
     #[arg(long, value_enum)]
     pub action_frame: Option<ActionFrameArg>,
+    /// Where the agent's state comes from (default: the config file's, else ground-truth):
+    /// `vision` puts the camera and the Landing Vision System between the world and the agent.
+    #[arg(long, value_parser = perception_parser())]
+    pub perception: Option<landing_sim::perception::PerceptionMode>,
     /// Also write the full trainer state (to resume or inspect).
     #[arg(long)]
     pub save_state: bool,

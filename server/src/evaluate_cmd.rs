@@ -2,9 +2,10 @@
 
 use anyhow::{bail, Context};
 use landing_sim::evaluate::{evaluate, EvalReport, EvalSettings, TestConditions};
-use landing_sim::perception::GroundTruth;
+use landing_sim::perception::PerceptionMode;
 use landing_sim::trajectory::TrajectoryFile;
 use landing_sim::{Ending, PdLander, SimConfig, TrajectorySpec};
+use landing_vision::VisionConfig;
 
 use crate::cli::{ControllerKind, EndingArg, EvaluateArgs};
 
@@ -22,6 +23,10 @@ pub fn parse_speeds(text: &str) -> anyhow::Result<Vec<f32>> {
         bail!("--speeds: give at least one speed");
     }
     Ok(out)
+}
+
+fn maker(mode: PerceptionMode) -> Box<dyn landing_sim::perception::MakePerception> {
+    landing_vision::pipeline::maker(mode, &VisionConfig::default())
 }
 
 pub fn load_base_config(path: Option<&std::path::Path>) -> anyhow::Result<SimConfig> {
@@ -65,22 +70,28 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
             let mut policy = landing_learn::PolicyController::from_checkpoint(&bytes)
                 .with_context(|| format!("policy {}", path.display()))?;
             let h = policy.header();
+            let trained = h.perception;
             let name = format!(
-                "{} policy (trained with seed {}, {} episodes, {} observation, {} frame)",
+                "{} policy (trained with seed {}, {} episodes, {} observation, {} frame, {})",
                 h.algo.as_str(),
                 h.seed,
                 h.episodes,
                 h.net.observation.as_str(),
-                h.action_scale.frame.as_str()
+                h.action_scale.frame.as_str(),
+                h.perception
             );
-            evaluate(&base, &mut policy, &name, &settings, &GroundTruth)?
+            let perception = maker(args.perception.unwrap_or(trained));
+            let mut report = evaluate(&base, &mut policy, &name, &settings, perception.as_ref())?;
+            report.trained_perception = Some(trained);
+            report
         }
         (None, ControllerKind::Pd) => {
             let mut pd = PdLander::new(landing_sim::baseline::PdConfig {
                 dt_s: 1.0 / base.control_hz,
                 ..Default::default()
             });
-            evaluate(&base, &mut pd, "pd", &settings, &GroundTruth)?
+            let perception = maker(args.perception.unwrap_or_default());
+            evaluate(&base, &mut pd, "pd", &settings, perception.as_ref())?
         }
     };
     print_table(&report);
@@ -114,11 +125,22 @@ fn condition_names(r: &EvalReport) -> Vec<String> {
         .collect()
 }
 
+/// "perception vision", with the training perception when it differs.
+pub fn perception_label(r: &EvalReport) -> String {
+    match r.trained_perception {
+        Some(t) if t != r.perception => {
+            format!("perception {} (trained with {t})", r.perception)
+        }
+        _ => format!("perception {}", r.perception),
+    }
+}
+
 fn print_table(r: &EvalReport) {
     println!(
         "controller {}  evaluation seed {}  trials/condition {}",
         r.controller, r.seed, r.trials_per_condition
     );
+    println!("{}", perception_label(r));
     let names = condition_names(r);
     let w = names.iter().map(String::len).max().unwrap_or(0).max(10);
     println!(

@@ -53,6 +53,9 @@ pub fn build_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     if let Some(f) = args.action_frame {
         cfg.action_frame = f.into();
     }
+    if let Some(p) = args.perception {
+        cfg.perception = p;
+    }
     cfg.validate()?;
     Ok(cfg.with_resolved_sim())
 }

@@ -85,10 +85,22 @@ pub fn replay_until(
     actions: &[[f32; 3]],
     stop: &AtomicBool,
 ) -> Result<Replay, ReplayError> {
+    replay_seen_until(cfg, seed, actions, &crate::perception::GroundTruth, stop)
+}
+
+/// [`replay_until`] where the observations come from `perception` (what the policy saw in
+/// a run with vision); the physics, and so the hashes, do not depend on it.
+pub fn replay_seen_until(
+    cfg: &SimConfig,
+    seed: u64,
+    actions: &[[f32; 3]],
+    perception: &dyn crate::perception::MakePerception,
+    stop: &AtomicBool,
+) -> Result<Replay, ReplayError> {
     if actions.is_empty() {
         return Err(ReplayError::Empty);
     }
-    let mut env = LandingEnv::new(cfg.clone())?;
+    let mut env = LandingEnv::with_perception(cfg.clone(), perception.make(cfg)?)?;
     let initial_observation = env.reset(seed);
     let mut steps = Vec::with_capacity(actions.len());
     for (index, a) in actions.iter().enumerate() {
