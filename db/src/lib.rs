@@ -25,7 +25,7 @@ pub use recordings::{
     NewRecording, RecordingId, RecordingIdError, RecordingKind, RecordingRow, RecordingSummary,
     StoredAdvice,
 };
-pub use runs::{EpisodeRow, NewRun, RunErrorKind, RunFilter, RunRow, RunStatus};
+pub use runs::{EpisodeRow, NewRun, RunErrorKind, RunFilter, RunRow, RunStatus, RunUpdate};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DbError {

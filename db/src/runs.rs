@@ -96,6 +96,8 @@ pub struct RunRow {
     /// Set on a failed run whose failure says what can be done (`storage`: resumable).
     pub error_kind: Option<RunErrorKind>,
     pub tags: Vec<String>,
+    /// Free text about the run ('' when none), editable after creation.
+    pub notes: String,
     /// Success rate over the last 20 stored episodes (null before the first).
     pub recent_success_rate: Option<f64>,
     pub created_at: String,
@@ -110,6 +112,8 @@ pub struct RunFilter {
     pub algo: Option<String>,
     pub scenario: Option<String>,
     pub tag: Option<String>,
+    /// Runs whose name or notes contain this text (ASCII letters in any case).
+    pub text: Option<String>,
     pub limit: u32,
     pub offset: u32,
 }
@@ -127,11 +131,20 @@ pub struct EpisodeRow {
     pub recording_id: Option<RecordingId>,
 }
 
+/// What a run's edit changes; `None` leaves a field as it is.
+#[derive(Clone, Debug, Default)]
+pub struct RunUpdate {
+    pub name: Option<String>,
+    pub notes: Option<String>,
+    /// The run's whole new set of tags.
+    pub tags: Option<Vec<String>>,
+}
+
 /// The run columns, as a macro so that queries stay `&'static str` literals.
 macro_rules! run_columns {
     () => {
         "id, name, algo, scenario, seed, config_json, status, episodes_total, episodes_done, \
-     accepts_web_advice, error, error_kind, created_at, started_at, finished_at, updated_at, \
+     accepts_web_advice, error, error_kind, notes, created_at, started_at, finished_at, updated_at, \
      (SELECT group_concat(tag, char(31)) FROM run_tags t WHERE t.run_id = runs.id) AS tags, \
      (SELECT avg(success) FROM episodes e WHERE e.run_id = runs.id AND e.episode_idx >= runs.episodes_done - 20) AS recent_success_rate"
     };
@@ -139,7 +152,8 @@ macro_rules! run_columns {
 macro_rules! run_filter {
     () => {
         "(?1 IS NULL OR status = ?1) AND (?2 IS NULL OR algo = ?2) AND (?3 IS NULL OR scenario = ?3) \
-         AND (?4 IS NULL OR EXISTS (SELECT 1 FROM run_tags t WHERE t.run_id = runs.id AND t.tag = ?4))"
+         AND (?4 IS NULL OR EXISTS (SELECT 1 FROM run_tags t WHERE t.run_id = runs.id AND t.tag = ?4)) \
+         AND (?5 IS NULL OR instr(lower(name), lower(?5)) > 0 OR instr(lower(notes), lower(?5)) > 0)"
     };
 }
 
@@ -170,6 +184,7 @@ fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
             })
             .transpose()?,
         tags,
+        notes: row.try_get("notes")?,
         recent_success_rate: row.try_get("recent_success_rate")?,
         created_at: row.try_get("created_at")?,
         started_at: row.try_get("started_at")?,
@@ -224,6 +239,7 @@ impl Db {
                 .bind(&f.algo)
                 .bind(&f.scenario)
                 .bind(&f.tag)
+                .bind(&f.text)
                 .fetch_one(&self.pool)
                 .await?;
         let rows = sqlx::query(concat!(
@@ -231,18 +247,51 @@ impl Db {
             run_columns!(),
             " FROM runs WHERE ",
             run_filter!(),
-            " ORDER BY id DESC LIMIT ?5 OFFSET ?6"
+            " ORDER BY id DESC LIMIT ?6 OFFSET ?7"
         ))
         .bind(status)
         .bind(&f.algo)
         .bind(&f.scenario)
         .bind(&f.tag)
+        .bind(&f.text)
         .bind(f.limit as i64)
         .bind(f.offset as i64)
         .fetch_all(&self.pool)
         .await?;
         let runs = rows.iter().map(run_from_row).collect::<DbResult<Vec<_>>>()?;
         Ok((runs, total as u64))
+    }
+
+    /// Changes a run's name, notes and tags in one transaction: the run after the edit,
+    /// or `None` when there is no such run.
+    pub async fn update_run(&self, id: i64, update: &RunUpdate) -> DbResult<Option<RunRow>> {
+        let mut tx = self.pool.begin().await?;
+        let found = sqlx::query(
+            "UPDATE runs SET name = coalesce(?2, name), notes = coalesce(?3, notes), \
+               updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
+        )
+        .bind(id)
+        .bind(&update.name)
+        .bind(&update.notes)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected()
+            == 1;
+        if !found {
+            return Ok(None);
+        }
+        if let Some(tags) = &update.tags {
+            sqlx::query("DELETE FROM run_tags WHERE run_id = ?").bind(id).execute(&mut *tx).await?;
+            for tag in tags {
+                sqlx::query("INSERT OR IGNORE INTO run_tags (run_id, tag) VALUES (?, ?)")
+                    .bind(id)
+                    .bind(tag)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+        }
+        tx.commit().await?;
+        self.get_run(id).await
     }
 
     pub async fn runs_with_status(&self, status: RunStatus) -> DbResult<Vec<RunRow>> {

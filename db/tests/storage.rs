@@ -2,7 +2,8 @@
 
 use landing_db::{
     parse_version, CheckpointKind, CheckpointSource, Db, NewRecording, NewRun, RecordingId,
-    RecordingKind, RunErrorKind, RunFilter, RunStatus, ValidationFigures, MIN_SQLITE_VERSION,
+    RecordingKind, RunErrorKind, RunFilter, RunStatus, RunUpdate, ValidationFigures,
+    MIN_SQLITE_VERSION,
 };
 
 /// A recording id named after `name` (its bytes, up to 12).
@@ -257,4 +258,55 @@ async fn runs_episodes_checkpoints_round_trip() {
     assert_eq!(db.count_episodes(a.id).await.unwrap(), 0);
     assert!(db.get_recording(&rid("abc123")).await.unwrap().is_none());
     assert!(!db.delete_run(a.id).await.unwrap());
+}
+
+#[tokio::test]
+async fn a_run_is_edited_and_found_by_its_text() {
+    let path = temp_db_path("edit");
+    let db = Db::open(&path).await.unwrap();
+    let a = db.insert_run(&new_run("td3", &["old"])).await.unwrap();
+    let b = db.insert_run(&new_run("lcs", &[])).await.unwrap();
+    assert_eq!(a.notes, "");
+    let edited = db
+        .update_run(
+            a.id,
+            &RunUpdate {
+                name: Some("Gusty Sweep".into()),
+                notes: Some("wind 1.2 m/s, see the hard suite".into()),
+                tags: Some(vec!["sweep".into(), "gusts".into()]),
+            },
+        )
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(edited.name, "Gusty Sweep");
+    assert_eq!(edited.tags, vec!["gusts", "sweep"]);
+    // A partial edit leaves the other fields be.
+    let renamed = db
+        .update_run(a.id, &RunUpdate { name: Some("gusty sweep 2".into()), ..Default::default() })
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!((renamed.notes.as_str(), renamed.tags.len()), (edited.notes.as_str(), 2));
+    assert!(db.update_run(b.id + 100, &RunUpdate::default()).await.unwrap().is_none());
+
+    let find = |text: &str, tag: Option<&str>| {
+        let f = RunFilter {
+            text: Some(text.into()),
+            tag: tag.map(Into::into),
+            limit: 10,
+            ..Default::default()
+        };
+        let db = db.clone();
+        async move { db.list_runs(&f).await.unwrap().0.iter().map(|r| r.id).collect::<Vec<_>>() }
+    };
+    assert_eq!(find("SWEEP", None).await, [a.id], "name, any case");
+    assert_eq!(find("hard suite", None).await, [a.id], "notes");
+    assert_eq!(find("run", None).await, [b.id], "the other's default name");
+    assert_eq!(find("sweep", Some("gusts")).await, [a.id]);
+    assert!(find("sweep", Some("old")).await.is_empty(), "the old tag is gone");
+    assert!(find("%", None).await.is_empty(), "no LIKE wildcards");
+    db.close().await;
+    let db = Db::open(&path).await.unwrap();
+    assert_eq!(db.get_run(a.id).await.unwrap().unwrap().notes, edited.notes, "stored");
 }

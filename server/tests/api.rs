@@ -419,3 +419,143 @@ fn openapi_document_covers_the_routes() {
         assert!(values.is_some_and(|v| v.iter().any(|x| x == value)), "{name}: {}", schemas[name]);
     }
 }
+
+#[test]
+fn edit_search_and_download_a_run() {
+    let dir = temp_dir("api-tracking");
+    let db = dir.join("runs.db");
+    let server = Server::start(&db, &["--checkpoint-every", "2"]);
+    let id = server.post("/api/runs", &small_run("td3", 11, 2)).json()["id"].as_i64().unwrap();
+    let other = server.post("/api/runs", &small_run("td3", 12, 400)).json()["id"].as_i64().unwrap();
+    server.post(&format!("/api/runs/{other}/cancel"), "");
+    server.wait_for(&format!("/api/runs/{id}"), LONG, |v| v["status"] == "completed");
+    let path = format!("/api/runs/{id}");
+
+    // An edit changes what it names and leaves the rest.
+    let body = json!({"name": "Gusty sweep", "tags": ["sweep", "gusts"], "notes": "wind to 1.2 m/s\nsecond line"});
+    let r = server.request("PATCH", &path, Some(&body.to_string()));
+    assert_eq!(r.status, 200, "{}", r.body);
+    let run = r.json();
+    assert_eq!(
+        (run["name"].as_str(), run["notes"].as_str()),
+        (Some("Gusty sweep"), Some("wind to 1.2 m/s\nsecond line"))
+    );
+    assert_eq!(run["tags"], json!(["gusts", "sweep"]));
+    assert_eq!(run["status"], "completed");
+    let r = server.request("PATCH", &path, Some(r#"{"notes": "short", "name": null}"#));
+    assert_eq!((r.status, r.json()["name"].as_str()), (200, Some("Gusty sweep")), "{}", r.body);
+    assert_eq!(r.json()["tags"], json!(["gusts", "sweep"]));
+
+    // Bad edits name the field; nothing changes.
+    let long_notes = json!({"notes": "n".repeat(10_001)}).to_string();
+    let long_tags =
+        json!({"tags": (0..21).map(|i| format!("t{i}")).collect::<Vec<_>>()}).to_string();
+    let cases: Vec<(&str, &str)> = vec![
+        (r#"{"name": "   "}"#, "name"),
+        (r#"{"name": 5}"#, "name"),
+        (&long_notes, "notes"),
+        (r#"{"tags": ["ok", ""]}"#, "tags[1]"),
+        (r#"{"tags": ["a\u0007b"]}"#, "tags[0]"),
+        (&long_tags, "tags"),
+        (r#"{"colour": "red"}"#, "colour"),
+    ];
+    for (body, field) in cases {
+        let r = server.request("PATCH", &path, Some(body));
+        assert_eq!(
+            (r.status, r.json()["field"].as_str()),
+            (422, Some(field)),
+            "{body}: {}",
+            r.body
+        );
+    }
+    assert_eq!(server.request("PATCH", &path, Some(r#"{"name": "#)).status, 400);
+    let r = server.request("PATCH", "/api/runs/424242", Some(r#"{"name": "x"}"#));
+    assert_eq!(r.status, 404, "{}", r.body);
+    assert!(r.json()["error"].as_str().unwrap().contains("run 424242"));
+    let r = request(server.port, "PATCH", &path, Some("name=x"), &[("Content-Type", "text/plain")]);
+    assert_eq!(r.status, 415);
+    assert_eq!(server.json(&path)["notes"], "short");
+
+    // Search by name or notes, in any case, with the tag filter.
+    let ids = |q: &str| -> Vec<i64> {
+        server.json(&format!("/api/runs?{q}"))["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["id"].as_i64().unwrap())
+            .collect()
+    };
+    assert_eq!(ids("q=GUSTY"), [id]);
+    assert_eq!(ids("q=short"), [id], "notes");
+    assert_eq!(ids("q=td3-12"), [other]);
+    assert_eq!(ids("q=sweep&tag=gusts"), [id]);
+    assert!(ids("q=sweep&tag=test").is_empty(), "its tags were replaced");
+    assert_eq!(ids("tag=test"), [other]);
+    assert!(ids("q=%25").is_empty());
+    assert_eq!(server.get("/api/runs?q=").status, 400);
+
+    // Downloads: config, metrics as CSV and JSON lines, a checkpoint, each an attachment.
+    let r = server.get(&format!("{path}/config.json"));
+    assert_eq!(r.status, 200);
+    assert!(
+        r.headers.contains(&format!("attachment; filename=\"run-{id}-config.json\"")),
+        "{}",
+        r.headers
+    );
+    assert_eq!(r.json(), server.json(&path)["config"]);
+    let r = server.get(&format!("{path}/metrics.csv"));
+    assert_eq!(r.status, 200);
+    assert!(
+        r.headers.contains("text/csv") && r.headers.contains(&format!("run-{id}-metrics.csv")),
+        "{}",
+        r.headers
+    );
+    let lines: Vec<&str> = r.body.lines().collect();
+    assert_eq!(lines.len(), 3, "{}", r.body);
+    let header: Vec<&str> = lines[0].split(',').collect();
+    for col in [
+        "episode_idx",
+        "episode_return",
+        "success",
+        "outcome",
+        "updates",
+        "mean_critic_loss",
+        "recording_id",
+    ] {
+        assert!(header.contains(&col), "{col} in {header:?}");
+    }
+    assert!(lines[1].starts_with("0,") && lines[2].starts_with("1,"));
+    let r = server.get(&format!("{path}/metrics.jsonl"));
+    assert!(
+        r.headers.contains("application/x-ndjson")
+            && r.headers.contains(&format!("run-{id}-metrics.jsonl"))
+    );
+    let steps: Vec<serde_json::Value> =
+        r.body.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let eps = server.json(&format!("{path}/episodes"));
+    assert_eq!(steps.len(), 2);
+    for (s, e) in steps.iter().zip(eps.as_array().unwrap()) {
+        assert_eq!(s["_step"], e["episode_idx"]);
+        assert_eq!(s["episode_return"], e["episode_return"]);
+        assert_eq!(s["updates"], e["metrics"]["updates"]);
+    }
+    for bad in ["config.json", "metrics.csv", "metrics.jsonl"] {
+        assert_eq!(server.get(&format!("/api/runs/424242/{bad}")).status, 404);
+    }
+    let ck = server.json(&format!("{path}/checkpoints"))[0].clone();
+    let r = server.get(&format!("/api/checkpoints/{}", ck["id"]));
+    assert!(
+        r.headers.contains(&format!(
+            "filename=\"run-{id}-policy-{}-episode-{}.llp\"",
+            ck["id"], ck["episode_idx"]
+        )),
+        "{}",
+        r.headers
+    );
+
+    // The edit is stored.
+    drop(server);
+    let server = Server::start(&db, &[]);
+    let run = server.json(&path);
+    assert_eq!((run["name"].as_str(), run["notes"].as_str()), (Some("Gusty sweep"), Some("short")));
+}

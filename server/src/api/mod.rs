@@ -5,6 +5,7 @@
 pub mod compare;
 pub mod error;
 pub mod evaluations;
+pub mod exports;
 pub mod extract;
 pub mod meta;
 pub mod recordings;
@@ -21,7 +22,7 @@ use crate::app::AppState;
 #[derive(OpenApi)]
 #[openapi(
     info(title = "Landing Lab API", description = "Launch, watch, compare and keep UAV landing training runs. \
-        A mutating request (POST, DELETE) needs `Content-Type: application/json`, and either the server's \
+        A mutating request (POST, PATCH, DELETE) needs `Content-Type: application/json`, and either the server's \
         bearer token or, from a browser, an `Origin` of the server's own host; with `--token`, the token."),
     tags((name = "runs"), (name = "evaluations"), (name = "recordings"), (name = "meta")),
     components(schemas(error::ErrorBody, landing_learn::Algo, landing_learn::Scenario))
@@ -109,9 +110,12 @@ impl utoipa::Modify for CommonAnswers {
 pub fn router() -> (axum::Router<AppState>, utoipa::openapi::OpenApi) {
     let (router, mut openapi) = OpenApiRouter::with_openapi(ApiDoc::openapi())
         .routes(routes!(runs::create_run, runs::list_runs))
-        .routes(routes!(runs::get_run, runs::delete_run))
+        .routes(routes!(runs::get_run, runs::update_run, runs::delete_run))
         .routes(routes!(runs::list_episodes))
         .routes(routes!(runs::list_checkpoints))
+        .routes(routes!(exports::run_config))
+        .routes(routes!(exports::run_metrics_csv))
+        .routes(routes!(exports::run_metrics_jsonl))
         .routes(routes!(runs::get_checkpoint))
         .routes(routes!(runs::cancel_run))
         .routes(routes!(runs::resume_run))

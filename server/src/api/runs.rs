@@ -9,6 +9,7 @@ use axum::response::IntoResponse;
 use axum::Json;
 use landing_db::{
     CheckpointKind, CheckpointMeta, EpisodeRow, NewRun, RunErrorKind, RunFilter, RunRow, RunStatus,
+    RunUpdate,
 };
 use landing_learn::{Algo, Scenario, TrainConfig};
 use serde::{Deserialize, Serialize};
@@ -21,7 +22,7 @@ use super::extract::{ApiJson, ApiPath, ApiQuery};
 use crate::app::AppState;
 use crate::jobs::RunEvent;
 
-use super::schemas::{MAX_NAME_LEN, MAX_TAGS, MAX_TAG_LEN};
+use super::schemas::{MAX_NAME_LEN, MAX_NOTES_LEN, MAX_SEARCH_LEN, MAX_TAGS, MAX_TAG_LEN};
 
 /// A new training run.
 #[derive(Debug, Deserialize, ToSchema)]
@@ -53,21 +54,23 @@ fn config_error(e: landing_learn::ConfigError) -> ApiError {
     invalid(field, e.message)
 }
 
-/// Parses and validates a run request into what is stored.
-pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
-    let cfg = crate::user_config::parse(req.config, None).map_err(config_error)?;
-    cfg.validate().map_err(config_error)?;
-    // Stored in full: the browser flies the run's own simulator, and later defaults leave it be.
-    let cfg = cfg.with_resolved_sim();
-    if let Some(name) = &req.name {
-        if name.trim().is_empty() || name.chars().count() > MAX_NAME_LEN {
-            return Err(invalid("name", format!("must be 1 to {MAX_NAME_LEN} characters")));
-        }
+/// A run's name: 1 to [`MAX_NAME_LEN`] characters, not all blank.
+fn check_name(name: &str) -> ApiResult<()> {
+    if name.trim().is_empty() || name.chars().count() > MAX_NAME_LEN {
+        return Err(invalid(
+            "name",
+            format!("must be 1 to {MAX_NAME_LEN} characters, not all blank"),
+        ));
     }
-    if req.tags.len() > MAX_TAGS {
+    Ok(())
+}
+
+/// A run's tags: at most [`MAX_TAGS`], each 1 to [`MAX_TAG_LEN`] printable characters.
+fn check_tags(tags: &[String]) -> ApiResult<()> {
+    if tags.len() > MAX_TAGS {
         return Err(invalid("tags", format!("at most {MAX_TAGS} tags")));
     }
-    for (i, t) in req.tags.iter().enumerate() {
+    for (i, t) in tags.iter().enumerate() {
         if t.is_empty() || t.chars().count() > MAX_TAG_LEN || t.chars().any(|c| c.is_control()) {
             return Err(invalid(
                 format!("tags[{i}]"),
@@ -75,6 +78,19 @@ pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
             ));
         }
     }
+    Ok(())
+}
+
+/// Parses and validates a run request into what is stored.
+pub fn validate_create(req: CreateRun) -> ApiResult<(NewRun, TrainConfig)> {
+    let cfg = crate::user_config::parse(req.config, None).map_err(config_error)?;
+    cfg.validate().map_err(config_error)?;
+    // Stored in full: the browser flies the run's own simulator, and later defaults leave it be.
+    let cfg = cfg.with_resolved_sim();
+    if let Some(name) = &req.name {
+        check_name(name)?;
+    }
+    check_tags(&req.tags)?;
     let algo = cfg.algo.as_str().to_string();
     let scenario = cfg.scenario.as_str().to_string();
     let run = NewRun {
@@ -113,6 +129,9 @@ pub struct ListRunsQuery {
     /// Runs carrying this tag.
     #[param(min_length = 1, max_length = 64)]
     pub tag: Option<String>,
+    /// Runs whose name or notes contain this text (ASCII letters in any case).
+    #[param(min_length = 1, max_length = 200)]
+    pub q: Option<String>,
     /// Page size, 1 to 500 (default 50).
     #[param(minimum = 1, maximum = 500)]
     pub limit: Option<u32>,
@@ -158,11 +177,15 @@ pub async fn list_runs(
     if q.tag.as_ref().is_some_and(|t| t.is_empty() || t.chars().count() > MAX_TAG_LEN) {
         return Err(ApiError::BadRequest(format!("tag must be 1 to {MAX_TAG_LEN} characters")));
     }
+    if q.q.as_ref().is_some_and(|t| t.is_empty() || t.chars().count() > MAX_SEARCH_LEN) {
+        return Err(ApiError::BadRequest(format!("q must be 1 to {MAX_SEARCH_LEN} characters")));
+    }
     let filter = RunFilter {
         status: q.status,
         algo: q.algo.map(|a| a.as_str().to_string()),
         scenario: q.scenario.map(|s| s.as_str().to_string()),
         tag: q.tag,
+        text: q.q,
         limit,
         offset,
     };
@@ -181,6 +204,57 @@ pub async fn get_run(
     ApiPath(id): ApiPath<i64>,
 ) -> ApiResult<Json<RunRow>> {
     Ok(Json(find_run(&s, id).await?))
+}
+
+/// An edit of a run: the fields given change, the others stay; `null` or absent leaves a
+/// field as it is.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct UpdateRun {
+    /// 1 to 200 characters, not all blank.
+    #[schema(min_length = 1, max_length = 200, pattern = "\\S")]
+    pub name: Option<String>,
+    /// The run's whole new set of tags: up to 20 of 1 to 64 printable characters.
+    #[schema(schema_with = super::schemas::nullable_tags)]
+    pub tags: Option<Vec<String>>,
+    /// Free text, up to 10,000 characters ('' clears it).
+    #[schema(max_length = 10000)]
+    pub notes: Option<String>,
+}
+
+/// Validates an edit into what is stored.
+pub fn validate_update(req: UpdateRun) -> ApiResult<RunUpdate> {
+    if let Some(name) = &req.name {
+        check_name(name)?;
+    }
+    if let Some(tags) = &req.tags {
+        check_tags(tags)?;
+    }
+    if let Some(notes) = &req.notes {
+        let n = notes.chars().count();
+        if n > MAX_NOTES_LEN {
+            return Err(invalid(
+                "notes",
+                format!("must be at most {MAX_NOTES_LEN} characters (it has {n})"),
+            ));
+        }
+    }
+    Ok(RunUpdate { name: req.name, notes: req.notes, tags: req.tags })
+}
+
+/// Edits a run's name, tags or notes, at any time of its life.
+#[utoipa::path(patch, path = "/api/runs/{id}", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), request_body = UpdateRun, tag = "runs",
+    responses((status = 200, body = RunRow), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn update_run(
+    State(s): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(req): ApiJson<UpdateRun>,
+) -> ApiResult<Json<RunRow>> {
+    let update = validate_update(req)?;
+    s.db.update_run(id, &update)
+        .await?
+        .map(Json)
+        .ok_or_else(|| ApiError::NotFound(format!("run {id}")))
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
@@ -217,7 +291,8 @@ pub async fn list_checkpoints(
     Ok(Json(s.db.list_checkpoints(id, Some(CheckpointKind::Policy)).await?))
 }
 
-/// The policy checkpoint's bytes (what the browser's live view loads).
+/// The policy checkpoint's bytes (what the browser's live view loads, and what
+/// `evaluate --policy` reads as a .llp file), as an attachment.
 #[utoipa::path(get, path = "/api/checkpoints/{id}", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), tag = "runs",
     responses((status = 200, content_type = "application/octet-stream", body = Vec<u8>), (status = 404, body = ErrorBody)))]
 pub async fn get_checkpoint(
@@ -226,7 +301,17 @@ pub async fn get_checkpoint(
 ) -> ApiResult<impl IntoResponse> {
     match s.db.get_checkpoint(id).await? {
         Some((meta, bytes)) if meta.kind == CheckpointKind::Policy => {
-            Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes))
+            let file = format!(
+                "attachment; filename=\"run-{}-policy-{}-episode-{}.llp\"",
+                meta.run_id, meta.id, meta.episode_idx
+            );
+            Ok((
+                [
+                    (header::CONTENT_TYPE, "application/octet-stream".to_string()),
+                    (header::CONTENT_DISPOSITION, file),
+                ],
+                bytes,
+            ))
         }
         _ => Err(ApiError::NotFound(format!("policy checkpoint {id}"))),
     }

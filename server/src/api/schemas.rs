@@ -119,16 +119,30 @@ pub fn state_hash() -> Schema {
 pub const MAX_TAGS: usize = 20;
 pub const MAX_TAG_LEN: usize = 64;
 pub const MAX_NAME_LEN: usize = 200;
+/// Most characters in a run's notes, and in the runs list's search text.
+pub const MAX_NOTES_LEN: usize = 10_000;
+pub const MAX_SEARCH_LEN: usize = 200;
 
 /// A run's tags: up to [`MAX_TAGS`], each 1 to [`MAX_TAG_LEN`] characters with no control
 /// character (Unicode's Cc: U+0000-001F, U+007F-009F).
 pub fn tags() -> Schema {
+    Schema::Array(tags_array().build())
+}
+
+fn tags_array() -> ArrayBuilder {
     let tag = ObjectBuilder::new()
         .schema_type(Type::String)
         .min_length(Some(1))
         .max_length(Some(MAX_TAG_LEN))
         .pattern(Some("^[^\\u0000-\\u001f\\u007f-\\u009f]+$"));
-    Schema::Array(ArrayBuilder::new().items(tag).max_items(Some(MAX_TAGS)).build())
+    ArrayBuilder::new().items(tag).max_items(Some(MAX_TAGS))
+}
+
+/// An edit's tags: as [`tags`], or `null` (unchanged).
+pub fn nullable_tags() -> Schema {
+    Schema::Array(
+        tags_array().schema_type(SchemaType::from_iter([Type::Array, Type::Null])).build(),
+    )
 }
 
 /// The live stream's item, for `body = inline(RunEvent)`.
