@@ -39,7 +39,7 @@ export function setToken(value) {
 
 // `body` is an object to serialise, or a string that already is JSON (the wasm
 // simulator's logs, sent byte for byte so no float is re-printed on the way). The server
-// takes a mutating request (POST, DELETE) only when it says JSON, with a body or without.
+// takes a mutating request (POST, PATCH, DELETE) only when it says JSON, with a body or without.
 async function request(method, path, body) {
   const headers = {};
   if (body !== undefined || method !== 'GET') headers['Content-Type'] = 'application/json';
@@ -61,6 +61,15 @@ async function request(method, path, body) {
   return data;
 }
 
+/** Where a run's files are downloaded from (each an attachment with its file name). */
+export const downloads = {
+  config: (id) => `/api/runs/${id}/config.json`,
+  metricsCsv: (id) => `/api/runs/${id}/metrics.csv`,
+  metricsJsonl: (id) => `/api/runs/${id}/metrics.jsonl`,
+  checkpoint: (id) => `/api/checkpoints/${id}`,
+  recording: (id) => `/api/recordings/${encodeURIComponent(id)}`,
+};
+
 export const api = {
   listRuns: (filter = {}) => {
     const q = new URLSearchParams({ limit: '500' });
@@ -72,6 +81,8 @@ export const api = {
   cancelRun: (id) => request('POST', `/api/runs/${id}/cancel`),
   resumeRun: (id) => request('POST', `/api/runs/${id}/resume`),
   deleteRun: (id) => request('DELETE', `/api/runs/${id}`),
+  /** Changes what `changes` names of a run's name, tags and notes. */
+  updateRun: (id, changes) => request('PATCH', `/api/runs/${id}`, changes),
   episodes: (id, offset = 0, limit = 5000) => request('GET', `/api/runs/${id}/episodes?offset=${offset}&limit=${limit}`),
   /** Every episode of a run, paging through the API's 5000-row limit. */
   allEpisodes: async (id) => {

@@ -10,6 +10,7 @@
 
 import { api } from './api.js';
 import { lineChart, PALETTE, withAlpha } from './charts.js';
+import { metricNames, metricValues } from './metrics.js';
 import { download as save, fmt, formatCi, h, meanCi95, movingAverage, pct, statusBadge, toCsv } from './util.js';
 
 const FINAL_WINDOW = 20;
@@ -212,10 +213,58 @@ export async function mount(root, params) {
     retChart.setData([xs, ...columns('return_mean', 'return_ci95', false)]);
     sucChart.setData([xs, ...columns('success_mean', 'success_ci95', true)]);
   };
+  // ---- any logged metric, one line per run (smoothed as above), coloured by group
+  const runIds = [...new Set(comparison.groups.flatMap((g) => g.run_ids))];
+  const runGroup = new Map();
+  comparison.groups.forEach((g, i) => g.run_ids.forEach((rid) => runGroup.has(rid) || runGroup.set(rid, i)));
+  const perRun = new Map(await Promise.all(runIds.map(async (rid) => [rid, await api.allEpisodes(rid).catch(() => [])])));
+  const metricSel = h('select', { id: 'compare-metric', 'aria-label': 'metric to overlay' });
+  const names = metricNames([...perRun.values()].flat());
+  metricSel.append(...names.map((n) => h('option', { value: n }, n)));
+  metricSel.value = names.includes('mean_critic_loss') ? 'mean_critic_loss' : names[0];
+  const metricCol = h('div', { class: 'chart-col' });
+  result.append(
+    h('div', { class: 'card-title' }, h('h3', {}, 'Any logged metric, run by run'), h('label', {}, 'metric ', metricSel), h('span', { class: 'muted' }, 'moving average as above; a run takes its group\'s colour')),
+    h('div', { class: 'charts-row', id: 'compare-metric-row' }, metricCol),
+  );
+  let metricChart = null;
+  let metricShown = null;
+  const dashes = [[], [6, 3], [2, 3], [10, 3, 2, 3]];
+  const drawMetric = () => {
+    const name = metricSel.value;
+    if (name !== metricShown) {
+      metricChart?.destroy();
+      const nth = new Map();
+      metricChart = lineChart(metricCol, {
+        title: name,
+        xLabel: 'episode',
+        yLabel: name,
+        series: runIds.map((rid) => {
+          const gi = runGroup.get(rid);
+          const k = nth.get(gi) ?? 0;
+          nth.set(gi, k + 1);
+          return { label: `#${rid} ${byId.get(rid)?.name ?? ''}`.trim(), stroke: PALETTE[gi % PALETTE.length], width: 1.5, dash: dashes[k % dashes.length] };
+        }),
+      });
+      metricShown = name;
+      if (window.dashboard) window.dashboard.metricChart = metricChart;
+    }
+    const len = Math.max(0, ...[...perRun.values()].map((eps) => (eps.length ? eps[eps.length - 1].episode_idx + 1 : 0)));
+    const cols = runIds.map((rid) => {
+      const v = new Array(len).fill(null);
+      for (const e of perRun.get(rid)) v[e.episode_idx] = metricValues(e)[name] ?? null;
+      return movingAverage(v, smoothing);
+    });
+    metricChart.setData([Array.from({ length: len }, (_, i) => i + 1), ...cols]);
+  };
+  metricSel.addEventListener('change', drawMetric);
+  drawMetric();
+
   slider.addEventListener('input', () => {
     smoothing = Number(slider.value);
     sliderValue.textContent = episodesText(smoothing);
     redraw();
+    drawMetric();
   });
   redraw();
 
@@ -265,6 +314,9 @@ export async function mount(root, params) {
       ),
     ),
   );
-  window.dashboard = { page: 'compare', comparison, charts: { retChart, sucChart } };
-  return () => charts.forEach((c) => c.destroy());
+  window.dashboard = { page: 'compare', comparison, charts: { retChart, sucChart }, metricChart };
+  return () => {
+    charts.forEach((c) => c.destroy());
+    metricChart?.destroy();
+  };
 }

@@ -1,10 +1,11 @@
-// Dashboard entry: a hash router over the three pages. `#/` runs, `#/runs/ID` one
-// run, `#/compare?groups=1,2;3,4` comparison. Each page module exports
+// Dashboard entry: a hash router over the pages. `#/` runs, `#/runs/ID` one
+// run, `#/compare?groups=1,2;3,4` comparison, `#/hparams?diff=1,2` hyperparameters. Each page module exports
 // `mount(root, params) -> cleanup`, which stops its polling and event streams.
 
 import * as runsPage from './runs.js';
 import * as runPage from './run.js';
 import * as comparePage from './compare.js';
+import * as hparamsPage from './hparams.js';
 import { setToken, token } from './api.js';
 import { h } from './util.js';
 
@@ -19,6 +20,7 @@ function route() {
   const legacyId = new URLSearchParams(window.location.search).get('id');
   let match;
   if ((match = path.match(/^\/runs\/(\d+)$/))) return { page: runPage, name: 'run', params: { id: Number(match[1]), ...Object.fromEntries(params) } };
+  if (path === '/hparams') return { page: hparamsPage, name: 'hparams', params: Object.fromEntries(params) };
   if (path === '/compare') return { page: comparePage, name: 'compare', params: Object.fromEntries(params) };
   if (legacyId && /^\d+$/.test(legacyId)) return { page: runPage, name: 'run', params: { id: Number(legacyId) } };
   return { page: runsPage, name: 'runs', params: Object.fromEntries(params) };

@@ -1,8 +1,9 @@
 // One run: its header (status, progress, config), learning curves updating live
 // over SSE, and evaluations with the paper's tables and figures.
 
-import { api, exactInteger, FINAL_STATUSES, runEvents } from './api.js';
+import { api, downloads, exactInteger, FINAL_STATUSES, runEvents } from './api.js';
 import { lineChart, PALETTE, withAlpha } from './charts.js';
+import { metricNames, metricValues } from './metrics.js';
 import { renderReport } from './report.js';
 import { clearErrors, field, showError } from './forms.js';
 import { download as downloadBlob, formatTime, h, movingAverage, pct, statusBadge } from './util.js';
@@ -80,6 +81,7 @@ export async function mount(root, { id }) {
       buttons.append(h('button', { type: 'button', id: 'resume-run', title: 'Continue from the last checkpoint, now that the disk has room', onclick: resume }, 'Resume'));
     }
     buttons.append(
+      h('button', { type: 'button', id: 'edit-run', class: 'secondary', title: "Change the run's name, tags and notes", onclick: openEdit }, 'Edit'),
       h('button', {
         type: 'button',
         class: 'danger',
@@ -127,11 +129,75 @@ export async function mount(root, { id }) {
         h('span', { class: 'muted' }, ckpt),
         best,
       ),
+      run.notes ? h('p', { class: 'run-notes', id: 'run-notes' }, run.notes) : null,
       run.error ? h('p', { class: 'error' }, run.error) : null,
       h('details', {}, h('summary', {}, 'Training configuration (JSON)'), h('pre', { class: 'code' }, JSON.stringify(run.config, null, 2))),
       ].filter(Boolean),
     );
   }
+
+  // ---- edit: name, tags, notes
+  const editName = h('input', { type: 'text', maxlength: 200 });
+  const editTags = h('input', { type: 'text', placeholder: 'comma separated' });
+  const editNotes = h('textarea', { rows: 4, maxlength: 10000, placeholder: 'what this run tries, what came of it' });
+  const editSave = h('button', { type: 'submit', class: 'primary', id: 'edit-save' }, 'Save');
+  const editForm = h(
+    'form',
+    { class: 'card edit-run', id: 'edit-form', novalidate: true, hidden: true },
+    h('h3', {}, 'Edit the run'),
+    h('div', { class: 'grid2' }, field('name', 'Name', editName), field('tags', 'Tags', editTags)),
+    field('notes', 'Notes', editNotes),
+    h('div', { class: 'field-error form-error', dataset: { errorFor: '_form' }, role: 'alert' }),
+    h('div', { class: 'form-actions' }, h('button', { type: 'button', class: 'secondary', onclick: () => { editForm.hidden = true; } }, 'Cancel'), editSave),
+  );
+  function openEdit() {
+    clearErrors(editForm);
+    editName.value = run.name;
+    editTags.value = run.tags.join(', ');
+    editNotes.value = run.notes ?? '';
+    editForm.hidden = false;
+    editName.focus();
+  }
+  editForm.addEventListener('submit', async (event) => {
+    event.preventDefault();
+    clearErrors(editForm);
+    const changes = { name: editName.value.trim(), tags: editTags.value.split(',').map((t) => t.trim()).filter(Boolean), notes: editNotes.value };
+    editSave.disabled = true;
+    try {
+      const updated = await api.updateRun(id, changes);
+      run = { ...run, name: updated.name, tags: updated.tags, notes: updated.notes, updated_at: updated.updated_at };
+      editForm.hidden = true;
+      renderHeader();
+    } catch (e) {
+      const prefix = e.status === 401 ? 'Unauthorized: set the server token (top right). ' : '';
+      const resolve = (f) => (f === 'name' ? 'name' : /^tags(\[|$)/.test(f) ? 'tags' : f === 'notes' ? 'notes' : '_form');
+      showError(editForm, e.field, prefix + e.message, resolve);
+    } finally {
+      editSave.disabled = false;
+    }
+  });
+
+  // ---- downloads: config, metrics, checkpoints
+  const checkpointPick = h('select', { id: 'download-checkpoint-pick', 'aria-label': 'checkpoint to download' });
+  const checkpointLink = h('a', { class: 'button small secondary', id: 'download-checkpoint', download: '' }, 'Checkpoint (.llp)');
+  const setCheckpointLink = () => {
+    checkpointLink.hidden = !checkpointPick.value;
+    checkpointPick.hidden = !checkpointPick.value;
+    if (checkpointPick.value) checkpointLink.href = downloads.checkpoint(checkpointPick.value);
+  };
+  checkpointPick.addEventListener('change', setCheckpointLink);
+  const fileLink = (href, text, linkId, title) => h('a', { class: 'button small secondary', href, id: linkId, title, download: '' }, text);
+  const filesCard = h(
+    'section',
+    { class: 'card run-files', id: 'run-files' },
+    h('h3', {}, 'Download'),
+    fileLink(downloads.config(id), 'Config (JSON)', 'download-config', 'the stored training config; POST it back as `config` to train the same run'),
+    fileLink(downloads.metricsCsv(id), 'Metrics (CSV)', 'download-csv', 'every episode, every logged metric'),
+    fileLink(downloads.metricsJsonl(id), 'Metrics (W&B JSON lines)', 'download-jsonl', 'one {"_step": episode, metric: value, ...} object per line'),
+    checkpointPick,
+    checkpointLink,
+    h('span', { class: 'muted small-text' }, 'recordings: the "json" link of each episode below'),
+  );
 
   // ---- curves
   const slider = h('input', { type: 'range', min: 1, max: 100, value: state.window, id: 'smoothing' });
@@ -172,13 +238,24 @@ export async function mount(root, { id }) {
           h('td', { class: 'num' }, m.time_s !== undefined ? Number(m.time_s).toFixed(2) : '—'),
           h('td', { class: 'num' }, d !== null && d !== undefined ? (100 * d).toFixed(1) : '—'),
           h('td', { class: 'num' }, m.advised_steps ?? 0),
-          h('td', {}, r.recording_id ? h('a', { href: `/replay/${r.recording_id}`, class: 'replay-link' }, 'replay') : '—'));
+          h('td', {}, r.recording_id
+            ? [h('a', { href: `/replay/${r.recording_id}`, class: 'replay-link' }, 'replay'), ' · ', h('a', { href: downloads.recording(r.recording_id), class: 'recording-download', download: `recording-${r.recording_id}.json`, title: 'the recording: config, seed, actions, final state hash' }, 'json')]
+            : '—'));
       }),
     );
   }
 
   const evalCard = h('section', { class: 'card evaluations' });
-  root.append(header, curvesCard, recentCard, evalCard);
+  // ---- any logged metric, picked from a select
+  const metricSel = h('select', { id: 'metric-pick', 'aria-label': 'metric to plot' });
+  const metricCol = h('div', { class: 'chart-col' });
+  const metricCard = h(
+    'section',
+    { class: 'card metric-card', id: 'metric-card' },
+    h('div', { class: 'card-title' }, h('h3', {}, 'Any logged metric'), h('label', {}, 'metric ', metricSel), h('span', { class: 'muted' }, 'raw per episode and its moving average (the slider above)')),
+    h('div', { class: 'charts-row' }, metricCol),
+  );
+  root.append(header, editForm, filesCard, curvesCard, metricCard, recentCard, evalCard);
 
   let latestCheckpoint = null; // the latest periodic policy checkpoint
   let bestPolicy = null; // the policy validation kept (a checkpoint of source "validation")
@@ -221,6 +298,40 @@ export async function mount(root, { id }) {
       { label: 'validation (no noise)', stroke: PALETTE[3], width: 0, points: true, pointSize: 7 },
     ],
   });
+  let metricChart = null;
+  let metricShown = null;
+  const DEFAULT_METRIC = 'mean_critic_loss';
+  function drawMetric(rows) {
+    const names = metricNames(rows);
+    if (names.join() !== [...metricSel.options].map((o) => o.value).join()) {
+      // Until one is picked, the critic's loss once it is logged.
+      const keep = metricPicked ? metricSel.value : names.includes(DEFAULT_METRIC) ? DEFAULT_METRIC : names[0];
+      metricSel.replaceChildren(...names.map((n) => h('option', { value: n }, n)));
+      metricSel.value = names.includes(keep) ? keep : names[0];
+    }
+    const name = metricSel.value;
+    if (name !== metricShown) {
+      metricChart?.destroy();
+      metricChart = lineChart(metricCol, {
+        title: name,
+        xLabel: 'episode',
+        yLabel: name,
+        series: [
+          { label: name, stroke: withAlpha(PALETTE[4], 0.35), width: 1, points: true },
+          { label: 'moving average', stroke: PALETTE[4], width: 2 },
+        ],
+      });
+      metricShown = name;
+    }
+    const values = rows.map((r) => metricValues(r)[name] ?? null);
+    metricChart.setData([rows.map((r) => r.episode_idx + 1), values, movingAverage(values, state.window)]);
+  }
+  let metricPicked = false;
+  metricSel.addEventListener('change', () => {
+    metricPicked = true;
+    queueRedraw();
+  });
+
   for (const b of [returnChart, successChart, distanceChart]) {
     const png = h('button', { type: 'button', class: 'small secondary png' }, 'PNG');
     png.addEventListener('click', async () => downloadBlob(`run-${id}-${b.title.toLowerCase().replaceAll(' ', '-')}.png`, await b.png()));
@@ -240,6 +351,7 @@ export async function mount(root, { id }) {
     const distances = rows.map((r) => (r.success ? cm(r.metrics?.landing_distance_m) : null));
     const validationDistances = rows.map((r) => cm(r.metrics?.validation_landing_distance_m));
     distanceChart.setData([xs, distances, movingAverage(distances, state.window), validationDistances]);
+    drawMetric(rows);
     const last = rows.slice(-20);
     const rate = last.length ? last.filter((r) => r.success).length / last.length : null;
     const outcomes = {};
@@ -321,7 +433,7 @@ export async function mount(root, { id }) {
     },
   });
   let source = subscribe();
-  window.dashboard = { page: 'run', runId: id, state, episodes, charts: { returnChart, successChart, distanceChart }, events: () => source };
+  window.dashboard = { page: 'run', runId: id, state, episodes, charts: { returnChart, successChart, distanceChart }, metricChart: () => metricChart, events: () => source };
 
   redraw();
   // A browser without working SSE still gets the stored curve.
@@ -385,6 +497,10 @@ export async function mount(root, { id }) {
         ...list.map((c) => h('option', { value: c.id }, label(c))),
       );
       checkpointSel.value = checkpointPicked ? current : bestPolicy ? String(bestPolicy.id) : '';
+      const picked = checkpointPick.value;
+      checkpointPick.replaceChildren(...[...list].reverse().map((c) => h('option', { value: c.id }, c.source === 'validation' ? `best by validation: ${label(c)}` : label(c))));
+      if (picked && list.some((c) => String(c.id) === picked)) checkpointPick.value = picked;
+      setCheckpointLink();
       renderHeader();
     } catch {
       /* the run may have been deleted */
@@ -475,5 +591,7 @@ export async function mount(root, { id }) {
     clearTimeout(evalTimer);
     returnChart.destroy();
     successChart.destroy();
+    distanceChart.destroy();
+    metricChart?.destroy();
   };
 }

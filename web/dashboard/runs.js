@@ -63,27 +63,30 @@ function progressCell(run) {
 export async function mount(root, params) {
   let stopped = false;
   let timer = null;
-  const filters = { status: params.status ?? '', algo: params.algo ?? '', scenario: params.scenario ?? '', tag: params.tag ?? '' };
+  const filters = { status: params.status ?? '', algo: params.algo ?? '', scenario: params.scenario ?? '', tag: params.tag ?? '', q: params.q ?? '' };
 
   // ---- filters + table
   const filterBar = h('form', { class: 'filters', onsubmit: (e) => e.preventDefault() });
   const statusSel = select([['', 'any status'], ...STATUSES.map((s) => [s, s])], filters.status);
   const algoSel = select([['', 'any algorithm'], ...ALGOS.map(([v]) => [v, v])], filters.algo);
   const scenarioSel = select([['', 'any scenario'], ...SCENARIOS.map(([v]) => [v, `scenario ${v.toUpperCase()}`])], filters.scenario);
-  const tagInput = h('input', { type: 'search', placeholder: 'tag', value: filters.tag, size: 12 });
+  const tagInput = h('input', { type: 'search', placeholder: 'tag', value: filters.tag, size: 10, id: 'filter-tag', 'aria-label': 'runs with this tag' });
+  const searchInput = h('input', { type: 'search', placeholder: 'search name, notes', value: filters.q, size: 16, id: 'filter-q', 'aria-label': 'search the names and notes of runs' });
   statusSel.name = 'status';
   algoSel.name = 'algo';
   scenarioSel.name = 'scenario';
   tagInput.name = 'tag';
+  searchInput.name = 'q';
   const onFilter = () => {
-    Object.assign(filters, { status: statusSel.value, algo: algoSel.value, scenario: scenarioSel.value, tag: tagInput.value.trim() });
+    Object.assign(filters, { status: statusSel.value, algo: algoSel.value, scenario: scenarioSel.value, tag: tagInput.value.trim(), q: searchInput.value.trim().slice(0, 200) });
     refresh();
   };
   for (const el of [statusSel, algoSel, scenarioSel]) el.addEventListener('change', onFilter);
   tagInput.addEventListener('input', onFilter);
+  searchInput.addEventListener('input', onFilter);
   const counter = h('span', { class: 'muted count' });
   const compareSelected = h('button', { type: 'button', class: 'secondary', disabled: true }, 'Compare selected');
-  filterBar.append(h('span', { class: 'filters-title' }, 'Filter'), statusSel, algoSel, scenarioSel, tagInput, counter, h('span', { class: 'spacer' }), compareSelected);
+  filterBar.append(h('span', { class: 'filters-title' }, 'Filter'), searchInput, statusSel, algoSel, scenarioSel, tagInput, counter, h('span', { class: 'spacer' }), h('a', { href: '#/hparams', class: 'button secondary', id: 'hparams-link', title: 'every run\'s hyperparameters, sortable, and the config diff of two runs' }, 'Hyperparameters'), compareSelected);
 
   const tbody = h('tbody', {});
   const table = h(
@@ -174,7 +177,7 @@ export async function mount(root, params) {
             h('td', {}, run.algo),
             h('td', {}, run.scenario.toUpperCase()),
             h('td', { class: 'num seed', title: `seed ${run.seed}` }, run.seed),
-            h('td', { class: 'tags' }, run.tags.map((t) => h('span', { class: 'tag', title: t }, t))),
+            h('td', { class: 'tags' }, run.tags.map((t) => h('span', { class: 'tag', title: `show the runs tagged ${t}`, onclick: () => { tagInput.value = t; onFilter(); } }, t))),
             progressCell(run),
             h('td', { class: 'num success-cell' }, rates[i] === null ? '—' : pct(rates[i])),
             h('td', { class: 'muted small-text nowrap', title: run.created_at }, formatTime(run.created_at).slice(5, 16)),
@@ -182,7 +185,7 @@ export async function mount(root, params) {
           );
         }),
       );
-      if (page.runs.length === 0) tbody.append(h('tr', {}, h('td', { colspan: 12, class: 'muted empty' }, 'No runs yet: launch one with the form.')));
+      if (page.runs.length === 0) tbody.append(h('tr', {}, h('td', { colspan: 12, class: 'muted empty' }, filters.q || filters.tag || filters.status || filters.algo || filters.scenario ? 'No run matches these filters.' : 'No runs yet: launch one with the form.')));
     } catch (e) {
       listError.hidden = false;
       listError.textContent = `Cannot list runs: ${e.message}`;
