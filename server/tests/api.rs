@@ -363,6 +363,10 @@ fn openapi_document_covers_the_routes() {
         ("/api/runs", "get"),
         ("/api/runs/{id}", "get"),
         ("/api/runs/{id}", "delete"),
+        ("/api/runs/{id}", "patch"),
+        ("/api/runs/{id}/config.json", "get"),
+        ("/api/runs/{id}/metrics.csv", "get"),
+        ("/api/runs/{id}/metrics.jsonl", "get"),
         ("/api/runs/{id}/episodes", "get"),
         ("/api/runs/{id}/checkpoints", "get"),
         ("/api/checkpoints/{id}", "get"),
@@ -390,7 +394,7 @@ fn openapi_document_covers_the_routes() {
     for (path, ops) in paths {
         for method in ops.as_object().unwrap().keys() {
             let concrete = path.replace("{id}", "1");
-            let body = (method == "post").then_some("{}");
+            let body = (method == "post" || method == "patch").then_some("{}");
             let r = server.request(
                 &method.to_uppercase(),
                 &format!("{concrete}{}", if path == "/api/compare" { "?groups=1" } else { "" }),

@@ -70,8 +70,8 @@ export async function mount(root, params) {
   const statusSel = select([['', 'any status'], ...STATUSES.map((s) => [s, s])], filters.status);
   const algoSel = select([['', 'any algorithm'], ...ALGOS.map(([v]) => [v, v])], filters.algo);
   const scenarioSel = select([['', 'any scenario'], ...SCENARIOS.map(([v]) => [v, `scenario ${v.toUpperCase()}`])], filters.scenario);
-  const tagInput = h('input', { type: 'search', placeholder: 'tag', value: filters.tag, size: 10, id: 'filter-tag', 'aria-label': 'runs with this tag' });
-  const searchInput = h('input', { type: 'search', placeholder: 'search name, notes', value: filters.q, size: 16, id: 'filter-q', 'aria-label': 'search the names and notes of runs' });
+  const tagInput = h('input', { type: 'search', placeholder: 'tag', value: filters.tag, size: 8, id: 'filter-tag', 'aria-label': 'runs with this tag' });
+  const searchInput = h('input', { type: 'search', placeholder: 'name or notes', value: filters.q, size: 15, id: 'filter-q', 'aria-label': 'search the names and notes of runs' });
   statusSel.name = 'status';
   algoSel.name = 'algo';
   scenarioSel.name = 'scenario';
@@ -86,7 +86,7 @@ export async function mount(root, params) {
   searchInput.addEventListener('input', onFilter);
   const counter = h('span', { class: 'muted count' });
   const compareSelected = h('button', { type: 'button', class: 'secondary', disabled: true }, 'Compare selected');
-  filterBar.append(h('span', { class: 'filters-title' }, 'Filter'), searchInput, statusSel, algoSel, scenarioSel, tagInput, counter, h('span', { class: 'spacer' }), h('a', { href: '#/hparams', class: 'button secondary', id: 'hparams-link', title: 'every run\'s hyperparameters, sortable, and the config diff of two runs' }, 'Hyperparameters'), compareSelected);
+  filterBar.append(h('span', { class: 'filters-title' }, 'Filter'), searchInput, statusSel, algoSel, scenarioSel, tagInput, counter, h('span', { class: 'spacer' }), compareSelected);
 
   const tbody = h('tbody', {});
   const table = h(
