@@ -114,6 +114,10 @@ impl Batch {
 pub struct UpdateStats {
     pub td_errors: Vec<f32>,
     pub critic_loss: f32,
+    /// The actor's loss (eq. 5, with MCTD3's discriminator term), when the actor stepped.
+    pub actor_loss: Option<f32>,
+    /// Mean Q1(s, a) over the batch.
+    pub mean_q: f32,
 }
 
 fn tensor2(data: &[f32], rows: usize, cols: usize, device: &Device) -> Tensor<2> {
@@ -223,6 +227,7 @@ impl Learner {
         let g2 = GradientsParams::from_module(&mut grads, &self.critic2);
         let td = to_vec(e1.inner().neg()); // delta = y - Q1(s, a)
         let critic_loss = loss.inner().into_scalar::<f32>();
+        let mean_q = q1.inner().mean().into_scalar::<f32>();
         // Each network moves into its optimizer step (a clone of its target holds the field
         // meanwhile), so that Adam owns the parameter buffers and writes them in place.
         let critic1 = std::mem::replace(&mut self.critic1, self.critic1_target.clone());
@@ -231,6 +236,7 @@ impl Learner {
         self.critic2 = self.critic2_optim.step(td3.critic2_lr, critic2, g2);
         self.updates_done += 1;
 
+        let mut actor_loss_value = None;
         if self.updates_done % td3.policy_delay as u64 == 0 {
             // eq. 5: ascend Q1(s, pi(s)); MCTD3 adds the discriminator of eq. 13.
             // The critic's own parameters get no gradient here (only the actor steps), so
@@ -261,13 +267,14 @@ impl Learner {
                 }
                 _ => q.mean().neg(),
             };
+            actor_loss_value = Some(actor_loss.clone().inner().into_scalar::<f32>());
             let grads = actor_loss.backward();
             let ga = GradientsParams::from_grads(grads, &self.actor);
             let actor = self.take_actor();
             self.actor = self.actor_optim.step(self.cfg.td3.actor_lr, actor, ga);
             self.soft_update_targets();
         }
-        UpdateStats { td_errors: td, critic_loss }
+        UpdateStats { td_errors: td, critic_loss, actor_loss: actor_loss_value, mean_q }
     }
 
     fn soft_update_targets(&mut self) {

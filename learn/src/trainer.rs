@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::advisor::{gaussian, ActionSmoother, AdviceRequest, Advisor};
-use crate::agent::{Batch, Learner};
+use crate::agent::{Batch, Learner, UpdateStats};
 use crate::config::TrainConfig;
 use crate::nets::{features, ActionScale};
 use crate::policy::PolicyController;
@@ -45,6 +45,15 @@ pub struct EpisodeMetrics {
     pub updates: u32,
     pub updates_total: u64,
     pub mean_critic_loss: Option<f32>,
+    /// Mean actor loss over this episode's policy updates (every `td3.policy_delay`-th).
+    #[serde(default)]
+    pub mean_actor_loss: Option<f32>,
+    /// Mean Q1(s, a) over this episode's update batches.
+    #[serde(default)]
+    pub mean_q: Option<f32>,
+    /// Mean |TD error| (|y - Q1(s, a)|) over this episode's update batches.
+    #[serde(default)]
+    pub mean_abs_td_error: Option<f32>,
     /// After validation episodes: the policy's mean success over the validation speeds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub validation_success_rate: Option<f64>,
@@ -63,6 +72,35 @@ pub struct EpisodeMetrics {
     pub actions_mps: Vec<[f32; 3]>,
     #[serde(skip)]
     pub final_state_hash: StateHash,
+}
+
+/// Sums over one episode's updates, for its mean losses, Q and TD error.
+#[derive(Default)]
+struct UpdateSums {
+    updates: u32,
+    actor_updates: u32,
+    critic_loss: f32,
+    actor_loss: f32,
+    q: f32,
+    abs_td_error: f32,
+}
+
+impl UpdateSums {
+    fn add(&mut self, s: &UpdateStats) {
+        self.updates += 1;
+        self.critic_loss += s.critic_loss;
+        self.q += s.mean_q;
+        let n = s.td_errors.len().max(1) as f32;
+        self.abs_td_error += s.td_errors.iter().map(|e| e.abs()).sum::<f32>() / n;
+        if let Some(a) = s.actor_loss {
+            self.actor_updates += 1;
+            self.actor_loss += a;
+        }
+    }
+
+    fn mean(&self, sum: f32, n: u32) -> Option<f32> {
+        (n > 0).then(|| sum / n as f32)
+    }
 }
 
 /// Serialised counters and random state.
@@ -367,7 +405,7 @@ impl Trainer {
                 break r;
             }
         };
-        let (updates, loss) = self.train_after_episode(last.info.step_idx);
+        let (updates, sums) = self.train_after_episode(last.info.step_idx);
         self.episodes_done += 1;
         let every = self.cfg.validation.every_episodes;
         let validation = (every > 0 && (self.episodes_done % every == 0 || self.is_finished()))
@@ -387,7 +425,10 @@ impl Trainer {
             advised_steps,
             updates,
             updates_total: self.learner.updates_done,
-            mean_critic_loss: loss,
+            mean_critic_loss: sums.mean(sums.critic_loss, sums.updates),
+            mean_actor_loss: sums.mean(sums.actor_loss, sums.actor_updates),
+            mean_q: sums.mean(sums.q, sums.updates),
+            mean_abs_td_error: sums.mean(sums.abs_td_error, sums.updates),
             validation_success_rate: validation.map(|v| v.success_rate),
             validation_landing_distance_m: validation.and_then(|v| v.landing_distance_m),
             rolled_back: validation.is_some_and(|v| v.rolled_back),
@@ -402,20 +443,20 @@ impl Trainer {
         t.updates_per_episode + libm::round(t.updates_per_step * steps as f64) as usize
     }
 
-    fn train_after_episode(&mut self, steps: u32) -> (u32, Option<f32>) {
+    fn train_after_episode(&mut self, steps: u32) -> (u32, UpdateSums) {
+        let mut sums = UpdateSums::default();
         if self.buffer.len() < self.cfg.td3.min_buffer {
-            return (0, None);
+            return (0, sums);
         }
         let n_updates = self.updates_for(steps);
-        let mut loss_sum = 0.0;
         for _ in 0..n_updates {
-            loss_sum += self.one_update();
+            sums.add(&self.one_update());
         }
-        (n_updates as u32, (n_updates > 0).then(|| loss_sum / n_updates as f32))
+        (n_updates as u32, sums)
     }
 
     /// Draws a batch from B (PER under MCTD3) and B_v, updates, and feeds the TD errors back.
-    pub fn one_update(&mut self) -> f32 {
+    pub fn one_update(&mut self) -> UpdateStats {
         let cfg = &self.cfg;
         let n = cfg.td3.batch_size;
         let n_v = match &self.mandatory {
@@ -456,7 +497,7 @@ impl Trainer {
         let weight = self.cfg.mctd3.discriminator_weight_at(self.episodes_done);
         let stats = self.learner.update(&batch, weight);
         self.buffer.update_priorities(&drawn.indices, &stats.td_errors[..drawn.indices.len()]);
-        stats.critic_loss
+        stats
     }
 
     /// Feeds externally recorded transitions (e.g. a browser episode replayed

@@ -524,6 +524,9 @@ fn edit_search_and_download_a_run() {
         "outcome",
         "updates",
         "mean_critic_loss",
+        "mean_actor_loss",
+        "mean_q",
+        "mean_abs_td_error",
         "recording_id",
     ] {
         assert!(header.contains(&col), "{col} in {header:?}");

@@ -119,7 +119,7 @@ test('any logged metric is plotted on the run page, smoothed', async () => {
   await page.goto(`${baseUrl}/#/runs/${id}`);
   await page.locator('#metric-pick option[value=updates]').waitFor({ state: 'attached' });
   const options = await page.locator('#metric-pick option').allTextContents();
-  for (const want of ['episode_return', 'mean_critic_loss', 'updates', 'updates_total', 'advised_steps', 'time_s']) assert.ok(options.includes(want), `${want} in ${options}`);
+  for (const want of ['episode_return', 'mean_critic_loss', 'mean_actor_loss', 'mean_q', 'mean_abs_td_error', 'updates', 'updates_total', 'advised_steps', 'time_s']) assert.ok(options.includes(want), `${want} in ${options}`);
   assert.equal(await page.inputValue('#metric-pick'), 'mean_critic_loss');
   await page.selectOption('#metric-pick', 'updates_total');
   await page.waitForFunction(() => window.dashboard.metricChart()?.plot.series[1].label === 'updates_total');

@@ -76,13 +76,13 @@ export async function mount(root, params) {
 
   // ---- picker
   const checked = new Set(groups.flat());
-  const filterInput = h('input', { type: 'search', placeholder: 'filter: name, algo, tag', size: 22 });
+  const filterInput = h('input', { type: 'search', placeholder: 'filter: name, algo, tag, notes', size: 24 });
   const pickerBody = h('tbody', {});
   const renderPicker = () => {
     const q = filterInput.value.trim().toLowerCase();
     pickerBody.replaceChildren(
       ...runs
-        .filter((r) => !q || `${r.name} ${r.algo} ${r.scenario} ${r.tags.join(' ')}`.toLowerCase().includes(q))
+        .filter((r) => !q || `${r.name} ${r.algo} ${r.scenario} ${r.tags.join(' ')} ${r.notes ?? ''}`.toLowerCase().includes(q))
         .map((r) => {
           const box = h('input', { type: 'checkbox', checked: checked.has(r.id), dataset: { runId: r.id } });
           box.addEventListener('change', () => (box.checked ? checked.add(r.id) : checked.delete(r.id)));
