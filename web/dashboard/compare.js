@@ -247,6 +247,10 @@ export async function mount(root, params) {
         }),
       });
       metricShown = name;
+      const png = h('button', { type: 'button', class: 'small secondary png' }, 'PNG');
+      const chart = metricChart;
+      png.addEventListener('click', async () => save(`compare-${name}.png`, await chart.png()));
+      chart.frame.querySelector('figcaption').append(png);
       if (window.dashboard) window.dashboard.metricChart = metricChart;
     }
     const len = Math.max(0, ...[...perRun.values()].map((eps) => (eps.length ? eps[eps.length - 1].episode_idx + 1 : 0)));

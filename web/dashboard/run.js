@@ -203,11 +203,10 @@ export async function mount(root, { id }) {
   const slider = h('input', { type: 'range', min: 1, max: 100, value: state.window, id: 'smoothing' });
   const sliderLabel = h('span', { class: 'slider-value' }, `${state.window} episodes`);
   const summary = h('span', { class: 'muted curve-summary' });
-  const exportCurves = h('button', { type: 'button', class: 'small secondary' }, 'Episodes CSV');
   const curvesCard = h(
     'section',
     { class: 'card curves' },
-    h('div', { class: 'card-title' }, h('h3', {}, 'Learning curves'), h('label', { class: 'slider' }, 'moving average ', slider, sliderLabel), summary, exportCurves),
+    h('div', { class: 'card-title' }, h('h3', {}, 'Learning curves'), h('label', { class: 'slider' }, 'moving average ', slider, sliderLabel), summary),
   );
   const chartsRow = h('div', { class: 'charts-row' });
   curvesCard.append(chartsRow);
@@ -322,6 +321,10 @@ export async function mount(root, { id }) {
         ],
       });
       metricShown = name;
+      const png = h('button', { type: 'button', class: 'small secondary png' }, 'PNG');
+      const chart = metricChart;
+      png.addEventListener('click', async () => downloadBlob(`run-${id}-${name}.png`, await chart.png()));
+      chart.frame.querySelector('figcaption').append(png);
     }
     const values = rows.map((r) => metricValues(r)[name] ?? null);
     metricChart.setData([rows.map((r) => r.episode_idx + 1), values, movingAverage(values, state.window)]);
@@ -377,13 +380,6 @@ export async function mount(root, { id }) {
     state.window = Number(slider.value);
     sliderLabel.textContent = `${state.window} episode${state.window === 1 ? '' : 's'}`;
     redraw();
-  });
-  exportCurves.addEventListener('click', () => {
-    const rows = [...episodes.values()].sort((a, b) => a.episode_idx - b.episode_idx);
-    const keys = ['episode_idx', 'episode_return', 'success', 'outcome', 'time_s', 'steps', 'landing_distance_m', 'advised_steps', 'updates', 'mean_critic_loss', 'validation_success_rate', 'validation_landing_distance_m'];
-    const lines = [keys.join(',')];
-    for (const r of rows) lines.push(keys.map((k) => (k in r ? r[k] : r.metrics?.[k]) ?? '').join(','));
-    downloadBlob(`run-${id}-episodes.csv`, new Blob([lines.join('\n') + '\n'], { type: 'text/csv' }));
   });
 
   // Stored episodes are fetched once the stream's `snapshot` has arrived: the server
