@@ -196,5 +196,10 @@ test('the hyperparameter table sorts, and two checked runs show their config dif
   const row = await page.locator('#config-diff-table tr[data-path="td3.actor_lr"] td').allTextContents();
   assert.equal(row[2], '0.0003');
   await shot('05-hparams-diff');
+  // A diff link opens with its two runs checked.
+  await page.goto(`${baseUrl}/#/runs`);
+  await page.goto(`${baseUrl}/#/hparams?diff=${b},${a}`);
+  await page.locator('#config-diff-table tr[data-path="td3.actor_lr"]').waitFor();
+  assert.match(await page.textContent('#diff-hint'), /2 differing keys/);
   assert.deepEqual(pageErrors, []);
 });
