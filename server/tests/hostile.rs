@@ -112,13 +112,15 @@ fn a_request_without_a_body_needs_no_type_and_other_methods_get_405() {
     assert_eq!(raw_status(port, &evil), 403);
     assert_ne!(server.json(&format!("/api/runs/{id}"))["status"], "cancelled");
     // Methods the API does not route are 405, not an access error.
-    for method in ["TRACE", "PUT", "PATCH"] {
-        assert_eq!(
-            raw_status(port, &format!("{method} /api/runs/{id} {head}\r\n")),
-            405,
-            "{method}"
-        );
+    for (method, path) in [
+        ("TRACE", format!("/api/runs/{id}")),
+        ("PUT", format!("/api/runs/{id}")),
+        ("PATCH", format!("/api/runs/{id}/cancel")),
+    ] {
+        assert_eq!(raw_status(port, &format!("{method} {path} {head}\r\n")), 405, "{method}");
     }
+    // An edit needs its JSON body.
+    assert_eq!(raw_status(port, &format!("PATCH /api/runs/{id} {head}\r\n")), 415);
     // A request without a body and without a type, as curl sends it, does its work.
     assert_eq!(raw_status(port, &format!("POST /api/runs/{id}/cancel {head}\r\n")), 202);
     server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(60), |r| {
