@@ -172,7 +172,7 @@ export async function mount(root, params) {
             { dataset: { runId: run.id, status: run.status } },
             h('td', {}, box),
             h('td', { class: 'num' }, run.id),
-            h('td', { class: 'name', title: run.name }, h('a', { href: `#/runs/${run.id}` }, run.name)),
+            h('td', { class: 'name', title: run.notes ? `${run.name}\n\n${run.notes}` : run.name }, h('a', { href: `#/runs/${run.id}` }, run.name)),
             h('td', {}, statusBadge(run.status), run.error ? h('span', { class: 'error-mark', title: run.error }, ' ⚠') : null),
             h('td', {}, run.algo),
             h('td', {}, run.scenario.toUpperCase()),
