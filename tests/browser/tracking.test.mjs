@@ -77,6 +77,7 @@ test("a run's name, tags and notes are edited on its page", async () => {
   const error = page.locator('#edit-form [data-error-for=name]');
   await error.filter({ hasText: 'characters' }).waitFor();
   assert.match(await error.textContent(), /1 to 200 characters/);
+  await shot('00-edit-error');
   await page.fill('#edit-form [name=name]', 'gusty baseline');
   await page.fill('#edit-form [name=tags]', 'baseline, gusts');
   await page.fill('#edit-form [name=notes]', 'Wind gusts to 1.2 m/s.\nCompare with the sweep.');
