@@ -60,14 +60,18 @@ pub struct VisionConfig {
     pub velocity: VelocityKind,
     /// `difference`: frames between the two positions of eq. 11 (1 is consecutive
     /// frames; more trades latency for less noise).
+    #[cfg_attr(feature = "openapi", schema(minimum = 1, maximum = 100))]
     pub velocity_window_frames: u32,
     /// `kalman`: standard deviation of the LP's acceleration (process noise).
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0, maximum = 100.0))]
     pub lp_acceleration_std_mps2: f32,
     /// `kalman`: standard deviation of a detected centre, in pixels (measurement noise,
     /// scaled to metres by the depth).
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0, maximum = 100.0))]
     pub center_std_px: f32,
     /// A box this close to the image's edge counts as clipped: its size no longer gives
     /// the depth, and D_t warns (the LP is leaving the field of view).
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 50.0))]
     pub edge_margin_px: f32,
 }
 

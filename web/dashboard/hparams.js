@@ -16,6 +16,7 @@ const COLUMNS = [
   ['Episodes', 'episodes trained / configured', (r) => r.config?.episodes ?? r.episodes_total],
   ['Obs.', 'observation', (r) => r.config?.observation],
   ['Frame', 'action frame', (r) => r.config?.action_frame],
+  ['Perception', 'perception', (r) => r.config?.perception ?? 'ground-truth'],
   ['actor lr', 'td3.actor_lr', (r) => r.config?.td3?.actor_lr],
   ['critic1 lr', 'td3.critic1_lr', (r) => r.config?.td3?.critic1_lr],
   ['critic2 lr', 'td3.critic2_lr', (r) => r.config?.td3?.critic2_lr],

@@ -70,6 +70,7 @@ export function renderReport(holder, evaluation, basename, run) {
       'div',
       { class: 'report-head' },
       h('h3', {}, `Evaluation ${evaluation.id}: ${report.controller}`),
+      h('span', { class: 'muted', id: 'report-perception' }, perceptionLabel(report)),
       h('span', { class: 'muted' }, `${report.trials_per_condition} trials per speed · seed ${report.seed} · checkpoint #${settings.checkpoint_id ?? '—'} (episode ${settings.checkpoint_episode ?? '—'}) · mean success ${pct(report.mean_success_rate, 1)}`),
       h('span', { class: 'spacer' }),
       csvButton,
@@ -167,4 +168,11 @@ export function renderReport(holder, evaluation, basename, run) {
     }
   }
   window.dashboard = { ...(window.dashboard ?? {}), report: { figures: [successFig, timeFig, ...lpFigs, ...trajFigs], evaluationId: evaluation.id } };
+}
+
+/** "perception: vision", and what the policy was trained with when that differs. */
+export function perceptionLabel(report) {
+  const seen = report.perception ?? 'ground-truth';
+  const trained = report.trained_perception;
+  return trained && trained !== seen ? `perception: ${seen} (trained with ${trained})` : `perception: ${seen}`;
 }

@@ -116,6 +116,7 @@ export async function mount(root, { id }) {
         h('span', {}, h('b', {}, 'seed '), run.seed),
         h('span', {}, h('b', {}, 'observation '), run.config?.observation ?? '—'),
         h('span', {}, h('b', {}, 'action frame '), run.config?.action_frame ?? 'world'),
+        h('span', { id: 'run-perception' }, h('b', {}, 'perception '), run.config?.perception ?? 'ground-truth'),
         h('span', { id: 'run-reflection', title: 'share of the drawn transitions that MCTD3 mirrors in y (mctd3.mirror_probability)' }, h('b', {}, 'reflection '), reflectionText(run)),
         h('span', { id: 'run-progress' }, h('b', {}, 'episodes '), `${run.episodes_done}/${run.episodes_total}`),
         h('span', { class: 'progress inline' }, h('div', { class: `progress-bar status-${run.status}`, style: `width: ${(100 * frac).toFixed(1)}%` })),
@@ -450,6 +451,14 @@ export async function mount(root, { id }) {
   suiteSel.addEventListener('change', () => {
     speeds.disabled = suiteSel.value !== '';
   });
+  // Where the policy's state comes from in the tests: the run's own perception unless chosen.
+  const perceptionSel = h(
+    'select',
+    { id: 'eval-perception', title: 'A policy may be tested with another perception than it was trained with; the report says so' },
+    h('option', { value: '' }, `as trained (${run.config?.perception ?? 'ground-truth'})`),
+    h('option', { value: 'ground-truth' }, 'ground-truth'),
+    h('option', { value: 'vision' }, 'vision'),
+  );
   const trials = h('input', { type: 'number', value: 100, step: 1 });
   const evalSeed = h('input', { type: 'number', value: 0, step: 1 });
   const checkpointSel = h('select', {}, h('option', { value: '' }, 'latest'));
@@ -459,6 +468,7 @@ export async function mount(root, { id }) {
     { class: 'eval-form', id: 'eval-form', novalidate: true },
     field('suite', 'Test conditions', suiteSel),
     field('speeds', 'Test speeds (m/s)', speeds),
+    field('perception', 'Perception', perceptionSel),
     field('trials', 'Trials per condition', trials),
     field('seed', 'Seed', evalSeed),
     field('checkpoint', 'Checkpoint', checkpointSel),
@@ -509,6 +519,7 @@ export async function mount(root, { id }) {
     clearErrors(evalForm);
     const speedList = speeds.value.split(/[\s,;]+/).filter(Boolean).map(Number);
     const body = suiteSel.value ? { suite: suiteSel.value } : { speeds_mps: speedList };
+    if (perceptionSel.value) body.perception = perceptionSel.value;
     if (trials.value.trim() !== '') body.trials = Number(trials.value);
     if (evalSeed.value.trim() !== '') body.seed = exactInteger(evalSeed.value);
     if (checkpointSel.value) body.checkpoint_id = Number(checkpointSel.value);
@@ -518,7 +529,7 @@ export async function mount(root, { id }) {
       shownEval = row.id;
       await refreshEvaluations();
     } catch (e) {
-      const resolve = (f) => (f.startsWith('speeds_mps') ? 'speeds' : f === 'suite' ? 'suite' : f === 'trials' ? 'trials' : f === 'seed' ? 'seed' : f === 'checkpoint_id' ? 'checkpoint' : '_form');
+      const resolve = (f) => (f.startsWith('speeds_mps') ? 'speeds' : f === 'suite' ? 'suite' : f === 'trials' ? 'trials' : f === 'seed' ? 'seed' : f === 'checkpoint_id' ? 'checkpoint' : f === 'perception' ? 'perception' : '_form');
       showError(evalForm, e.field, e.message, resolve);
     } finally {
       startButton.disabled = false;
@@ -554,7 +565,7 @@ export async function mount(root, { id }) {
                   h('td', { class: 'num' }, e.id),
                   h('td', {}, statusBadge(e.status)),
                   h('td', {}, e.settings?.checkpoint_episode !== undefined ? `ep. ${e.settings.checkpoint_episode}${e.settings.checkpoint_source === 'validation' ? ' (best)' : ''}` : '—'),
-                  h('td', {}, e.settings?.suite ? `suite ${e.settings.suite}` : `${(e.settings?.speeds_mps ?? []).map((v) => Number(v.toPrecision(6))).join(', ')} m/s`),
+                  h('td', {}, `${e.settings?.suite ? `suite ${e.settings.suite}` : `${(e.settings?.speeds_mps ?? []).map((v) => Number(v.toPrecision(6))).join(', ')} m/s`}${e.settings?.perception ? ` · ${e.settings.perception}` : ''}`),
                   h('td', { class: 'num' }, e.settings?.trials ?? '—'),
                   h('td', { class: 'num' }, e.settings?.seed ?? '—'),
                   h('td', { class: 'num' }, e.report ? pct(e.report.mean_success_rate, 1) : '—'),

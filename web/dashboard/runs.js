@@ -26,7 +26,11 @@ const ACTION_FRAMES = [
   ['platform', 'platform (command relative to the LP)'],
   ['world', 'world (the paper)'],
 ];
-const ADVANCED_SECTIONS = ['td3', 'mctd3', 'acoach', 'validation', 'sim'];
+const PERCEPTIONS = [
+  ['ground-truth', 'ground-truth (the exact state)'],
+  ['vision', 'vision (camera and Landing Vision System)'],
+];
+const ADVANCED_SECTIONS = ['td3', 'mctd3', 'acoach', 'validation', 'vision', 'sim'];
 
 function select(options, value) {
   const el = h('select', {});
@@ -236,6 +240,8 @@ function buildLaunchForm(onLaunched) {
   const seed = h('input', { type: 'number', value: 0, step: 1 });
   const observation = select(OBSERVATIONS, 'previous_action');
   const actionFrame = select(ACTION_FRAMES, 'platform');
+  const perception = select(PERCEPTIONS, 'ground-truth');
+  perception.id = 'launch-perception';
   const tags = h('input', { type: 'text', placeholder: 'comma separated, e.g. sweep-1, baseline' });
   const advice = h('input', { type: 'checkbox' });
   const advanced = h('textarea', { rows: 14, spellcheck: 'false', class: 'code' });
@@ -274,6 +280,7 @@ function buildLaunchForm(onLaunched) {
       scenario.value = defaults.scenario;
       observation.value = defaults.observation;
       actionFrame.value = defaults.action_frame;
+      perception.value = defaults.perception;
       setAdvancedDefaults();
     })
     .catch((e) => {
@@ -294,6 +301,7 @@ function buildLaunchForm(onLaunched) {
     ),
     field('observation', 'Observation', observation),
     field('action_frame', 'Action frame', actionFrame),
+    field('perception', 'Perception', perception),
     field('name', 'Name', name),
     field('tags', 'Tags', tags),
     h('div', { class: 'field checkbox', dataset: { field: 'accepts_web_advice' } }, h('label', {}, advice, ' accepts advice from web users'), h('div', { class: 'field-error', dataset: { errorFor: 'accepts_web_advice' } })),
@@ -314,7 +322,7 @@ function buildLaunchForm(onLaunched) {
     if (/^tags(\[|$)/.test(serverField)) return 'tags';
     if (serverField === 'accepts_web_advice') return 'accepts_web_advice';
     const head = f.split(/[.[]/)[0];
-    if (['algo', 'scenario', 'episodes', 'seed', 'observation', 'action_frame'].includes(head) && serverField.startsWith('config.')) return head;
+    if (['algo', 'scenario', 'episodes', 'seed', 'observation', 'action_frame', 'perception'].includes(head) && serverField.startsWith('config.')) return head;
     if (ADVANCED_SECTIONS.includes(head)) {
       form.querySelector('details.advanced').open = true;
       return 'advanced';
@@ -342,7 +350,7 @@ function buildLaunchForm(onLaunched) {
       return;
     }
     const integer = (el) => (el.value.trim() === '' ? undefined : exactInteger(el.value));
-    const config = { ...sections, algo: algo.value, scenario: scenario.value, observation: observation.value, action_frame: actionFrame.value, episodes: integer(episodes), seed: integer(seed) };
+    const config = { ...sections, algo: algo.value, scenario: scenario.value, observation: observation.value, action_frame: actionFrame.value, perception: perception.value, episodes: integer(episodes), seed: integer(seed) };
     if (config.sim === null) delete config.sim;
     const body = {
       config,

@@ -7,6 +7,7 @@ use axum::Json;
 use landing_db::{CheckpointKind, EvaluationRow, RecordingSummary};
 use landing_learn::TrainConfig;
 use landing_sim::evaluate::{EvalSettings, Suite, TestConditions};
+use landing_sim::perception::PerceptionMode;
 use landing_sim::suites::PAPER_SPEEDS_MPS;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -36,12 +37,34 @@ impl From<SuiteName> for Suite {
     }
 }
 
+/// Where the controller's state comes from (`landing_sim::perception::PerceptionMode`).
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, ToSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum PerceptionName {
+    /// The simulator's exact relative state.
+    GroundTruth,
+    /// The camera and the Landing Vision System (detector, depth, velocity estimator).
+    Vision,
+}
+
+impl From<PerceptionName> for PerceptionMode {
+    fn from(p: PerceptionName) -> Self {
+        match p {
+            PerceptionName::GroundTruth => PerceptionMode::GroundTruth,
+            PerceptionName::Vision => PerceptionMode::Vision,
+        }
+    }
+}
+
 /// What to evaluate and how.
 #[derive(Debug, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct StartEvaluation {
     /// A named benchmark suite instead of `speeds_mps`.
     pub suite: Option<SuiteName>,
+    /// Where the policy's state comes from in the tests (default: the run's own
+    /// perception; another one is allowed and labelled in the report).
+    pub perception: Option<PerceptionName>,
     /// Constant UGV test speeds in m/s, 1 to 20 of them within [0, 5] (default 0, 0.2,
     /// 0.5, 1.0).
     #[schema(schema_with = super::schemas::test_speeds)]
@@ -104,7 +127,9 @@ pub async fn start_evaluation(
         Some(suite) => TestConditions::Suite(suite.into()),
         None => TestConditions::Speeds(speeds.clone()),
     };
+    let perception = req.perception.map_or(cfg.perception, PerceptionMode::from);
     let settings_json = serde_json::json!({
+        "perception": perception, "trained_perception": cfg.perception,
         "suite": req.suite, "speeds_mps": req.suite.is_none().then_some(&speeds), "trials": trials, "seed": req.seed.unwrap_or(0), "checkpoint_id": meta.id,
         "checkpoint_episode": meta.episode_idx, "checkpoint_source": meta.source,
     });
@@ -115,6 +140,9 @@ pub async fn start_evaluation(
         run_id: id,
         checkpoint_id: meta.id,
         base: cfg.sim_config(),
+        perception,
+        trained_perception: cfg.perception,
+        vision: cfg.vision.clone(),
         checkpoint: bytes,
         settings: EvalSettings { conditions, trials, seed: req.seed.unwrap_or(0) },
         label: format!("{} (run {id}, episode {})", run.algo, meta.episode_idx),

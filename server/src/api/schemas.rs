@@ -4,6 +4,7 @@
 //! below hold them to the types they describe.
 
 use landing_learn::{stored_config, ActionFrame, Algo, ObservationMode, Scenario};
+use landing_sim::perception::PerceptionMode;
 use utoipa::openapi::schema::{
     AdditionalProperties, ArrayBuilder, ObjectBuilder, Schema, SchemaType, Type,
 };
@@ -48,7 +49,17 @@ pub fn user_config() -> Schema {
         .property("episodes", integer(1, MAX_EPISODES))
         .property("seed", integer(0, u64::MAX))
         .property("observation", ObservationMode::schema())
-        .property("action_frame", ActionFrame::schema());
+        .property("action_frame", ActionFrame::schema())
+        .property(
+            "perception",
+            ObjectBuilder::new()
+                .schema_type(Type::String)
+                .enum_values(Some(PerceptionMode::ALL.map(PerceptionMode::as_str)))
+                .description(Some(
+                    "Where the agent's state comes from: the simulator's truth or the Landing Vision System",
+                )),
+        )
+        .property("vision", landing_vision::VisionConfig::schema());
     for (name, what) in SECTIONS {
         let section = ObjectBuilder::new()
             .schema_type(if name == "sim" {

@@ -3,7 +3,9 @@
 use landing_db::{NewRecording, RecordingKind, RunStatus};
 use landing_learn::PolicyController;
 use landing_sim::evaluate::{evaluate_with, EvalSettings, TrialRecord};
+use landing_sim::perception::PerceptionMode;
 use landing_sim::SimConfig;
+use landing_vision::VisionConfig;
 
 use super::Jobs;
 use crate::ids::new_recording_id;
@@ -13,6 +15,10 @@ pub struct EvaluationJob {
     pub run_id: i64,
     pub checkpoint_id: i64,
     pub base: SimConfig,
+    /// What the policy sees in the tests, and what it was trained with (reports say both).
+    pub perception: PerceptionMode,
+    pub trained_perception: PerceptionMode,
+    pub vision: VisionConfig,
     pub checkpoint: Vec<u8>,
     pub settings: EvalSettings,
     pub label: String,
@@ -40,12 +46,13 @@ impl Jobs {
                     let mut recordings = Vec::new();
                     let mut config_json: Vec<String> = Vec::new();
                     let mut failure = None;
-                    let report = evaluate_with(
+                    let perception = landing_vision::pipeline::maker(job.perception, &job.vision);
+                    let mut report = evaluate_with(
                         &job.base,
                         &mut policy,
                         &job.label,
                         &job.settings,
-                        &landing_sim::perception::GroundTruth,
+                        perception.as_ref(),
                         &mut |t: TrialRecord<'_>| {
                             if config_json.len() <= t.condition_idx {
                                 match serde_json::to_string(t.config) {
@@ -75,6 +82,7 @@ impl Jobs {
                     if let Some(e) = failure {
                         return Err(e.into());
                     }
+                    report.trained_perception = Some(job.trained_perception);
                     Ok((serde_json::to_string(&report)?, recordings))
                 },
             )
