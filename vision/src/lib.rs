@@ -13,6 +13,7 @@
 pub mod config;
 pub mod detection;
 pub mod geometry;
+pub mod golden;
 pub mod marker;
 pub mod pipeline;
 pub mod velocity;

@@ -126,7 +126,8 @@ impl Detector for MarkerDetector {
                 y_max_px: (lp.y1 + 1) as f32,
             },
             center_px: [(lp.sum_x / n) as f32 + 0.5, (lp.sum_y / n) as f32 + 0.5],
-            confidence: 1.0 - (-(lp.pixels as f32) / 8.0).exp(),
+            // Saturating in the blob's size; a rational function, so the same bits in wasm32.
+            confidence: lp.pixels as f32 / (lp.pixels as f32 + 8.0),
         })
     }
 

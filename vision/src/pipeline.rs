@@ -53,7 +53,7 @@ pub struct VisionPerception {
 impl VisionPerception {
     pub fn new(sim: &SimConfig, cfg: &VisionConfig) -> Result<Self, ConfigError> {
         cfg.validate().map_err(|e| e.within("vision"))?;
-        let camera = Camera::new(sim).map_err(|e| e.within("camera"))?;
+        let camera = Camera::new(sim)?;
         Ok(Self::with_stages(
             cfg.clone(),
             camera,

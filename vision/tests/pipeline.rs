@@ -1,0 +1,100 @@
+//! The vision pipeline in the loop: what it estimates against the truth, what the PD
+//! baseline achieves flying on it, the golden episode, and bad input.
+
+use landing_sim::evaluate::{evaluate, EvalSettings, TestConditions};
+use landing_sim::{Controller, LandingEnv, PdLander, SimConfig};
+use landing_vision::golden::golden_vision_episode_hash;
+use landing_vision::{VelocityKind, VisionConfig, VisionMaker, VisionPerception};
+
+/// Mean estimate errors over PD episodes at `speed_mps`, in metres and m/s, above 1 m
+/// (where the whole LP is in view) and below.
+fn errors(speed_mps: f32, velocity: VelocityKind) -> [f64; 3] {
+    let sim = SimConfig::test_speed(speed_mps);
+    let cfg = VisionConfig { velocity, ..VisionConfig::default() };
+    let p = VisionPerception::new(&sim, &cfg).unwrap();
+    let mut env = LandingEnv::with_perception(sim, Box::new(p)).unwrap();
+    let mut pd = PdLander::for_env(&env);
+    let (mut n, mut pos, mut height, mut vel) = (0.0, 0.0, 0.0, 0.0);
+    for seed in 0..4 {
+        pd.reset();
+        let mut obs = env.reset(seed);
+        loop {
+            let r = env.step(pd.act(&obs)).unwrap();
+            let (t, o) = (r.info.truth, r.observation);
+            if t.dz_m > 1.0 {
+                n += 1.0;
+                pos += f64::from((o.values[0] - t.dx_m).hypot(o.values[1] - t.dy_m));
+                height += f64::from((o.values[2] - t.dz_m).abs());
+                let [vx, vy] = t.lp_velocity_mps;
+                vel += f64::from((o.lp_velocity_mps[0] - vx).hypot(o.lp_velocity_mps[1] - vy));
+            }
+            obs = r.observation;
+            if r.terminated || r.truncated {
+                break;
+            }
+        }
+    }
+    [pos / n, height / n, vel / n]
+}
+
+#[test]
+fn estimates_follow_the_truth_while_the_lp_is_in_view() {
+    for velocity in [VelocityKind::Kalman, VelocityKind::Difference] {
+        for speed in [0.0, 1.0] {
+            let [pos, height, vel] = errors(speed, velocity);
+            assert!(pos < 0.06, "{velocity:?} {speed} m/s: position error {pos} m");
+            assert!(height < 0.15, "{velocity:?} {speed} m/s: height error {height} m");
+            assert!(vel < 0.25, "{velocity:?} {speed} m/s: LP velocity error {vel} m/s");
+        }
+    }
+}
+
+#[test]
+fn the_pd_baseline_lands_on_vision_estimates() {
+    let report = evaluate(
+        &SimConfig::default(),
+        &mut PdLander::default(),
+        "pd",
+        &EvalSettings { conditions: TestConditions::Speeds(vec![0.5]), trials: 20, seed: 3 },
+        &VisionMaker::default(),
+    )
+    .unwrap();
+    assert_eq!(report.perception, landing_sim::perception::PerceptionMode::Vision);
+    let s = &report.speeds[0];
+    assert!(s.success_rate >= 0.6, "{s:?}");
+}
+
+#[test]
+fn the_golden_vision_episode_hash_is_stable() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/golden/vision_hash.json")).unwrap();
+    let golden: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let seed = golden["seed"].as_u64().unwrap();
+    assert_eq!(
+        golden_vision_episode_hash(seed),
+        golden["hash"].as_str().unwrap(),
+        "native golden vision hash changed: if intended, update tests/golden/vision_hash.json"
+    );
+}
+
+#[test]
+fn bad_vision_settings_name_their_field() {
+    let sim = SimConfig::default();
+    let bad = VisionConfig { velocity_window_frames: 0, ..VisionConfig::default() };
+    let e = VisionPerception::new(&sim, &bad).err().unwrap();
+    assert_eq!(e.field, "vision.velocity_window_frames");
+    let bad = VisionConfig { center_std_px: f32::NAN, ..VisionConfig::default() };
+    assert_eq!(VisionPerception::new(&sim, &bad).err().unwrap().field, "vision.center_std_px");
+    let mut zero = SimConfig::default();
+    zero.camera.image_width_px = 0;
+    let e = VisionPerception::new(&zero, &VisionConfig::default()).err().unwrap();
+    assert!(e.field.starts_with("camera."), "{e:?}");
+    // A camera too narrow to see the LP from the start position.
+    let mut narrow = SimConfig::default();
+    narrow.camera.fov_deg = 20.0;
+    let maker = VisionMaker::default();
+    let e = landing_sim::perception::MakePerception::make(&maker, &narrow)
+        .and_then(|p| LandingEnv::with_perception(narrow.clone(), p).map(|_| ()))
+        .err()
+        .unwrap();
+    assert_eq!(e.field, "start", "{e:?}");
+}
