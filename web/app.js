@@ -4,6 +4,7 @@
 
 import { api, parseJson } from './dashboard/api.js';
 import { RunLink, shareRecording } from './live-run.js';
+import { CameraPanel } from './camera-view.js';
 import { buildHud, fmt, resizeCanvas, showHudRows, wireOrbit } from './view-common.js';
 
 // Imported in main(), so a missing build shows a message instead of a blank page.
@@ -39,6 +40,9 @@ const elements = {
   overlay: document.getElementById('overlay'),
   loadError: document.getElementById('load-error'),
   scenario: document.getElementById('scenario'),
+  perception: document.getElementById('perception'),
+  camera: document.getElementById('camera'),
+  cameraCaption: document.getElementById('camera-caption'),
   pilot: document.getElementById('pilot'),
   seed: document.getElementById('seed'),
   reset: document.getElementById('reset'),
@@ -126,6 +130,11 @@ function keyboardCommand() {
 
 function scenarioConfigJson(name) {
   return name === 'run' && state.runSimJson ? state.runSimJson : wasm.scenario_config_json(name);
+}
+
+function applyPerception() {
+  state.view.set_perception(elements.perception.value);
+  resetEpisode(currentSeed());
 }
 
 function applyScenario() {
@@ -266,6 +275,11 @@ async function linkRun(id) {
   try {
     await state.run.connect(id);
     if (!params.get('scenario')) useRunScenario(state.run.run);
+    // The run's policy flies with what it was trained with, unless the URL says otherwise.
+    if (!params.get('perception')) {
+      elements.perception.value = state.run.run.config?.perception ?? 'ground-truth';
+      applyPerception();
+    }
     // A linked run is a new setup (its scenario, its pilot): the tally starts again.
     state.episodeIdx = 1;
     state.episodesFinished = 0;
@@ -289,6 +303,7 @@ function frame(nowMs) {
     state.view.render();
     const hud = parseJson(state.view.hud_json());
     state.hud = hud;
+    state.camera.draw(state.view, hud);
     if (hud.done && !state.endHandled) onEpisodeEnd(hud, nowMs);
     if (state.autoResetAtMs !== null && !state.paused && nowMs >= state.autoResetAtMs) {
       resetEpisode((currentSeed() + 1n) % SEED_END);
@@ -314,6 +329,10 @@ function showError(error) {
 function wireControls() {
   elements.scenario.addEventListener('change', (e) => {
     applyScenario();
+    e.target.blur();
+  });
+  elements.perception.addEventListener('change', (e) => {
+    applyPerception();
     e.target.blur();
   });
   elements.pilot.addEventListener('change', (e) => {
@@ -396,6 +415,8 @@ function applyUrlParams() {
   if (pilot && [...elements.pilot.options].some((o) => o.value === pilot && !o.disabled)) elements.pilot.value = pilot;
   const seed = params.get('seed');
   if (seed !== null) elements.seed.value = String(parseSeed(seed));
+  const perception = params.get('perception');
+  if (perception && [...elements.perception.options].some((o) => o.value === perception)) elements.perception.value = perception;
 }
 
 // What the browser tests (and a curious person in the console) can read.
@@ -407,6 +428,7 @@ window.landingLab = {
     return state.error;
   },
   hud: () => state.hud,
+  camera: () => JSON.parse(state.view.camera_json()),
   get episodesFinished() {
     return state.episodesFinished;
   },
@@ -457,6 +479,8 @@ async function main() {
   applyUrlParams();
   state.view = new wasm.LiveView('view', wasm.scenario_config_json(elements.scenario.value));
   state.run = new RunLink(state.view, updateRunPanel);
+  state.camera = new CameraPanel(elements.camera, elements.cameraCaption);
+  if (elements.perception.value !== 'ground-truth') state.view.set_perception(elements.perception.value);
   resetEpisode(currentSeed());
   wireControls();
   requestAnimationFrame(frame);

@@ -4,6 +4,8 @@
 
 use landing_learn::{AcoachConfig, ActionSmoother, Algo, ObservationMode, PolicyController};
 use landing_sim::baseline::PdConfig;
+use landing_sim::camera::{Camera, Frame, PixelBox, SceneState};
+use landing_sim::perception::{PerceptionMode, RelativeState};
 use landing_sim::{
     Action, BodyState, Controller, LandingEnv, Observation, Outcome, PdLander, SimConfig,
     StateHash, StepInfo,
@@ -74,6 +76,8 @@ pub struct Hud {
     pub step_idx: u32,
     /// (dx, dy, dz, dvx, dvy, D_t) as the agent sees it.
     pub observation: [f32; 6],
+    /// The true relative state, beside what the agent sees (they differ with vision).
+    pub truth: RelativeState,
     pub reward: f32,
     #[serde(rename = "return")]
     pub return_sum: f64,
@@ -117,6 +121,7 @@ impl Hud {
             t_s: i.t_s,
             step_idx: i.step_idx,
             observation: [0.0; 6],
+            truth: i.truth,
             reward: 0.0,
             return_sum: 0.0,
             done,
@@ -175,7 +180,13 @@ struct EpisodeLog<'a> {
 
 pub struct LiveEpisode {
     config: SimConfig,
+    /// Where the pilots' state comes from; the vision pipeline runs in the page.
+    perception: PerceptionMode,
     env: LandingEnv,
+    /// Renders the camera image for the view when the perception has none of its own.
+    camera: Camera,
+    /// The frame `camera_view` last rendered, and the step it shows.
+    shown_frame: Option<(u32, Frame)>,
     baseline: PdLander,
     seed: u64,
     observation: Observation,
@@ -211,6 +222,35 @@ pub struct LiveEpisode {
 /// it receives the executed actions).
 const XI_SEED_SALT: u64 = 0x5e_0071;
 
+/// The environment of `config` seen through `perception` (the vision pipeline with its
+/// default settings).
+fn new_env(config: &SimConfig, perception: PerceptionMode) -> Result<LandingEnv, ViewError> {
+    let seen =
+        landing_vision::pipeline::maker(perception, &landing_vision::VisionConfig::default())
+            .make(config)?;
+    Ok(LandingEnv::with_perception(config.clone(), seen)?)
+}
+
+/// The camera's image and what the pipeline made of it, for the page.
+pub struct CameraView<'a> {
+    pub frame: &'a Frame,
+    pub detection_px: Option<PixelBox>,
+    pub estimate: Option<RelativeState>,
+    pub track_lost: bool,
+}
+
+/// [`CameraView`] without the pixels, as JSON for the page.
+#[derive(Serialize)]
+struct CameraViewInfo {
+    perception: PerceptionMode,
+    width_px: u32,
+    height_px: u32,
+    detection_px: Option<PixelBox>,
+    true_box_px: Option<PixelBox>,
+    estimate: Option<RelativeState>,
+    track_lost: bool,
+}
+
 fn baseline_for(env: &LandingEnv) -> PdLander {
     // The PD's velocity estimate integrates with the env's control period.
     PdLander::new(PdConfig { dt_s: env.control_dt_s(), ..PdConfig::default() })
@@ -222,10 +262,14 @@ fn norm3(v: [f32; 3]) -> f32 {
 
 impl LiveEpisode {
     pub fn new(config: SimConfig, seed: u64) -> Result<Self, ViewError> {
-        let env = LandingEnv::new(config.clone())?;
+        let perception = PerceptionMode::GroundTruth;
+        let env = new_env(&config, perception)?;
         let baseline = baseline_for(&env);
         let mut episode = Self {
+            camera: Camera::new(&config)?,
+            shown_frame: None,
             config,
+            perception,
             env,
             baseline,
             seed,
@@ -260,11 +304,60 @@ impl LiveEpisode {
 
     /// Replaces the configuration and restarts with the current seed.
     pub fn set_config(&mut self, config: SimConfig) -> Result<(), ViewError> {
-        self.env = LandingEnv::new(config.clone())?;
+        self.env = new_env(&config, self.perception)?;
+        self.camera = Camera::new(&config)?;
         self.baseline = baseline_for(&self.env);
         self.config = config;
         self.reset(self.seed);
         Ok(())
+    }
+
+    /// Switches between the exact state and the vision pipeline, and restarts the episode.
+    pub fn set_perception(&mut self, perception: PerceptionMode) -> Result<(), ViewError> {
+        self.env = new_env(&self.config, perception)?;
+        self.perception = perception;
+        self.reset(self.seed);
+        Ok(())
+    }
+
+    pub fn perception(&self) -> PerceptionMode {
+        self.perception
+    }
+
+    /// The camera image's size, the detected and the true box, and the estimate, as JSON.
+    pub fn camera_json(&mut self) -> String {
+        let perception = self.perception;
+        let v = self.camera_view();
+        let info = CameraViewInfo {
+            perception,
+            width_px: v.frame.width_px,
+            height_px: v.frame.height_px,
+            detection_px: v.detection_px,
+            true_box_px: v.frame.label.box_px,
+            estimate: v.estimate,
+            track_lost: v.track_lost,
+        };
+        serde_json::to_string(&info).expect("the camera record always serialises")
+    }
+
+    /// What the downward camera shows now: the vision pipeline's own frame, detection and
+    /// estimate, or (with the exact state) a frame rendered for the view alone.
+    pub fn camera_view(&mut self) -> CameraView<'_> {
+        if let Some(s) = self.env.perception_snapshot() {
+            return CameraView {
+                frame: &s.frame,
+                detection_px: s.detection_px,
+                estimate: Some(s.estimate),
+                track_lost: s.track_lost,
+            };
+        }
+        let step = self.info.step_idx;
+        if self.shown_frame.as_ref().is_none_or(|(k, _)| *k != step) {
+            let scene = SceneState::from_info(&self.info);
+            self.shown_frame = Some((step, self.camera.render(&scene, self.seed, step)));
+        }
+        let (_, frame) = self.shown_frame.as_ref().expect("just rendered");
+        CameraView { frame, detection_px: None, estimate: None, track_lost: false }
     }
 
     /// Loads a policy checkpoint (the bytes of `GET /api/checkpoints/{id}`). It flies
@@ -313,7 +406,8 @@ impl LiveEpisode {
         self.advised.clear();
         self.policy_only = true;
         self.prev_normalised = [0.0; 3];
-        self.info = start_info(&self.config, &self.observation);
+        // The true start (the observation may be an estimate).
+        self.info = self.env.info();
         self.last_reward = 0.0;
         self.return_sum = 0.0;
         self.outcome = None;
@@ -525,8 +619,7 @@ fn push_capped(trail: &mut Vec<[f32; 3]>, p: [f32; 3]) {
     trail.push(p);
 }
 
-/// The start state, rebuilt from the reset observation: `LandingEnv::reset` returns
-/// only the observation, and every trajectory starts at the origin heading +x, with
+/// The start state of a replay, rebuilt from its (exact) reset observation: every trajectory starts at the origin heading +x, with
 /// the UAV level and facing the UGV's heading.
 pub(crate) fn start_info(config: &SimConfig, obs: &Observation) -> StepInfo {
     let [dx, dy, dz, ..] = obs.values;
@@ -594,6 +687,26 @@ mod tests {
         assert_eq!(ep.advance(dt * 0.6, Pilot::Baseline, [0.0; 3]).unwrap(), 1);
         assert_eq!(ep.hud().step_idx, 3);
         assert_eq!(ep.advance(0.0, Pilot::Baseline, [0.0; 3]).unwrap(), 0);
+    }
+
+    #[test]
+    fn the_vision_mode_shows_the_pipelines_frame_detection_and_estimate() {
+        let mut ep = LiveEpisode::new(SimConfig::scenario_a(), 2).unwrap();
+        let truth: serde_json::Value = serde_json::from_str(&ep.camera_json()).unwrap();
+        assert_eq!(truth["perception"], "ground-truth");
+        assert!(truth["estimate"].is_null() && truth["detection_px"].is_null());
+        assert!(!truth["true_box_px"].is_null(), "the LP is in view at the start: {truth}");
+        ep.set_perception(PerceptionMode::Vision).unwrap();
+        ep.advance(1.0, Pilot::Baseline, [0.0; 3]).unwrap();
+        let seen: serde_json::Value = serde_json::from_str(&ep.camera_json()).unwrap();
+        assert_eq!(seen["perception"], "vision");
+        assert!(!seen["detection_px"].is_null(), "{seen}");
+        let (hud, est) = (ep.hud(), &seen["estimate"]);
+        let dx = est["dx_m"].as_f64().unwrap() as f32;
+        assert_eq!(hud.observation[0], dx, "the pilots fly the estimate");
+        assert!((dx - hud.truth.dx_m).abs() < 0.2, "{dx} vs {}", hud.truth.dx_m);
+        let (w, h) = (seen["width_px"].as_u64().unwrap(), seen["height_px"].as_u64().unwrap());
+        assert_eq!(ep.camera_view().frame.pixels.len() as u64, w * h);
     }
 
     #[test]

@@ -12,6 +12,8 @@ pub enum ViewError {
     UnknownPilot(String),
     #[error("unknown scenario `{0}`: expected `a`, `b` or `speed-<m/s>`")]
     UnknownScenario(String),
+    #[error("unknown perception `{0}`: expected `ground-truth` or `vision`")]
+    UnknownPerception(String),
     #[error(transparent)]
     Config(#[from] ConfigError),
     #[error(transparent)]

@@ -29,6 +29,13 @@ pub fn golden_episode_hash(seed: u64) -> String {
     landing_sim::golden::golden_episode_hash(seed)
 }
 
+/// The golden vision episode's hash (hex): frames, detections, depth and velocity
+/// estimates; equal to the native build's by design.
+#[wasm_bindgen]
+pub fn golden_vision_episode_hash(seed: u64) -> String {
+    landing_vision::golden::golden_vision_episode_hash(seed)
+}
+
 /// The golden camera frames' hash (hex); equal to the native build's by design.
 #[wasm_bindgen]
 pub fn golden_frame_hash(seed: u64) -> String {

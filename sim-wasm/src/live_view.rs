@@ -4,6 +4,8 @@
 use landing_sim::{SimConfig, StepInfo};
 use wasm_bindgen::prelude::*;
 
+use landing_sim::perception::PerceptionMode;
+
 use crate::episode::{LiveEpisode, Pilot};
 use crate::error::ViewError;
 use crate::playback::Playback;
@@ -91,6 +93,25 @@ impl LiveView {
     ) -> Result<u32, JsError> {
         let pilot = Pilot::parse(mode)?;
         Ok(self.episode.advance(dt_s, pilot, [vx, vy, vz])?)
+    }
+
+    /// `ground-truth` or `vision`: where the pilots' state comes from. Restarts the episode.
+    pub fn set_perception(&mut self, name: &str) -> Result<(), JsError> {
+        let mode =
+            PerceptionMode::parse(name).ok_or_else(|| ViewError::UnknownPerception(name.into()))?;
+        self.episode.set_perception(mode)?;
+        self.scene.forget_heading();
+        Ok(())
+    }
+
+    /// The downward camera's grey image now, row-major from the top-left.
+    pub fn camera_pixels(&mut self) -> Vec<u8> {
+        self.episode.camera_view().frame.pixels.clone()
+    }
+
+    /// The camera image's size, the detected and the true box, and the estimate, as JSON.
+    pub fn camera_json(&mut self) -> String {
+        self.episode.camera_json()
     }
 
     pub fn render(&mut self) {

@@ -34,3 +34,15 @@ test('wasm32 golden camera frame hash equals the native one', async () => {
   wasm.initSync({ module: readFileSync(pkgWasm) });
   assert.equal(wasm.golden_frame_hash(BigInt(golden.seed)), golden.hash);
 });
+
+test('wasm32 golden vision episode hash equals the native one', async () => {
+  assert.ok(existsSync(pkgWasm), `${pkgWasm} is missing: run scripts/build-wasm.sh first`);
+  const visionGoldenFile = `${root}tests/golden/vision_hash.json`;
+  const golden = JSON.parse(readFileSync(visionGoldenFile, 'utf8'));
+  assert.equal(typeof golden.seed, 'number', `${visionGoldenFile} needs a numeric "seed"`);
+  assert.match(golden.hash, /^[0-9a-f]+$/, `${visionGoldenFile} needs a hex "hash"`);
+
+  const wasm = await import(pkgJs);
+  wasm.initSync({ module: readFileSync(pkgWasm) });
+  assert.equal(wasm.golden_vision_episode_hash(BigInt(golden.seed)), golden.hash);
+});

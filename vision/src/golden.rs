@@ -16,8 +16,8 @@ pub fn golden_vision_episode_hash(seed: u64) -> String {
         let sim = SimConfig::scenario_b();
         let cfg = VisionConfig { velocity, ..VisionConfig::default() };
         let perception = VisionPerception::new(&sim, &cfg).expect("default configs are valid");
-        let mut env =
-            LandingEnv::with_perception(sim, Box::new(perception)).expect("default configs are valid");
+        let mut env = LandingEnv::with_perception(sim, Box::new(perception))
+            .expect("default configs are valid");
         let mut pd = PdLander::for_env(&env);
         pd.reset();
         let mut obs = env.reset(seed);

@@ -66,7 +66,11 @@ fn the_pd_baseline_lands_on_vision_estimates() {
 
 #[test]
 fn the_golden_vision_episode_hash_is_stable() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/golden/vision_hash.json")).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../tests/golden/vision_hash.json"
+    ))
+    .unwrap();
     let golden: serde_json::Value = serde_json::from_str(&text).unwrap();
     let seed = golden["seed"].as_u64().unwrap();
     assert_eq!(
