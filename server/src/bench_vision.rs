@@ -3,8 +3,11 @@
 
 use std::time::Instant;
 
-use landing_sim::camera::{Camera, RecordedScene};
-use landing_sim::{LandingEnv, PdLander, SimConfig};
+use landing_sim::camera::{Camera, RecordedScene, SceneState};
+use landing_sim::perception::Perception;
+use landing_sim::{Controller, LandingEnv, PdLander, SimConfig, StepInfo};
+use landing_vision::detection::DepthContext;
+use landing_vision::{VisionConfig, VisionPerception};
 
 /// The scenes of a few baseline episodes: the altitudes and poses training sees.
 fn scenes() -> anyhow::Result<Vec<RecordedScene>> {
@@ -31,6 +34,112 @@ fn time_render(camera: &Camera, scenes: &[RecordedScene], n_frames: usize) -> f6
     let ms = 1e3 * start.elapsed().as_secs_f64() / n_frames as f64;
     std::hint::black_box(checksum);
     ms
+}
+
+/// The poses of a few baseline episodes, step by step, as the perception receives them.
+fn step_infos() -> anyhow::Result<Vec<StepInfo>> {
+    let mut env = LandingEnv::new(SimConfig::scenario_b())?;
+    let mut pd = PdLander::for_env(&env);
+    let mut infos = Vec::new();
+    for seed in 0..3 {
+        pd.reset();
+        let mut obs = env.reset(seed);
+        infos.push(env.info());
+        while let Ok(r) = env.step(pd.act(&obs)) {
+            infos.push(r.info.clone());
+            obs = r.observation;
+            if r.terminated || r.truncated {
+                break;
+            }
+        }
+    }
+    Ok(infos)
+}
+
+/// The whole vision pipeline per frame (render, detect, depth, back-projection and
+/// velocity), and each stage's share, for every detector and depth estimator.
+fn pipeline(n_frames: usize) -> anyhow::Result<()> {
+    let infos = step_infos()?;
+    let sim = SimConfig::scenario_b();
+    let reward = sim.reward.clone();
+    println!(
+        "vision pipeline at the default resolution, {} steps of 3 baseline episodes:",
+        infos.len()
+    );
+    for cfg in vision_configs() {
+        let mut whole = VisionPerception::new(&sim, &cfg)?;
+        let n = n_frames.max(infos.len());
+        let start = Instant::now();
+        for i in 0..n {
+            if i % infos.len() == 0 {
+                whole.reset(0);
+            }
+            std::hint::black_box(whole.observe(&infos[i % infos.len()], &reward));
+        }
+        let total_ms = 1e3 * start.elapsed().as_secs_f64() / n as f64;
+        // The stages alone, on the same frames.
+        let camera = Camera::new(&sim)?;
+        let mut detector = landing_vision::pipeline::build_detector(&cfg)?;
+        let mut depth = landing_vision::pipeline::build_depth(&cfg)?;
+        let frames: Vec<_> =
+            infos.iter().map(|i| camera.render(&SceneState::from_info(i), 0, i.step_idx)).collect();
+        let t = Instant::now();
+        for i in 0..n {
+            std::hint::black_box(camera.render(
+                &SceneState::from_info(&infos[i % infos.len()]),
+                0,
+                i as u32,
+            ));
+        }
+        let render_ms = 1e3 * t.elapsed().as_secs_f64() / n as f64;
+        let t = Instant::now();
+        let mut detections = Vec::with_capacity(frames.len());
+        for i in 0..n {
+            let d = detector.detect(&frames[i % frames.len()]);
+            if i < frames.len() {
+                detections.push(d);
+            }
+        }
+        let detect_ms = 1e3 * t.elapsed().as_secs_f64() / n as f64;
+        let t = Instant::now();
+        let mut k = 0usize;
+        for i in 0..n {
+            let j = i % frames.len();
+            if let Some(d) = &detections[j] {
+                let ctx =
+                    DepthContext { camera: &camera, uav_rotation_xyzw: infos[j].uav.rotation_xyzw };
+                std::hint::black_box(depth.estimate_m(&frames[j], d, &ctx));
+                k += 1;
+            }
+        }
+        let depth_ms = 1e3 * t.elapsed().as_secs_f64() / k.max(1) as f64;
+        let rest_ms = (total_ms - render_ms - detect_ms - depth_ms).max(0.0);
+        let share = |x: f64| 100.0 * x / total_ms;
+        println!(
+            "{:>32}: {total_ms:>8.4} ms/frame: render {render_ms:.4} ({:.0} %), detect {detect_ms:.4} ({:.0} %), depth {depth_ms:.4} ({:.0} %), back-projection and velocity {rest_ms:.4} ({:.0} %)",
+            format!("{} + {} + {}", detector.name(), depth.name(), serde_json::to_value(cfg.velocity)?.as_str().unwrap_or("?")),
+            share(render_ms),
+            share(detect_ms),
+            share(depth_ms),
+            share(rest_ms),
+        );
+    }
+    Ok(())
+}
+
+/// Every detector and depth estimator the pipeline offers, with the default velocity
+/// estimator, and the other velocity estimator once.
+fn vision_configs() -> Vec<VisionConfig> {
+    use landing_vision::{DepthKind, DetectorKind, VelocityKind};
+    let (detectors, depths) = (DetectorKind::ALL, DepthKind::ALL);
+    let mut out = Vec::new();
+    for &detector in detectors {
+        for &depth in depths {
+            out.push(VisionConfig { detector, depth, ..VisionConfig::default() });
+        }
+    }
+    out.push(VisionConfig { velocity: VelocityKind::Difference, ..VisionConfig::default() });
+    out
 }
 
 pub fn run(frames: u32) -> anyhow::Result<()> {
@@ -80,6 +189,7 @@ pub fn run(frames: u32) -> anyhow::Result<()> {
         "label alone",
         1e3 * start.elapsed().as_secs_f64() / n as f64
     );
+    pipeline(frames as usize)?;
     println!("reference: pybullet TinyRenderer, 0.70 ms/frame at 64x48 and 70 ms at 640x480 on one core (shared/design/vision-anchors.md); budget of the whole vision pipeline: 0.5 ms/frame");
     Ok(())
 }

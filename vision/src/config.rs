@@ -29,6 +29,10 @@ pub enum DetectorKind {
     Marker,
 }
 
+impl DetectorKind {
+    pub const ALL: &'static [DetectorKind] = &[DetectorKind::Marker];
+}
+
 /// How Δz (the UAV's height above the LP) is estimated.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -37,6 +41,10 @@ pub enum DepthKind {
     /// Pinhole geometry: the LP's known size over its size in pixels.
     #[default]
     BoxSize,
+}
+
+impl DepthKind {
+    pub const ALL: &'static [DepthKind] = &[DepthKind::BoxSize];
 }
 
 /// How the LP's velocity is estimated from its positions.
