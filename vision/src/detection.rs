@@ -12,6 +12,10 @@ pub struct Detection {
     pub center_px: [f32; 2],
     /// 0..1; the detector's own score.
     pub confidence: f32,
+    /// True when `center_px` is the whole LP's centre even though the box is clipped
+    /// (found from the marker, or regressed); false when it is the centre of what is
+    /// visible, which the pipeline then corrects or ignores on a clipped axis.
+    pub whole_center: bool,
 }
 
 impl Detection {
@@ -30,12 +34,6 @@ impl Detection {
 pub trait Detector: Send {
     fn detect(&mut self, frame: &Frame) -> Option<Detection>;
     fn name(&self) -> &'static str;
-    /// True when [`Detection::center_px`] estimates the whole LP's centre even when the
-    /// box is clipped (a detector that regresses it); false when it is the centre of
-    /// what is visible, which the pipeline then corrects or ignores on a clipped axis.
-    fn centers_clipped_boxes(&self) -> bool {
-        false
-    }
 }
 
 /// What a depth estimator may use besides the pixels: the camera and the UAV's attitude

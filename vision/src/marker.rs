@@ -4,7 +4,10 @@
 //! 8-connected blob of them, with the blobs touching its box (the marker's black ring
 //! splits the white into an inner and an outer part), is the LP. Its box is the blobs'
 //! box; its centre their centroid, which is sub-pixel and, the marker being symmetric,
-//! the LP's centre.
+//! the LP's centre. Close up, when the LP fills the image, the white no longer says where
+//! the centre is, but the black marker does: the dark blobs inside the white box that
+//! touch neither the image's edge nor the box's (the H, and the ring when all of it is in
+//! view; both symmetric about the centre) give it.
 
 use landing_sim::camera::{Frame, PixelBox};
 
@@ -13,6 +16,9 @@ use crate::detection::{Detection, Detector};
 /// Grey level, at gain 1, between the brightest ground (0.63 x 0.956 of full scale
 /// under the default light) and the LP's white (0.95 x 0.956).
 const THRESHOLD_AT_UNIT_GAIN: f32 = 0.76 * 255.0;
+/// Grey level, at gain 1, below which a pixel inside the LP's box is the black marker
+/// (0.05 x 0.956 of full scale) rather than its white (0.91) or the ground (0.27 and up).
+const DARK_AT_UNIT_GAIN: f32 = 0.2 * 255.0;
 /// Blobs smaller than this are noise.
 const MIN_PIXELS: u32 = 3;
 /// Blobs whose boxes come this close to the largest one's are part of the LP: a few
@@ -43,6 +49,34 @@ pub struct MarkerDetector {
 impl MarkerDetector {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// The centroid of the marker's dark blobs inside `lp` that touch neither the image's
+    /// edge nor the box's, if there are any.
+    fn marker_center(&mut self, frame: &Frame, lp: &Blob) -> Option<[f32; 2]> {
+        let (w, h) = (frame.width_px, frame.height_px);
+        let dark = DARK_AT_UNIT_GAIN * frame.gain;
+        self.mask.clear();
+        self.mask.extend(frame.pixels.iter().enumerate().map(|(i, &p)| {
+            let (x, y) = ((i as u32 % w) as i32, (i as u32 / w) as i32);
+            let inside = x >= lp.x0 && x <= lp.x1 && y >= lp.y0 && y <= lp.y1;
+            u8::from(inside && (p as f32) < dark)
+        }));
+        let (mut n, mut sx, mut sy) = (0u32, 0.0f64, 0.0f64);
+        for i in 0..w * h {
+            if self.mask[i as usize] != 1 {
+                continue;
+            }
+            let b = self.flood(w, h, i);
+            let touches_image = b.x0 == 0 || b.y0 == 0 || b.x1 == w as i32 - 1 || b.y1 == h as i32 - 1;
+            let touches_box = b.x0 <= lp.x0 || b.y0 <= lp.y0 || b.x1 >= lp.x1 || b.y1 >= lp.y1;
+            if b.pixels >= MIN_PIXELS && !touches_image && !touches_box {
+                n += b.pixels;
+                sx += b.sum_x;
+                sy += b.sum_y;
+            }
+        }
+        (n > 0).then(|| [(sx / n as f64) as f32 + 0.5, (sy / n as f64) as f32 + 0.5])
     }
 
     fn flood(&mut self, w: u32, h: u32, start: u32) -> Blob {
@@ -118,6 +152,9 @@ impl Detector for MarkerDetector {
             }
         }
         let n = lp.pixels as f64;
+        let clipped = lp.x0 == 0 || lp.y0 == 0 || lp.x1 == w as i32 - 1 || lp.y1 == h as i32 - 1;
+        let marker = if clipped { self.marker_center(frame, &lp) } else { None };
+        let white_center = [(lp.sum_x / n) as f32 + 0.5, (lp.sum_y / n) as f32 + 0.5];
         Some(Detection {
             box_px: PixelBox {
                 x_min_px: lp.x0 as f32,
@@ -125,7 +162,8 @@ impl Detector for MarkerDetector {
                 x_max_px: (lp.x1 + 1) as f32,
                 y_max_px: (lp.y1 + 1) as f32,
             },
-            center_px: [(lp.sum_x / n) as f32 + 0.5, (lp.sum_y / n) as f32 + 0.5],
+            center_px: marker.unwrap_or(white_center),
+            whole_center: marker.is_some(),
             // Saturating in the blob's size; a rational function, so the same bits in wasm32.
             confidence: lp.pixels as f32 / (lp.pixels as f32 + 8.0),
         })

@@ -98,12 +98,21 @@ impl VisionPerception {
         &self.camera
     }
 
+    /// True when the box is cut by the image's edge on one side of an axis only.
+    fn leaving_view(&self, d: &Detection) -> bool {
+        let c = self.camera.config();
+        let (w, h) = (c.image_width_px as f32, c.image_height_px as f32);
+        let m = self.cfg.edge_margin_px;
+        let b = &d.box_px;
+        ((b.x_min_px <= m) != (b.x_max_px >= w - m)) || ((b.y_min_px <= m) != (b.y_max_px >= h - m))
+    }
+
     /// The centre to back-project, per image axis: the detector's, unless the box is cut
     /// by an image edge. Cut on one side, the centre lies half the LP's expected size (from
     /// the depth) in from the other side; cut on both (the LP fills the image that way),
     /// the axis is not measured, unless the detector regresses whole-LP centres.
     fn center_px(&self, d: &Detection, height_m: f32, rotation: [f32; 4]) -> [Option<f32>; 2] {
-        if self.detector.centers_clipped_boxes() {
+        if d.whole_center {
             return d.center_px.map(Some);
         }
         let c = self.camera.config();
@@ -206,7 +215,11 @@ impl Perception for VisionPerception {
             dvy_mps: uav.velocity_mps[1] - lp_v[1],
             lp_velocity_mps: lp_v,
         };
-        let d_t = if track_lost || clipped {
+        // The paper's warning near the field of view's edge: the LP is cut by the image on
+        // one side (leaving the view), or not seen at all. An LP that fills the image (close
+        // up, cut on both sides) is not leaving it.
+        let leaving = detection.is_some_and(|d| self.leaving_view(&d));
+        let d_t = if track_lost || leaving {
             -1.0
         } else {
             reward.warning_indicator(estimate.horizontal_distance_m())
