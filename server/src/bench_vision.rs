@@ -68,51 +68,46 @@ fn pipeline(n_frames: usize) -> anyhow::Result<()> {
     );
     for cfg in vision_configs() {
         let mut whole = VisionPerception::new(&sim, &cfg)?;
-        let n = n_frames.max(infos.len());
-        let start = Instant::now();
-        for i in 0..n {
-            if i % infos.len() == 0 {
-                whole.reset(0);
-            }
-            std::hint::black_box(whole.observe(&infos[i % infos.len()], &reward));
-        }
-        let total_ms = 1e3 * start.elapsed().as_secs_f64() / n as f64;
-        // The stages alone, on the same frames.
         let camera = Camera::new(&sim)?;
         let mut detector = landing_vision::pipeline::build_detector(&cfg)?;
         let mut depth = landing_vision::pipeline::build_depth(&cfg)?;
-        let frames: Vec<_> =
-            infos.iter().map(|i| camera.render(&SceneState::from_info(i), 0, i.step_idx)).collect();
-        let t = Instant::now();
-        for i in 0..n {
-            std::hint::black_box(camera.render(
-                &SceneState::from_info(&infos[i % infos.len()]),
-                0,
-                i as u32,
-            ));
-        }
-        let render_ms = 1e3 * t.elapsed().as_secs_f64() / n as f64;
-        let t = Instant::now();
-        let mut detections = Vec::with_capacity(frames.len());
-        for i in 0..n {
-            let d = detector.detect(&frames[i % frames.len()]);
-            if i < frames.len() {
-                detections.push(d);
+        let mut frame = camera.render(&SceneState::from_info(&infos[0]), 0, 0);
+        let n = n_frames.max(infos.len());
+        // Blocks of the whole pipeline and of its stages alternate, so that the machine's
+        // drifting speed weighs on both alike.
+        let (mut total_s, mut render_s, mut detect_s, mut depth_s) = (0.0, 0.0, 0.0, 0.0);
+        const BLOCK: usize = 100;
+        for block in 0..n.div_ceil(BLOCK) {
+            let range = block * BLOCK..((block + 1) * BLOCK).min(n);
+            let t = Instant::now();
+            for i in range.clone() {
+                if i % infos.len() == 0 {
+                    whole.reset(0);
+                }
+                std::hint::black_box(whole.observe(&infos[i % infos.len()], &reward));
+            }
+            total_s += t.elapsed().as_secs_f64();
+            for i in range {
+                let info = &infos[i % infos.len()];
+                let t0 = Instant::now();
+                camera.render_into(&SceneState::from_info(info), 0, info.step_idx, &mut frame);
+                let t1 = Instant::now();
+                let d = detector.detect(&frame);
+                let t2 = Instant::now();
+                if let Some(d) = &d {
+                    let ctx =
+                        DepthContext { camera: &camera, uav_rotation_xyzw: info.uav.rotation_xyzw };
+                    std::hint::black_box(depth.estimate_m(&frame, d, &ctx));
+                }
+                let t3 = Instant::now();
+                render_s += (t1 - t0).as_secs_f64();
+                detect_s += (t2 - t1).as_secs_f64();
+                depth_s += (t3 - t2).as_secs_f64();
             }
         }
-        let detect_ms = 1e3 * t.elapsed().as_secs_f64() / n as f64;
-        let t = Instant::now();
-        let mut k = 0usize;
-        for i in 0..n {
-            let j = i % frames.len();
-            if let Some(d) = &detections[j] {
-                let ctx =
-                    DepthContext { camera: &camera, uav_rotation_xyzw: infos[j].uav.rotation_xyzw };
-                std::hint::black_box(depth.estimate_m(&frames[j], d, &ctx));
-                k += 1;
-            }
-        }
-        let depth_ms = 1e3 * t.elapsed().as_secs_f64() / k.max(1) as f64;
+        let ms = |x: f64| 1e3 * x / n as f64;
+        let (total_ms, render_ms, detect_ms, depth_ms) =
+            (ms(total_s), ms(render_s), ms(detect_s), ms(depth_s));
         let rest_ms = (total_ms - render_ms - detect_ms - depth_ms).max(0.0);
         let share = |x: f64| 100.0 * x / total_ms;
         println!(

@@ -68,7 +68,8 @@ impl MarkerDetector {
                 continue;
             }
             let b = self.flood(w, h, i);
-            let touches_image = b.x0 == 0 || b.y0 == 0 || b.x1 == w as i32 - 1 || b.y1 == h as i32 - 1;
+            let touches_image =
+                b.x0 == 0 || b.y0 == 0 || b.x1 == w as i32 - 1 || b.y1 == h as i32 - 1;
             let touches_box = b.x0 <= lp.x0 || b.y0 <= lp.y0 || b.x1 >= lp.x1 || b.y1 >= lp.y1;
             if b.pixels >= MIN_PIXELS && !touches_image && !touches_box {
                 n += b.pixels;
