@@ -4,6 +4,7 @@
 // drawing happen in wasm (sim-wasm's ReplayView).
 
 import { buildHud, fmt, resizeCanvas, showHudRows, wireOrbit } from '/view-common.js';
+import { CameraPanel } from '/camera-view.js';
 
 const MAX_FRAME_DT_S = 0.1;
 
@@ -68,6 +69,7 @@ function frame(nowMs) {
     }
     state.view.render();
     showHud();
+    if (state.camera) state.camera.draw(state.view, state.hud);
     state.frames += 1;
   } catch (error) {
     showError(error);
@@ -146,6 +148,7 @@ window.landingLabReplay = {
   get verified() {
     return state.view ? state.view.verified() : null;
   },
+  camera: () => JSON.parse(state.view.camera_json()),
   get frames() {
     return state.frames;
   },
@@ -176,6 +179,7 @@ async function main() {
   const wasm = await import('/pkg/sim_wasm.js');
   await wasm.default();
   state.view = new wasm.ReplayView('view', text);
+  state.camera = new CameraPanel(document.getElementById('camera'), document.getElementById('camera-caption'));
   state.duration = state.view.duration_s();
   elements.scrub.max = String(state.duration);
   elements.meta.textContent = describe(state.recording, text.match(/"seed":\s*(\d+)/)?.[1]);

@@ -241,7 +241,7 @@ pub struct CameraView<'a> {
 
 /// [`CameraView`] without the pixels, as JSON for the page.
 #[derive(Serialize)]
-struct CameraViewInfo {
+pub(crate) struct CameraViewInfo {
     perception: PerceptionMode,
     width_px: u32,
     height_px: u32,
@@ -249,6 +249,24 @@ struct CameraViewInfo {
     true_box_px: Option<PixelBox>,
     estimate: Option<RelativeState>,
     track_lost: bool,
+}
+
+impl CameraViewInfo {
+    pub(crate) fn of(perception: PerceptionMode, v: &CameraView<'_>) -> Self {
+        Self {
+            perception,
+            width_px: v.frame.width_px,
+            height_px: v.frame.height_px,
+            detection_px: v.detection_px,
+            true_box_px: v.frame.label.box_px,
+            estimate: v.estimate,
+            track_lost: v.track_lost,
+        }
+    }
+
+    pub(crate) fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("the camera record always serialises")
+    }
 }
 
 fn baseline_for(env: &LandingEnv) -> PdLander {
@@ -327,17 +345,7 @@ impl LiveEpisode {
     /// The camera image's size, the detected and the true box, and the estimate, as JSON.
     pub fn camera_json(&mut self) -> String {
         let perception = self.perception;
-        let v = self.camera_view();
-        let info = CameraViewInfo {
-            perception,
-            width_px: v.frame.width_px,
-            height_px: v.frame.height_px,
-            detection_px: v.detection_px,
-            true_box_px: v.frame.label.box_px,
-            estimate: v.estimate,
-            track_lost: v.track_lost,
-        };
-        serde_json::to_string(&info).expect("the camera record always serialises")
+        CameraViewInfo::of(perception, &self.camera_view()).to_json()
     }
 
     /// What the downward camera shows now: the vision pipeline's own frame, detection and
@@ -617,23 +625,6 @@ fn push_capped(trail: &mut Vec<[f32; 3]>, p: [f32; 3]) {
         trail.remove(0);
     }
     trail.push(p);
-}
-
-/// The start state of a replay, rebuilt from its (exact) reset observation: every trajectory starts at the origin heading +x, with
-/// the UAV level and facing the UGV's heading.
-pub(crate) fn start_info(config: &SimConfig, obs: &Observation) -> StepInfo {
-    let [dx, dy, dz, ..] = obs.values;
-    let lp_top_z_m = config.ugv.lp_top_z_m();
-    StepInfo {
-        uav: BodyState {
-            position_m: [dx, dy, lp_top_z_m + dz],
-            rotation_xyzw: [0.0, 0.0, 0.0, 1.0],
-            ..Default::default()
-        },
-        ugv: BodyState { rotation_xyzw: [0.0, 0.0, 0.0, 1.0], ..Default::default() },
-        lp_center_m: [0.0, 0.0, lp_top_z_m],
-        ..Default::default()
-    }
 }
 
 /// Control steps per second of wall-clock time (`now_ms` is a millisecond clock)

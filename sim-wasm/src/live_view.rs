@@ -214,6 +214,16 @@ impl ReplayView {
     pub fn seek(&mut self, t_s: f32) {
         self.playback.seek(t_s);
     }
+
+    /// The downward camera's grey image at the current time, through the vision pipeline.
+    pub fn camera_pixels(&mut self) -> Vec<u8> {
+        self.playback.camera_view().frame.pixels.clone()
+    }
+
+    /// The camera image's size, the detected and true boxes and the vision estimate, as JSON.
+    pub fn camera_json(&mut self) -> String {
+        self.playback.camera_json()
+    }
     pub fn current_t_s(&self) -> f32 {
         self.playback.current_t_s()
     }

@@ -2,11 +2,13 @@
 //! config, seed and action log with the same simulator code as the server, checks the
 //! final-state hash, and serves the frame at any time for drawing. Plain Rust, tested natively.
 
+use landing_sim::perception::{Perception, PerceptionMode, PerceptionSnapshot};
 use landing_sim::replay::replay;
-use landing_sim::{SimConfig, StateHash, StepInfo};
+use landing_sim::{LandingEnv, SimConfig, StateHash, StepInfo};
+use landing_vision::{VisionConfig, VisionPerception};
 use serde::Deserialize;
 
-use crate::episode::{start_info, Hud, Pilot};
+use crate::episode::{CameraView, CameraViewInfo, Hud, Pilot};
 use crate::error::ViewError;
 
 /// The fields of `GET /api/recordings/{id}` that playback needs (others are ignored).
@@ -34,6 +36,10 @@ pub struct Playback {
     replayed_hash: StateHash,
     recorded_hash: StateHash,
     current: usize,
+    /// The vision pipeline run over the episode's frames in order, as far as it was
+    /// looked at (its filter needs every frame before the one shown).
+    vision: VisionPerception,
+    seen: Vec<PerceptionSnapshot>,
 }
 
 impl Playback {
@@ -46,8 +52,12 @@ impl Playback {
         rec.sim_config.validate()?;
         let r = replay(&rec.sim_config, rec.seed, &rec.actions)?;
         let mut frames = Vec::with_capacity(r.steps.len() + 1);
+        let mut start = LandingEnv::new(rec.sim_config.clone())?;
+        start.reset(rec.seed);
+        let mut vision = VisionPerception::new(&rec.sim_config, &VisionConfig::default())?;
+        vision.reset(rec.seed);
         frames.push(Frame {
-            info: start_info(&rec.sim_config, &r.initial_observation),
+            info: start.info(),
             observation: r.initial_observation.values,
             reward: 0.0,
             return_sum: 0.0,
@@ -69,7 +79,31 @@ impl Playback {
             replayed_hash: r.final_state_hash,
             recorded_hash: rec.final_state_hash,
             current: 0,
+            vision,
+            seen: Vec::new(),
         })
+    }
+
+    /// What the vision pipeline sees at the current frame (the downward camera's image,
+    /// the detection and the estimate), computed through every frame before it once.
+    pub fn camera_view(&mut self) -> CameraView<'_> {
+        while self.seen.len() <= self.current {
+            let info = &self.frames[self.seen.len()].info;
+            self.vision.observe(info, &self.config.reward);
+            let snapshot = self.vision.snapshot().expect("the vision pipeline keeps one");
+            self.seen.push(snapshot.clone());
+        }
+        let s = &self.seen[self.current];
+        CameraView {
+            frame: &s.frame,
+            detection_px: s.detection_px,
+            estimate: Some(s.estimate),
+            track_lost: s.track_lost,
+        }
+    }
+
+    pub fn camera_json(&mut self) -> String {
+        CameraViewInfo::of(PerceptionMode::Vision, &self.camera_view()).to_json()
     }
 
     /// True when the re-simulation ends in the recorded final state.
@@ -182,6 +216,18 @@ mod tests {
         assert_eq!(*uav.last().unwrap(), p.info().uav.position_m);
         p.seek(f32::NAN);
         assert_eq!(p.current_frame(), 0);
+        // The camera panel: the vision pipeline run up to the frame shown, and again the same.
+        p.seek(0.5 * p.duration_s());
+        let at_mid: serde_json::Value = serde_json::from_str(&p.camera_json()).unwrap();
+        assert!(!at_mid["detection_px"].is_null(), "{at_mid}");
+        let est = at_mid["estimate"]["dx_m"].as_f64().unwrap() as f32;
+        assert!((est - p.info().truth.dx_m).abs() < 0.2, "{est} vs {}", p.info().truth.dx_m);
+        p.seek(0.0);
+        let first: serde_json::Value = serde_json::from_str(&p.camera_json()).unwrap();
+        p.seek(0.5 * p.duration_s());
+        let again: serde_json::Value = serde_json::from_str(&p.camera_json()).unwrap();
+        assert_eq!(again, at_mid);
+        assert_ne!(first, at_mid);
     }
 
     #[test]

@@ -88,6 +88,24 @@ test('the baseline lands on vision estimates in the browser, and the frame rate'
   console.log(`first vision episode in the browser: ${outcome}`);
   assert.ok(['landed', 'off_center', 'lost', 'timeout', 'missed', 'hit_edge'].includes(outcome), outcome);
   await page.screenshot({ path: `${screenshotDir}/vision-02-end.png` });
+  // The shared replay shows the camera through the same pipeline.
+  await page.click('#share-replay');
+  await page.waitForFunction(() => document.querySelector('#share-link a')?.href, null, { timeout: 15_000 });
+  const replayUrl = await page.evaluate(() => document.querySelector('#share-link a').href);
+  const replay = await page.context().newPage();
+  replay.on('pageerror', (error) => pageErrors.push(`replay: ${error}`));
+  replay.on('console', (msg) => {
+    if (msg.type() === 'error') pageErrors.push(`replay console: ${msg.text()}`);
+  });
+  await replay.goto(replayUrl);
+  await replay.waitForFunction(() => window.landingLabReplay?.ready && window.landingLabReplay.frames > 5, null, { timeout: 30_000 }).catch(async (e) => {
+    throw new Error(`replay page: ${e.message}; errors ${JSON.stringify(pageErrors)}; url ${replayUrl} title ${await replay.title()} state ${await replay.evaluate(() => String(window.landingLabReplay?.error))}`);
+  });
+  const seen = await replay.evaluate(() => window.landingLabReplay.camera());
+  assert.equal(seen.perception, 'vision');
+  assert.ok(seen.detection_px && seen.estimate, JSON.stringify(seen));
+  await replay.screenshot({ path: `${screenshotDir}/vision-03-replay.png` });
+  await replay.close();
   // Switching back to the truth turns the estimate off.
   await page.selectOption('#perception', 'ground-truth');
   await page.waitForFunction(() => window.landingLab.camera().perception === 'ground-truth', null, { timeout: 10_000 });
