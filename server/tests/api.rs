@@ -136,6 +136,57 @@ fn create_watch_evaluate_compare_delete() {
     let r = server
         .post(&format!("/api/runs/{id}/evaluations"), r#"{"suite": "hard", "speeds_mps": [0.5]}"#);
     assert_eq!((r.status, r.json()["field"].as_str()), (422, Some("suite")), "{}", r.body);
+    // The policy trained on the truth, tested on the camera: allowed, and the report says both.
+    let r = server.post(
+        &format!("/api/runs/{id}/evaluations"),
+        r#"{"perception": "vision", "speeds_mps": [0.5], "trials": 2}"#,
+    );
+    assert_eq!(r.status, 202, "{}", r.body);
+    let seen_id = r.json()["id"].as_i64().unwrap();
+    let seen = server.wait_for(&format!("/api/evaluations/{seen_id}"), LONG, |v| {
+        v["status"] == "completed" || v["status"] == "failed"
+    });
+    assert_eq!(seen["status"], "completed", "{seen}");
+    assert_eq!(seen["settings"]["perception"], "vision");
+    assert_eq!(seen["report"]["perception"], "vision");
+    assert_eq!(seen["report"]["trained_perception"], "ground-truth");
+    assert_eq!(hard["report"]["perception"], "ground-truth", "the run's own by default");
+    let r = server.post(&format!("/api/runs/{id}/evaluations"), r#"{"perception": "lidar"}"#);
+    assert_eq!((r.status, r.json()["field"].as_str()), (422, Some("perception")), "{}", r.body);
+    let run = server.get(&format!("/api/runs/{id}")).json();
+    assert_eq!(run["config"]["perception"], "ground-truth");
+    assert_eq!(run["config"]["version"], 3);
+    // A run that sees through the camera trains, and its evaluations fly on vision.
+    let body = json!({"name": "vision", "config": {"algo": "td3", "scenario": "b", "episodes": 2, "seed": 5,
+        "perception": "vision", "vision": {"velocity": "difference"}, "validation": {"every_episodes": 0}}});
+    let r = server.post("/api/runs", &body.to_string());
+    assert_eq!(r.status, 201, "{}", r.body);
+    let vid = r.json()["id"].as_i64().unwrap();
+    let done = server.wait_for(&format!("/api/runs/{vid}"), LONG, |v| {
+        ["completed", "failed"].contains(&v["status"].as_str().unwrap_or(""))
+    });
+    assert_eq!(done["status"], "completed", "{done}");
+    assert_eq!(done["config"]["vision"]["velocity"], "difference");
+    let r = server
+        .post(&format!("/api/runs/{vid}/evaluations"), r#"{"speeds_mps": [0.2], "trials": 1}"#);
+    assert_eq!(r.status, 202, "{}", r.body);
+    let ev_id = r.json()["id"].as_i64().unwrap();
+    let ev = server.wait_for(&format!("/api/evaluations/{ev_id}"), LONG, |v| {
+        v["status"] == "completed" || v["status"] == "failed"
+    });
+    assert_eq!(
+        (ev["report"]["perception"].as_str(), ev["report"]["trained_perception"].as_str()),
+        (Some("vision"), Some("vision")),
+        "{ev}"
+    );
+    let bad = json!({"config": {"perception": "vision", "vision": {"velocity_window_frames": 0}}});
+    let r = server.post("/api/runs", &bad.to_string());
+    assert_eq!(
+        (r.status, r.json()["field"].as_str()),
+        (422, Some("config.vision.velocity_window_frames")),
+        "{}",
+        r.body
+    );
     // The replay page is served for any recording id; the id alone names the episode.
     let page = server.get("/replay/0123456789abcdef01234567");
     assert_eq!(page.status, 200);
