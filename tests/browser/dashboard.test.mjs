@@ -62,7 +62,7 @@ test('the runs page loads with the launch form pre-filled from the defaults', as
   await page.waitForSelector('#runs-table');
   await page.waitForFunction(() => document.querySelector('#f-advanced')?.value.includes('"td3"'));
   const advanced = JSON.parse(await page.inputValue('#f-advanced'));
-  assert.deepEqual(Object.keys(advanced).sort(), ['acoach', 'mctd3', 'sim', 'td3', 'validation']);
+  assert.deepEqual(Object.keys(advanced).sort(), ['acoach', 'mctd3', 'sim', 'td3', 'validation', 'vision']);
   assert.equal(advanced.validation.every_episodes, 10);
   assert.equal(advanced.mctd3.discriminator_anneal_episodes, 200);
   assert.equal(advanced.mctd3.discriminator_final_weight, 0.5);
