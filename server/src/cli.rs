@@ -58,6 +58,55 @@ pub enum VisionWhat {
         #[arg(long, default_value_t = 4)]
         scale: u32,
     },
+    /// Render a labelled data set (heights 0.2-4 m, tilts, LP partly or not in view) as
+    /// grey PNG files and labels.json.
+    Dataset {
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 200)]
+        frames: usize,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Train the CNN detector on frames rendered from --seed; writes its checkpoint.
+    TrainDetector {
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value_t = 4000)]
+        frames: usize,
+        #[arg(long, default_value_t = 3000)]
+        steps: usize,
+        #[arg(long, default_value_t = 32)]
+        batch: usize,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Train the depth CNN of IV-A offline on frames rendered from --seed.
+    TrainDepth {
+        #[arg(long, default_value_t = 2)]
+        seed: u64,
+        #[arg(long, default_value_t = 4000)]
+        frames: usize,
+        #[arg(long, default_value_t = 6000)]
+        steps: usize,
+        #[arg(long, default_value_t = 16)]
+        batch: usize,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Score detectors and depth estimators on held-out frames (the CNNs, the shipped
+    /// ones unless files are given, beside the marker detector and box-size depth).
+    Eval {
+        #[arg(long)]
+        detector: Option<PathBuf>,
+        #[arg(long)]
+        depth: Option<PathBuf>,
+        /// Seed of the test frames (keep it apart from the training seeds).
+        #[arg(long, default_value_t = 1000)]
+        seed: u64,
+        #[arg(long, default_value_t = 1500)]
+        frames: usize,
+    },
 }
 
 #[derive(Args, Debug)]

@@ -1,6 +1,7 @@
 //! `landing-lab vision render`: frames of an episode flown by the PD baseline, as the
 //! downward camera sees them, written as PNG with the true box of the LP drawn, so a
-//! person can look at what a detector will be trained on.
+//! person can look at what a detector will be trained on. `vision dataset`,
+//! `train-detector`, `train-depth` and `eval`: the CNNs' data, training and scores.
 
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -8,6 +9,12 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use landing_sim::camera::{Camera, Frame, RecordedScene, Visibility};
 use landing_sim::{LandingEnv, PdLander, SimConfig};
+use landing_vision::cnn_detector::{self, CnnDetector, TrainDetectorConfig};
+use landing_vision::dataset::{self, DatasetConfig};
+use landing_vision::depth_cnn::{self, DepthCnn, TrainDepthConfig};
+use landing_vision::eval;
+use landing_vision::geometry::BoxSizeDepth;
+use landing_vision::marker::MarkerDetector;
 
 use crate::cli::{VisionArgs, VisionWhat};
 
@@ -31,7 +38,130 @@ pub fn run(args: VisionArgs) -> anyhow::Result<()> {
             }
             render(&cfg, seed, frames, scale, &out)
         }
+        VisionWhat::Dataset { seed, frames, out } => dataset(seed, frames, &out),
+        VisionWhat::TrainDetector { seed, frames, steps, batch, out } => {
+            check_counts(frames, steps, batch)?;
+            let samples = samples(seed, frames)?;
+            let cfg = TrainDetectorConfig { seed, steps, batch, ..Default::default() };
+            let bytes = cnn_detector::train(&samples, &cfg, |step, loss| {
+                println!("step {step:>5}: loss {loss:.4}");
+            });
+            let d = CnnDetector::from_checkpoint(&bytes)?;
+            write_checkpoint(&out, &bytes, d.header().train_s)
+        }
+        VisionWhat::TrainDepth { seed, frames, steps, batch, out } => {
+            check_counts(frames, steps, batch)?;
+            let samples = samples(seed, frames)?;
+            let cfg = TrainDepthConfig { seed, steps, batch };
+            let start = std::time::Instant::now();
+            let bytes = depth_cnn::train(&samples, &cfg, |step, loss| {
+                println!("step {step:>5}: Huber loss (running mean) {loss:.4}");
+            });
+            DepthCnn::from_checkpoint(&bytes)?;
+            write_checkpoint(&out, &bytes, start.elapsed().as_secs_f32())
+        }
+        VisionWhat::Eval { detector, depth, seed, frames } => eval(detector, depth, seed, frames),
     }
+}
+
+fn check_counts(frames: usize, steps: usize, batch: usize) -> anyhow::Result<()> {
+    if frames == 0 || steps == 0 || !(1..=1024).contains(&batch) {
+        anyhow::bail!("--frames and --steps must be at least 1 and --batch within [1, 1024]");
+    }
+    Ok(())
+}
+
+/// The frames of the default camera (scenario B's) drawn from `seed`.
+fn samples(seed: u64, n_frames: usize) -> anyhow::Result<Vec<dataset::Sample>> {
+    let start = std::time::Instant::now();
+    let cfg = DatasetConfig { n_frames, ..Default::default() };
+    let s = dataset::generate(&SimConfig::scenario_b(), &cfg, seed)?;
+    println!("{n_frames} frames from seed {seed} rendered in {:.1} s", start.elapsed().as_secs_f32());
+    Ok(s)
+}
+
+fn write_checkpoint(out: &Path, bytes: &[u8], train_s: f32) -> anyhow::Result<()> {
+    std::fs::write(out, bytes).with_context(|| format!("writing {}", out.display()))?;
+    println!("{} ({} bytes), trained in {train_s:.1} s", out.display(), bytes.len());
+    Ok(())
+}
+
+fn read_file(p: &Path) -> anyhow::Result<Vec<u8>> {
+    std::fs::read(p).with_context(|| format!("reading {}", p.display()))
+}
+
+fn eval(
+    detector: Option<PathBuf>,
+    depth: Option<PathBuf>,
+    seed: u64,
+    n_frames: usize,
+) -> anyhow::Result<()> {
+    if n_frames == 0 {
+        anyhow::bail!("--frames must be at least 1");
+    }
+    let mut det = match &detector {
+        Some(p) => CnnDetector::from_checkpoint(&read_file(p)?)
+            .with_context(|| format!("detector {}", p.display()))?,
+        None => CnnDetector::default_model()?,
+    };
+    let mut dep = match &depth {
+        Some(p) => DepthCnn::from_checkpoint(&read_file(p)?)
+            .with_context(|| format!("depth {}", p.display()))?,
+        None => DepthCnn::default_model()?,
+    };
+    let sim = SimConfig::scenario_b();
+    let camera = Camera::new(&sim)?;
+    let samples = samples(seed, n_frames)?;
+    println!(
+        "detector trained {} steps on {} frames in {:.1} s",
+        det.header().steps,
+        det.header().n_frames,
+        det.header().train_s
+    );
+    let cnn = eval::evaluate(&camera, &samples, &mut det, Some(&mut dep));
+    print!("{}", eval::table("cnn detector + cnn depth", &cnn));
+    let cnn_box = eval::evaluate(&camera, &samples, &mut det, Some(&mut BoxSizeDepth));
+    print!("{}", eval::table("cnn detector + box-size depth", &cnn_box));
+    let mut marker = MarkerDetector::new();
+    let m = eval::evaluate(&camera, &samples, &mut marker, Some(&mut BoxSizeDepth));
+    print!("{}", eval::table("marker detector + box-size depth (baseline)", &m));
+    let m_cnn = eval::evaluate(&camera, &samples, &mut marker, Some(&mut dep));
+    print!("{}", eval::table("marker detector + cnn depth", &m_cnn));
+    Ok(())
+}
+
+/// The frames of a data set as grey PNG files, with their labels and heights.
+fn dataset(seed: u64, n_frames: usize, out: &Path) -> anyhow::Result<()> {
+    if n_frames == 0 {
+        anyhow::bail!("--frames must be at least 1");
+    }
+    let samples = samples(seed, n_frames)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut labels = Vec::with_capacity(samples.len());
+    for (i, s) in samples.iter().enumerate() {
+        let name = format!("frame_{i:05}.png");
+        let path = out.join(&name);
+        let file = std::fs::File::create(&path)
+            .with_context(|| format!("creating {}", path.display()))?;
+        let mut encoder =
+            png::Encoder::new(BufWriter::new(file), s.frame.width_px, s.frame.height_px);
+        encoder.set_color(png::ColorType::Grayscale);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(&s.frame.pixels)?;
+        writer.finish()?;
+        labels.push(serde_json::json!({
+            "file": name,
+            "height_above_lp_m": s.height_m,
+            "gain": s.frame.gain,
+            "label": s.frame.label,
+        }));
+    }
+    let labels_path = out.join("labels.json");
+    std::fs::write(&labels_path, serde_json::to_string_pretty(&labels)? + "\n")
+        .with_context(|| format!("writing {}", labels_path.display()))?;
+    println!("{} frames and {}", samples.len(), labels_path.display());
+    Ok(())
 }
 
 /// Picks `n` scenes whose heights are spread evenly from the highest to the lowest.

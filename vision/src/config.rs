@@ -27,6 +27,8 @@ pub enum DetectorKind {
     /// Brightness threshold on the white LP top and its largest blob (fast, classical).
     #[default]
     Marker,
+    /// The YOLO-style grid CNN (`cnn_detector`), the shipped default weights.
+    Cnn,
 }
 
 /// How Δz (the UAV's height above the LP) is estimated.
@@ -37,6 +39,9 @@ pub enum DepthKind {
     /// Pinhole geometry: the LP's known size over its size in pixels.
     #[default]
     BoxSize,
+    /// The CNN of IV-A (`depth_cnn`): the shipped default weights, or IV-A's
+    /// initialisation trained online when `depth_online` is set.
+    Cnn,
 }
 
 /// How the LP's velocity is estimated from its positions.
@@ -69,6 +74,13 @@ pub struct VisionConfig {
     /// A box this close to the image's edge counts as clipped: its size no longer gives
     /// the depth, and D_t warns (the LP is leaving the field of view).
     pub edge_margin_px: f32,
+    /// `depth: cnn`: start from IV-A's initialisation and train online against the
+    /// simulator's true height (the paper's way) instead of loading the shipped weights.
+    pub depth_online: bool,
+    /// Online training stops once the error stays under this...
+    pub depth_stop_error_m: f32,
+    /// ...for this many estimates in a row (IV-A: 0.2 m, 15 times).
+    pub depth_stop_streak: u32,
 }
 
 impl Default for VisionConfig {
@@ -81,6 +93,9 @@ impl Default for VisionConfig {
             lp_acceleration_std_mps2: 1.0,
             center_std_px: 0.5,
             edge_margin_px: 0.5,
+            depth_online: false,
+            depth_stop_error_m: 0.2,
+            depth_stop_streak: 15,
         }
     }
 }
@@ -100,6 +115,12 @@ impl VisionConfig {
         }
         if !(self.edge_margin_px.is_finite() && (0.0..=50.0).contains(&self.edge_margin_px)) {
             return Err(ConfigError::new("edge_margin_px", "must be in [0, 50]"));
+        }
+        if !(self.depth_stop_error_m.is_finite() && self.depth_stop_error_m > 0.0) {
+            return Err(ConfigError::new("depth_stop_error_m", "must be positive"));
+        }
+        if !(1..=1_000_000).contains(&self.depth_stop_streak) {
+            return Err(ConfigError::new("depth_stop_streak", "must be 1-1000000"));
         }
         Ok(())
     }

@@ -10,8 +10,13 @@
 //! What the UAV is assumed to know of itself (its navigation filter, as PX4's in the
 //! paper's Gazebo set-up): its attitude, position and velocity in the world frame.
 
+pub mod checkpoint;
+pub mod cnn_detector;
 pub mod config;
+pub mod dataset;
+pub mod depth_cnn;
 pub mod detection;
+pub mod eval;
 pub mod geometry;
 pub mod marker;
 pub mod pipeline;

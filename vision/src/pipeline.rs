@@ -10,7 +10,9 @@ use landing_sim::perception::{
 use landing_sim::reward::RewardConfig;
 use landing_sim::{ConfigError, SimConfig};
 
+use crate::cnn_detector::CnnDetector;
 use crate::config::{DepthKind, DetectorKind, VisionConfig};
+use crate::depth_cnn::{DepthCnn, OnlineStop};
 use crate::detection::{DepthContext, DepthEstimator, Detection, Detector};
 use crate::geometry::{self, BoxSizeDepth};
 use crate::marker::MarkerDetector;
@@ -20,6 +22,9 @@ use crate::velocity::{self, VelocityEstimator};
 pub fn build_detector(cfg: &VisionConfig) -> Result<Box<dyn Detector>, ConfigError> {
     Ok(match cfg.detector {
         DetectorKind::Marker => Box::new(MarkerDetector::new()),
+        DetectorKind::Cnn => Box::new(
+            CnnDetector::default_model().map_err(|e| ConfigError::new("detector", e.to_string()))?,
+        ),
     })
 }
 
@@ -27,6 +32,13 @@ pub fn build_detector(cfg: &VisionConfig) -> Result<Box<dyn Detector>, ConfigErr
 pub fn build_depth(cfg: &VisionConfig) -> Result<Box<dyn DepthEstimator>, ConfigError> {
     Ok(match cfg.depth {
         DepthKind::BoxSize => Box::new(BoxSizeDepth),
+        DepthKind::Cnn if cfg.depth_online => Box::new(DepthCnn::online(
+            0,
+            OnlineStop { error_m: cfg.depth_stop_error_m, streak: cfg.depth_stop_streak },
+        )),
+        DepthKind::Cnn => Box::new(
+            DepthCnn::default_model().map_err(|e| ConfigError::new("depth", e.to_string()))?,
+        ),
     })
 }
 

@@ -1,0 +1,306 @@
+//! The learned detector: a single-class, single-shot YOLO-style grid. Four 3x3
+//! stride-2 convolutions take the 80x60 frame to a 5x4 grid of 16x15-pixel cells, and a
+//! 3x3 head gives each cell seven numbers: the LP's objectness, its (clipped) box centre
+//! within the cell, the box's log size, and the LP's *unclipped* projected centre
+//! relative to the cell, so that the pipeline can back-project the LP's centre even when
+//! the LP fills the image at low altitude. The head's 3x3 over the coarse grid lets
+//! each cell see nearly the whole frame (receptive field 63 px), which the unclipped
+//! centre needs. About 1.8 MFLOP and 14k parameters per 80x60 frame.
+
+use burn::module::Module;
+use burn::nn::conv::Conv2d;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, Tensor, TensorData};
+use landing_sim::camera::{Frame, PixelBox};
+use landing_sim::rng::{derive_seed, SimRng};
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{self, conv, values, Init};
+use crate::config::VisionError;
+use crate::dataset::Sample;
+use crate::detection::{Detection, Detector};
+
+const MAGIC: &[u8; 8] = b"LLVDET01";
+const WHAT: &str = "detector";
+/// Output channels of the four stride-2 convolutions.
+pub const CHANNELS: [usize; 4] = [8, 16, 24, 32];
+/// Numbers per cell: objectness, box centre (2), log box size (2), unclipped centre (2).
+const OUT: usize = 7;
+/// The unclipped centre is regressed in cells divided by this (its reach is the image
+/// and more), and clamped to +- `UNCLIPPED_CLAMP` of those units in training.
+const UNCLIPPED_SCALE_CELLS: f32 = 4.0;
+const UNCLIPPED_CLAMP: f32 = 3.0;
+/// A frame whose best cell scores less than this has no LP.
+pub const DEFAULT_THRESHOLD: f32 = 0.5;
+/// The default detector, trained by the command in docs/results.md.
+pub const DEFAULT_CHECKPOINT: &[u8] = include_bytes!("../models/detector.bin");
+
+/// The network.
+#[derive(Module, Debug)]
+pub struct DetectorNet {
+    pub c1: Conv2d,
+    pub c2: Conv2d,
+    pub c3: Conv2d,
+    pub c4: Conv2d,
+    pub head: Conv2d,
+}
+
+impl DetectorNet {
+    pub fn new(seed: u64, device: &Device) -> Self {
+        let mut rng = SimRng::from_seed_and_stream(derive_seed(seed, 0x6465_7463, 0), 0);
+        let [a, b, c, d] = CHANNELS;
+        DetectorNet {
+            c1: conv(&mut rng, [1, a], 3, 2, 1, Init::He, 0.0, device),
+            c2: conv(&mut rng, [a, b], 3, 2, 1, Init::He, 0.0, device),
+            c3: conv(&mut rng, [b, c], 3, 2, 1, Init::He, 0.0, device),
+            c4: conv(&mut rng, [c, d], 3, 2, 1, Init::He, 0.0, device),
+            head: conv(&mut rng, [d, OUT], 3, 1, 1, Init::Normal { std: 0.01 }, 0.0, device),
+        }
+    }
+
+    /// `[batch, 1, h, w]` -> `[batch, 7, grid_h, grid_w]` (objectness as a logit).
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let x = relu(self.c1.forward(x));
+        let x = relu(self.c2.forward(x));
+        let x = relu(self.c3.forward(x));
+        let x = relu(self.c4.forward(x));
+        self.head.forward(x)
+    }
+}
+
+/// The grid a frame of `w x h` pixels maps to: four halvings, rounding up.
+pub fn grid_dims(width_px: u32, height_px: u32) -> (usize, usize) {
+    let halve4 = |n: u32| (0..4).fold(n as usize, |n, _| n.div_ceil(2));
+    (halve4(width_px), halve4(height_px))
+}
+
+/// Pixels as the network sees them: about -1..1.
+pub fn normalise_into(frame: &Frame, out: &mut Vec<f32>) {
+    out.extend(frame.pixels.iter().map(|&p| p as f32 * (1.0 / 128.0) - 1.0));
+}
+
+/// What a checkpoint says of its network.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DetectorHeader {
+    pub format_version: u32,
+    pub image_width_px: u32,
+    pub image_height_px: u32,
+    pub channels: [usize; 4],
+    pub seed: u64,
+    pub steps: usize,
+    pub n_frames: usize,
+    pub train_s: f32,
+}
+
+/// Training settings of [`train`].
+#[derive(Clone, Debug)]
+pub struct TrainDetectorConfig {
+    pub seed: u64,
+    pub steps: usize,
+    pub batch: usize,
+    pub lr: f64,
+}
+
+impl Default for TrainDetectorConfig {
+    fn default() -> Self {
+        Self { seed: 1, steps: 3000, batch: 32, lr: 3e-3 }
+    }
+}
+
+/// One frame's targets on the grid: objectness, and the six regressed numbers with a
+/// mask that is 1 only at the cell holding the box's centre.
+fn targets(frame: &Frame, gw: usize, gh: usize, obj: &mut [f32], reg: &mut [f32], mask: &mut [f32]) {
+    let (cw, ch) = (frame.width_px as f32 / gw as f32, frame.height_px as f32 / gh as f32);
+    let cells = gw * gh;
+    let Some(b) = frame.label.box_px else { return };
+    let [bx, by] = b.center_px();
+    let (i, j) = (((bx / cw) as usize).min(gw - 1), ((by / ch) as usize).min(gh - 1));
+    let k = j * gw + i;
+    obj[k] = 1.0;
+    let u = frame.label.center_px.unwrap_or([bx, by]);
+    let cx = (i as f32 + 0.5) * cw;
+    let cy = (j as f32 + 0.5) * ch;
+    let t = [
+        bx / cw - i as f32,
+        by / ch - j as f32,
+        (b.width_px().max(0.5) / cw).ln(),
+        (b.height_px().max(0.5) / ch).ln(),
+        ((u[0] - cx) / cw / UNCLIPPED_SCALE_CELLS).clamp(-UNCLIPPED_CLAMP, UNCLIPPED_CLAMP),
+        ((u[1] - cy) / ch / UNCLIPPED_SCALE_CELLS).clamp(-UNCLIPPED_CLAMP, UNCLIPPED_CLAMP),
+    ];
+    for (c, v) in t.iter().enumerate() {
+        reg[c * cells + k] = *v;
+        mask[c * cells + k] = 1.0;
+    }
+}
+
+/// Binary cross-entropy with logits, elementwise: `max(x, 0) - x y + ln(1 + e^-|x|)`.
+fn bce_with_logits(x: Tensor<4>, y: Tensor<4>) -> Tensor<4> {
+    relu(x.clone()) - x.clone() * y + x.abs().neg().exp().log1p()
+}
+
+/// Trains a detector on `samples` (all the same size); the checkpoint's bytes.
+pub fn train(samples: &[Sample], cfg: &TrainDetectorConfig, mut log: impl FnMut(usize, f32)) -> Vec<u8> {
+    let start = std::time::Instant::now();
+    let device = Device::flex().autodiff();
+    let mut net = DetectorNet::new(cfg.seed, &device);
+    let mut optim = AdamConfig::new().init();
+    let (w, h) = (samples[0].frame.width_px, samples[0].frame.height_px);
+    let (gw, gh) = grid_dims(w, h);
+    let cells = gw * gh;
+    let mut rng = SimRng::from_seed_and_stream(derive_seed(cfg.seed, 0x6261_7463, 0), 0);
+    let bsz = cfg.batch;
+    for step in 0..cfg.steps {
+        let mut x = Vec::with_capacity(bsz * (w * h) as usize);
+        let (mut obj, mut reg, mut mask) =
+            (vec![0.0; bsz * cells], vec![0.0; bsz * 6 * cells], vec![0.0; bsz * 6 * cells]);
+        for n in 0..bsz {
+            let s = &samples[(rng.next_u64() % samples.len() as u64) as usize];
+            normalise_into(&s.frame, &mut x);
+            targets(
+                &s.frame,
+                gw,
+                gh,
+                &mut obj[n * cells..(n + 1) * cells],
+                &mut reg[n * 6 * cells..(n + 1) * 6 * cells],
+                &mut mask[n * 6 * cells..(n + 1) * 6 * cells],
+            );
+        }
+        let t = |v: Vec<f32>, c: usize| {
+            Tensor::<4>::from_data(TensorData::new(v, [bsz, c, gh, gw]), &device)
+        };
+        let input = Tensor::<4>::from_data(TensorData::new(x, [bsz, 1, h as usize, w as usize]), &device);
+        let out = net.forward(input);
+        let logits = out.clone().slice([0..bsz, 0..1, 0..gh, 0..gw]);
+        let pred = out.slice([0..bsz, 1..OUT, 0..gh, 0..gw]);
+        let obj_loss = bce_with_logits(logits, t(obj, 1)).sum();
+        let diff = (pred - t(reg, 6)) * t(mask, 6);
+        let loss = (obj_loss + (diff.clone() * diff).sum().mul_scalar(2.0)).div_scalar(bsz as f64);
+        if step % 100 == 0 || step + 1 == cfg.steps {
+            log(step, values(loss.clone())[0]);
+        }
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        net = optim.step(cfg.lr, net, grads);
+    }
+    let header = DetectorHeader {
+        format_version: 1,
+        image_width_px: w,
+        image_height_px: h,
+        channels: CHANNELS,
+        seed: cfg.seed,
+        steps: cfg.steps,
+        n_frames: samples.len(),
+        train_s: start.elapsed().as_secs_f32(),
+    };
+    checkpoint::write(MAGIC, &header, net.valid())
+}
+
+/// The detector at inference.
+#[derive(Debug)]
+pub struct CnnDetector {
+    header: DetectorHeader,
+    net: DetectorNet,
+    device: Device,
+    pub threshold: f32,
+    input: Vec<f32>,
+}
+
+impl CnnDetector {
+    /// An untrained detector (for tests: it must fail where a trained one passes).
+    pub fn untrained(seed: u64, width_px: u32, height_px: u32) -> Self {
+        let device = Device::flex();
+        let header = DetectorHeader {
+            format_version: 1,
+            image_width_px: width_px,
+            image_height_px: height_px,
+            channels: CHANNELS,
+            seed,
+            steps: 0,
+            n_frames: 0,
+            train_s: 0.0,
+        };
+        Self { header, net: DetectorNet::new(seed, &device), device, threshold: DEFAULT_THRESHOLD, input: Vec::new() }
+    }
+
+    /// A detector from a checkpoint written by [`train`]; a foreign, damaged or
+    /// mismatched one is a [`VisionError::Checkpoint`] saying what does not fit.
+    pub fn from_checkpoint(bytes: &[u8]) -> Result<Self, VisionError> {
+        let (header, burnpack) = checkpoint::read::<DetectorHeader>(WHAT, MAGIC, bytes)?;
+        if header.format_version != 1 {
+            return Err(VisionError::checkpoint(WHAT, format!("format_version {} is not supported", header.format_version)));
+        }
+        if header.channels != CHANNELS {
+            return Err(VisionError::checkpoint(
+                WHAT,
+                format!("channels {:?} differ from this build's {CHANNELS:?}", header.channels),
+            ));
+        }
+        if !(8..=4096).contains(&header.image_width_px) || !(8..=4096).contains(&header.image_height_px) {
+            return Err(VisionError::checkpoint(WHAT, "image_width_px/image_height_px out of range"));
+        }
+        let device = Device::flex();
+        let net = checkpoint::load_into(WHAT, DetectorNet::new(0, &device), burnpack)?;
+        Ok(Self { header, net, device, threshold: DEFAULT_THRESHOLD, input: Vec::new() })
+    }
+
+    /// The shipped default.
+    pub fn default_model() -> Result<Self, VisionError> {
+        Self::from_checkpoint(DEFAULT_CHECKPOINT)
+    }
+
+    pub fn header(&self) -> &DetectorHeader {
+        &self.header
+    }
+
+    /// The raw grid for one frame: `[7][grid_h][grid_w]`, objectness as a logit.
+    pub fn grid(&mut self, frame: &Frame) -> Vec<f32> {
+        self.input.clear();
+        normalise_into(frame, &mut self.input);
+        let (w, h) = (frame.width_px as usize, frame.height_px as usize);
+        let x = Tensor::<4>::from_data(TensorData::new(self.input.clone(), [1, 1, h, w]), &self.device);
+        values(self.net.forward(x))
+    }
+}
+
+/// The best cell of a grid as a detection, if it scores at least `threshold`.
+pub fn decode(grid: &[f32], width_px: u32, height_px: u32, threshold: f32) -> Option<Detection> {
+    let (gw, gh) = grid_dims(width_px, height_px);
+    let cells = gw * gh;
+    let (k, &logit) = grid[..cells].iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+    let confidence = 1.0 / (1.0 + (-logit).exp());
+    if confidence < threshold {
+        return None;
+    }
+    let (w, h) = (width_px as f32, height_px as f32);
+    let (cw, ch) = (w / gw as f32, h / gh as f32);
+    let (i, j) = ((k % gw) as f32, (k / gw) as f32);
+    let g = |c: usize| grid[c * cells + k];
+    let (bx, by) = ((i + g(1)) * cw, (j + g(2)) * ch);
+    let (bw, bh) = (g(3).clamp(-6.0, 6.0).exp() * cw, g(4).clamp(-6.0, 6.0).exp() * ch);
+    let box_px = PixelBox {
+        x_min_px: (bx - 0.5 * bw).clamp(0.0, w),
+        y_min_px: (by - 0.5 * bh).clamp(0.0, h),
+        x_max_px: (bx + 0.5 * bw).clamp(0.0, w),
+        y_max_px: (by + 0.5 * bh).clamp(0.0, h),
+    };
+    let center_px = [
+        (i + 0.5) * cw + g(5) * UNCLIPPED_SCALE_CELLS * cw,
+        (j + 0.5) * ch + g(6) * UNCLIPPED_SCALE_CELLS * ch,
+    ];
+    Some(Detection { box_px, center_px, confidence })
+}
+
+impl Detector for CnnDetector {
+    /// `None` also for a frame of another size than the network was trained on.
+    fn detect(&mut self, frame: &Frame) -> Option<Detection> {
+        if (frame.width_px, frame.height_px) != (self.header.image_width_px, self.header.image_height_px) {
+            return None;
+        }
+        let grid = self.grid(frame);
+        decode(&grid, frame.width_px, frame.height_px, self.threshold)
+    }
+    fn name(&self) -> &'static str {
+        "cnn"
+    }
+}

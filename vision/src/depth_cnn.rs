@@ -1,0 +1,324 @@
+//! The Depth Estimator of section IV-A as written: the detected box and ten pixels
+//! around it are cropped and resized to a fixed 32x32 input; two 5x5 convolutions of
+//! ten channels, each followed by ReLU and a 2x2 subsampling; one fully connected output,
+//! the height of the UAV's centre above the LP's top. Weights N(0, 0.01), biases 0.1;
+//! SGD with momentum 0.9 and learning rate 1e-3 on the Huber loss. It trains offline on
+//! rendered frames, or online (`VisionConfig::depth_online`) against the simulator's true
+//! height until its error stays under `depth_stop_error_m` for `depth_stop_streak`
+//! estimates in a row, then freezes.
+//!
+//! The fixed ten-pixel margin is what keeps the scale: after resizing, a far LP is a
+//! small patch inside a wide margin, a near one nearly fills the input.
+
+use burn::module::Module;
+use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
+use burn::nn::conv::Conv2d;
+use burn::nn::loss::{HuberLossConfig, Reduction};
+use burn::nn::Linear;
+use burn::optim::momentum::MomentumConfig;
+use burn::optim::{GradientsParams, ModuleOptimizer, SgdConfig};
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, Tensor, TensorData};
+use landing_sim::camera::{Frame, PixelBox};
+use landing_sim::rng::{derive_seed, SimRng};
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{self, conv, dense, values, Init};
+use crate::config::VisionError;
+use crate::dataset::Sample;
+use crate::detection::{DepthContext, DepthEstimator, Detection};
+
+const MAGIC: &[u8; 8] = b"LLVDEP01";
+const WHAT: &str = "depth";
+/// IV-A: the box and a ten-pixel region around it.
+pub const ROI_MARGIN_PX: f32 = 10.0;
+/// The fixed input side the ROI is resized to.
+pub const INPUT_PX: usize = 32;
+/// IV-A: ten channels, 5x5 kernels.
+pub const CHANNELS: usize = 10;
+const KERNEL_PX: usize = 5;
+/// Side of the last feature map: (32 - 4) / 2 = 14, (14 - 4) / 2 = 5.
+const FEATURE_PX: usize = ((INPUT_PX - KERNEL_PX + 1) / 2 - KERNEL_PX + 1) / 2;
+/// IV-A's optimiser and initialisation.
+pub const LEARNING_RATE: f64 = 1e-3;
+pub const MOMENTUM: f64 = 0.9;
+pub const WEIGHT_STD: f32 = 0.01;
+pub const BIAS_INIT: f32 = 0.1;
+/// Huber's bound between the quadratic and linear parts, metres (its usual 1).
+const HUBER_DELTA_M: f32 = 1.0;
+/// The default depth net, trained by the command in docs/results.md.
+pub const DEFAULT_CHECKPOINT: &[u8] = include_bytes!("../models/depth.bin");
+
+#[derive(Module, Debug)]
+pub struct DepthNet {
+    pub c1: Conv2d,
+    pub c2: Conv2d,
+    pub pool: MaxPool2d,
+    pub fc: Linear,
+}
+
+impl DepthNet {
+    pub fn new(seed: u64, device: &Device) -> Self {
+        let mut rng = SimRng::from_seed_and_stream(derive_seed(seed, 0x6465_7074, 0), 0);
+        let init = Init::Normal { std: WEIGHT_STD };
+        DepthNet {
+            c1: conv(&mut rng, [1, CHANNELS], KERNEL_PX, 1, 0, init, BIAS_INIT, device),
+            c2: conv(&mut rng, [CHANNELS, CHANNELS], KERNEL_PX, 1, 0, init, BIAS_INIT, device),
+            pool: MaxPool2dConfig::new([2, 2]).init(),
+            fc: dense(&mut rng, CHANNELS * FEATURE_PX * FEATURE_PX, 1, init, BIAS_INIT, device),
+        }
+    }
+
+    /// `[batch, 1, 32, 32]` -> `[batch, 1]` metres.
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<2> {
+        let x = self.pool.forward(relu(self.c1.forward(x)));
+        let x = self.pool.forward(relu(self.c2.forward(x)));
+        let [b, c, h, w] = x.dims();
+        self.fc.forward(x.reshape([b, c * h * w]))
+    }
+}
+
+/// The ROI (box plus the margin, within the image) resized bilinearly to 32x32, as
+/// `p / 128 - 1`, appended to `out`.
+pub fn roi_input(frame: &Frame, b: &PixelBox, out: &mut Vec<f32>) {
+    let (w, h) = (frame.width_px as f32, frame.height_px as f32);
+    let x0 = (b.x_min_px - ROI_MARGIN_PX).clamp(0.0, w - 1.0);
+    let y0 = (b.y_min_px - ROI_MARGIN_PX).clamp(0.0, h - 1.0);
+    let x1 = (b.x_max_px + ROI_MARGIN_PX).clamp(x0 + 1.0, w);
+    let y1 = (b.y_max_px + ROI_MARGIN_PX).clamp(y0 + 1.0, h);
+    let (sx, sy) = ((x1 - x0) / INPUT_PX as f32, (y1 - y0) / INPUT_PX as f32);
+    let at = |x: usize, y: usize| frame.pixels[y * frame.width_px as usize + x] as f32;
+    for r in 0..INPUT_PX {
+        // Sample at the output pixel's centre, in the source's pixel-centre coordinates.
+        let v = (y0 + (r as f32 + 0.5) * sy - 0.5).clamp(0.0, h - 1.0);
+        let (v0, fv) = (v as usize, v.fract());
+        let v1 = (v0 + 1).min(frame.height_px as usize - 1);
+        for c in 0..INPUT_PX {
+            let u = (x0 + (c as f32 + 0.5) * sx - 0.5).clamp(0.0, w - 1.0);
+            let (u0, fu) = (u as usize, u.fract());
+            let u1 = (u0 + 1).min(frame.width_px as usize - 1);
+            let top = at(u0, v0) * (1.0 - fu) + at(u1, v0) * fu;
+            let bottom = at(u0, v1) * (1.0 - fu) + at(u1, v1) * fu;
+            out.push((top * (1.0 - fv) + bottom * fv) * (1.0 / 128.0) - 1.0);
+        }
+    }
+}
+
+/// What a checkpoint says of its network.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DepthHeader {
+    pub format_version: u32,
+    pub input_px: usize,
+    pub channels: usize,
+    pub roi_margin_px: f32,
+    pub seed: u64,
+    pub steps: usize,
+    pub batch: usize,
+    pub n_frames: usize,
+    pub train_s: f32,
+}
+
+/// Offline training settings of [`train`] (the optimiser is IV-A's).
+#[derive(Clone, Debug)]
+pub struct TrainDepthConfig {
+    pub seed: u64,
+    pub steps: usize,
+    pub batch: usize,
+}
+
+impl Default for TrainDepthConfig {
+    fn default() -> Self {
+        Self { seed: 1, steps: 6000, batch: 16 }
+    }
+}
+
+fn sgd() -> ModuleOptimizer {
+    SgdConfig::new()
+        .with_momentum(Some(MomentumConfig { momentum: MOMENTUM, dampening: 0.0, nesterov: false }))
+        .init()
+}
+
+/// One SGD step on a batch of ROI inputs; the batch's mean Huber loss.
+fn sgd_step(net: DepthNet, optim: &mut ModuleOptimizer, x: Vec<f32>, heights_m: Vec<f32>, device: &Device) -> (DepthNet, f32) {
+    let n = heights_m.len();
+    let input = Tensor::<4>::from_data(TensorData::new(x, [n, 1, INPUT_PX, INPUT_PX]), device);
+    let target = Tensor::<2>::from_data(TensorData::new(heights_m, [n, 1]), device);
+    let loss = HuberLossConfig::new(HUBER_DELTA_M).init().forward(net.forward(input), target, Reduction::Mean);
+    let l = values(loss.clone())[0];
+    let grads = GradientsParams::from_grads(loss.backward(), &net);
+    (optim.step(LEARNING_RATE, net, grads), l)
+}
+
+/// Trains on the frames of `samples` that show the LP, cropped at their true boxes
+/// jittered by up to 2 px (a detector's boxes are not exact); the checkpoint's bytes.
+pub fn train(samples: &[Sample], cfg: &TrainDepthConfig, mut log: impl FnMut(usize, f32)) -> Vec<u8> {
+    let start = std::time::Instant::now();
+    let device = Device::flex().autodiff();
+    let mut net = DepthNet::new(cfg.seed, &device);
+    let mut optim = sgd();
+    let seen: Vec<&Sample> = samples.iter().filter(|s| s.frame.label.box_px.is_some()).collect();
+    let mut rng = SimRng::from_seed_and_stream(derive_seed(cfg.seed, 0x6261_7464, 0), 0);
+    let mut running = 0.0;
+    for step in 0..cfg.steps {
+        let mut x = Vec::with_capacity(cfg.batch * INPUT_PX * INPUT_PX);
+        let mut y = Vec::with_capacity(cfg.batch);
+        for _ in 0..cfg.batch {
+            let s = seen[(rng.next_u64() % seen.len() as u64) as usize];
+            let mut b = s.frame.label.box_px.expect("filtered on a box");
+            let mut j = || rng.uniform(-2.0, 2.0);
+            (b.x_min_px, b.y_min_px, b.x_max_px, b.y_max_px) =
+                (b.x_min_px + j(), b.y_min_px + j(), b.x_max_px + j(), b.y_max_px + j());
+            roi_input(&s.frame, &b, &mut x);
+            y.push(s.height_m);
+        }
+        let (next, l) = sgd_step(net, &mut optim, x, y, &device);
+        net = next;
+        running = if step == 0 { l } else { 0.99 * running + 0.01 * l };
+        if step % 500 == 0 || step + 1 == cfg.steps {
+            log(step, running);
+        }
+    }
+    let header = DepthHeader {
+        format_version: 1,
+        input_px: INPUT_PX,
+        channels: CHANNELS,
+        roi_margin_px: ROI_MARGIN_PX,
+        seed: cfg.seed,
+        steps: cfg.steps,
+        batch: cfg.batch,
+        n_frames: seen.len(),
+        train_s: start.elapsed().as_secs_f32(),
+    };
+    checkpoint::write(MAGIC, &header, net.valid())
+}
+
+/// When online training stops (IV-A: an error under 0.2 m fifteen times in a row).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OnlineStop {
+    pub error_m: f32,
+    pub streak: u32,
+}
+
+/// Online training's state: the optimiser, the last input, the streak so far.
+struct Online {
+    optim: ModuleOptimizer,
+    stop: OnlineStop,
+    last: Option<(Vec<f32>, f32)>,
+    streak: u32,
+    steps: usize,
+}
+
+/// The depth estimator at inference, and while it learns online.
+pub struct DepthCnn {
+    net: DepthNet,
+    device: Device,
+    online: Option<Online>,
+    input: Vec<f32>,
+}
+
+impl std::fmt::Debug for DepthCnn {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DepthCnn").field("learning", &self.online.is_some()).finish()
+    }
+}
+
+impl DepthCnn {
+    /// IV-A's initialisation, learning online until `stop` holds.
+    pub fn online(seed: u64, stop: OnlineStop) -> Self {
+        let device = Device::flex().autodiff();
+        Self {
+            net: DepthNet::new(seed, &device),
+            device,
+            online: Some(Online { optim: sgd(), stop, last: None, streak: 0, steps: 0 }),
+            input: Vec::new(),
+        }
+    }
+
+    /// An untrained, frozen net (for tests).
+    pub fn untrained(seed: u64) -> Self {
+        let device = Device::flex();
+        Self { net: DepthNet::new(seed, &device), device, online: None, input: Vec::new() }
+    }
+
+    /// A frozen net from a checkpoint written by [`train`]; a foreign, damaged or
+    /// mismatched one is a [`VisionError::Checkpoint`] saying what does not fit.
+    pub fn from_checkpoint(bytes: &[u8]) -> Result<Self, VisionError> {
+        let (h, burnpack) = checkpoint::read::<DepthHeader>(WHAT, MAGIC, bytes)?;
+        if h.format_version != 1 {
+            return Err(VisionError::checkpoint(WHAT, format!("format_version {} is not supported", h.format_version)));
+        }
+        if (h.input_px, h.channels) != (INPUT_PX, CHANNELS) || h.roi_margin_px != ROI_MARGIN_PX {
+            return Err(VisionError::checkpoint(
+                WHAT,
+                format!(
+                    "input_px {} / channels {} / roi_margin_px {} differ from this build's {INPUT_PX} / {CHANNELS} / {ROI_MARGIN_PX}",
+                    h.input_px, h.channels, h.roi_margin_px
+                ),
+            ));
+        }
+        let device = Device::flex();
+        let net = checkpoint::load_into(WHAT, DepthNet::new(0, &device), burnpack)?;
+        Ok(Self { net, device, online: None, input: Vec::new() })
+    }
+
+    pub fn default_model() -> Result<Self, VisionError> {
+        Self::from_checkpoint(DEFAULT_CHECKPOINT)
+    }
+
+    /// Still learning online.
+    pub fn is_learning(&self) -> bool {
+        self.online.is_some()
+    }
+    /// Online updates made so far.
+    pub fn online_steps(&self) -> usize {
+        self.online.as_ref().map_or(0, |o| o.steps)
+    }
+
+    /// The height for a box in a frame.
+    pub fn estimate_box_m(&mut self, frame: &Frame, b: &PixelBox) -> f32 {
+        self.input.clear();
+        roi_input(frame, b, &mut self.input);
+        let x = Tensor::<4>::from_data(
+            TensorData::new(self.input.clone(), [1, 1, INPUT_PX, INPUT_PX]),
+            &self.device,
+        );
+        let h = values(self.net.forward(x))[0];
+        if let Some(o) = &mut self.online {
+            o.last = Some((self.input.clone(), h));
+        }
+        h
+    }
+}
+
+impl DepthEstimator for DepthCnn {
+    fn estimate_m(&mut self, frame: &Frame, d: &Detection, _ctx: &DepthContext<'_>) -> f32 {
+        self.estimate_box_m(frame, &d.box_px)
+    }
+
+    /// One SGD step on the last estimate's input against the true height, unless the
+    /// last `streak` errors were all under the bound: then the net freezes.
+    fn learn(&mut self, true_height_m: f32) {
+        let Some(o) = &mut self.online else { return };
+        let Some((x, estimate_m)) = o.last.take() else { return };
+        if (estimate_m - true_height_m).abs() < o.stop.error_m {
+            o.streak += 1;
+        } else {
+            o.streak = 0;
+        }
+        if o.streak >= o.stop.streak {
+            self.online = None;
+            let net = std::mem::replace(&mut self.net, DepthNet::new(0, &Device::flex()));
+            self.net = net.valid();
+            self.device = Device::flex();
+            return;
+        }
+        o.steps += 1;
+        let net = std::mem::replace(&mut self.net, DepthNet::new(0, &self.device));
+        let (net, _) = sgd_step(net, &mut o.optim, x, vec![true_height_m], &self.device);
+        self.net = net;
+    }
+
+    fn name(&self) -> &'static str {
+        "cnn"
+    }
+}
