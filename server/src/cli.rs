@@ -72,9 +72,9 @@ pub enum VisionWhat {
     TrainDetector {
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        #[arg(long, default_value_t = 4000)]
+        #[arg(long, default_value_t = 6000)]
         frames: usize,
-        #[arg(long, default_value_t = 3000)]
+        #[arg(long, default_value_t = 8000)]
         steps: usize,
         #[arg(long, default_value_t = 32)]
         batch: usize,
@@ -85,9 +85,9 @@ pub enum VisionWhat {
     TrainDepth {
         #[arg(long, default_value_t = 2)]
         seed: u64,
-        #[arg(long, default_value_t = 4000)]
-        frames: usize,
         #[arg(long, default_value_t = 6000)]
+        frames: usize,
+        #[arg(long, default_value_t = 15000)]
         steps: usize,
         #[arg(long, default_value_t = 16)]
         batch: usize,

@@ -20,6 +20,7 @@ use crate::checkpoint::{self, conv, values, Init};
 use crate::config::VisionError;
 use crate::dataset::Sample;
 use crate::detection::{Detection, Detector};
+use crate::plain_forward::ConvLayer;
 
 const MAGIC: &[u8; 8] = b"LLVDET01";
 const WHAT: &str = "detector";
@@ -104,7 +105,7 @@ pub struct TrainDetectorConfig {
 
 impl Default for TrainDetectorConfig {
     fn default() -> Self {
-        Self { seed: 1, steps: 3000, batch: 32, lr: 3e-3 }
+        Self { seed: 1, steps: 8000, batch: 32, lr: 3e-3 }
     }
 }
 
@@ -181,7 +182,9 @@ pub fn train(samples: &[Sample], cfg: &TrainDetectorConfig, mut log: impl FnMut(
             log(step, values(loss.clone())[0]);
         }
         let grads = GradientsParams::from_grads(loss.backward(), &net);
-        net = optim.step(cfg.lr, net, grads);
+        // The rate falls linearly to a tenth by the last step: late steps settle the boxes.
+        let lr = cfg.lr * (1.0 - 0.9 * step as f64 / cfg.steps as f64);
+        net = optim.step(lr, net, grads);
     }
     let header = DetectorHeader {
         format_version: 1,
@@ -196,14 +199,38 @@ pub fn train(samples: &[Sample], cfg: &TrainDetectorConfig, mut log: impl FnMut(
     checkpoint::write(MAGIC, &header, net.valid())
 }
 
+/// The network's layers as plain loops (`plain_forward`), for inference.
+#[derive(Clone, Debug)]
+struct PlainNet {
+    layers: [ConvLayer; 5],
+}
+
+impl PlainNet {
+    fn new(net: &DetectorNet) -> Self {
+        let l = |c: &Conv2d| ConvLayer::from_burn(c, 1);
+        Self { layers: [l(&net.c1), l(&net.c2), l(&net.c3), l(&net.c4), l(&net.head)] }
+    }
+    fn forward(&self, x: &[f32], h: usize, w: usize, a: &mut Vec<f32>, b: &mut Vec<f32>) {
+        a.clear();
+        a.extend_from_slice(x);
+        let (mut h, mut w) = (h, w);
+        for (i, layer) in self.layers.iter().enumerate() {
+            (h, w) = layer.forward(a, h, w, i + 1 < self.layers.len(), b);
+            std::mem::swap(a, b);
+        }
+    }
+}
+
 /// The detector at inference.
 #[derive(Debug)]
 pub struct CnnDetector {
     header: DetectorHeader,
     net: DetectorNet,
+    plain: PlainNet,
     device: Device,
     pub threshold: f32,
     input: Vec<f32>,
+    scratch: [Vec<f32>; 2],
 }
 
 impl CnnDetector {
@@ -220,7 +247,19 @@ impl CnnDetector {
             n_frames: 0,
             train_s: 0.0,
         };
-        Self { header, net: DetectorNet::new(seed, &device), device, threshold: DEFAULT_THRESHOLD, input: Vec::new() }
+        Self::with_net(header, DetectorNet::new(seed, &device), device)
+    }
+
+    fn with_net(header: DetectorHeader, net: DetectorNet, device: Device) -> Self {
+        Self {
+            header,
+            plain: PlainNet::new(&net),
+            net,
+            device,
+            threshold: DEFAULT_THRESHOLD,
+            input: Vec::new(),
+            scratch: [Vec::new(), Vec::new()],
+        }
     }
 
     /// A detector from a checkpoint written by [`train`]; a foreign, damaged or
@@ -241,7 +280,7 @@ impl CnnDetector {
         }
         let device = Device::flex();
         let net = checkpoint::load_into(WHAT, DetectorNet::new(0, &device), burnpack)?;
-        Ok(Self { header, net, device, threshold: DEFAULT_THRESHOLD, input: Vec::new() })
+        Ok(Self::with_net(header, net, device))
     }
 
     /// The shipped default.
@@ -253,8 +292,20 @@ impl CnnDetector {
         &self.header
     }
 
-    /// The raw grid for one frame: `[7][grid_h][grid_w]`, objectness as a logit.
-    pub fn grid(&mut self, frame: &Frame) -> Vec<f32> {
+    /// The raw grid for one frame, `[7][grid_h][grid_w]` with objectness as a logit,
+    /// from the plain-loop forward pass; in the scratch buffer until the next call.
+    pub fn grid(&mut self, frame: &Frame) -> &[f32] {
+        self.input.clear();
+        normalise_into(frame, &mut self.input);
+        let (w, h) = (frame.width_px as usize, frame.height_px as usize);
+        let [a, b] = &mut self.scratch;
+        self.plain.forward(&self.input, h, w, a, b);
+        a
+    }
+
+    /// [`grid`](Self::grid) computed by burn (the reference the plain loops are tested
+    /// against).
+    pub fn grid_burn(&mut self, frame: &Frame) -> Vec<f32> {
         self.input.clear();
         normalise_into(frame, &mut self.input);
         let (w, h) = (frame.width_px as usize, frame.height_px as usize);
@@ -297,10 +348,111 @@ impl Detector for CnnDetector {
         if (frame.width_px, frame.height_px) != (self.header.image_width_px, self.header.image_height_px) {
             return None;
         }
-        let grid = self.grid(frame);
-        decode(&grid, frame.width_px, frame.height_px, self.threshold)
+        let threshold = self.threshold;
+        decode(self.grid(frame), frame.width_px, frame.height_px, threshold)
     }
     fn name(&self) -> &'static str {
         "cnn"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::{generate, DatasetConfig};
+    use crate::eval::iou;
+    use landing_sim::SimConfig;
+
+    fn frames(seed: u64, n: usize) -> Vec<Sample> {
+        let cfg = DatasetConfig { n_frames: n, ..Default::default() };
+        generate(&SimConfig::default(), &cfg, seed).unwrap()
+    }
+
+    /// Share of frames with the LP in view where the detector's box overlaps the true
+    /// one by IoU >= 0.3, and share of frames without it where it finds something.
+    fn hit_rates(det: &mut CnnDetector, test: &[Sample]) -> (f32, f32) {
+        let (mut hits, mut seen, mut false_hits, mut empty) = (0, 0, 0, 0);
+        for s in test {
+            let d = det.detect(&s.frame);
+            match s.frame.label.box_px {
+                Some(b) => {
+                    seen += 1;
+                    hits += usize::from(d.is_some_and(|d| iou(&d.box_px, &b) >= 0.3));
+                }
+                None => {
+                    empty += 1;
+                    false_hits += usize::from(d.is_some());
+                }
+            }
+        }
+        (hits as f32 / seen as f32, false_hits as f32 / empty.max(1) as f32)
+    }
+
+    #[test]
+    fn a_briefly_trained_detector_finds_the_lp_and_an_untrained_one_does_not() {
+        let train_set = frames(11, 64);
+        let test = frames(12, 60);
+        let cfg = TrainDetectorConfig { seed: 3, steps: 600, batch: 16, lr: 3e-3 };
+        let bytes = train(&train_set, &cfg, |_, _| {});
+        let mut trained = CnnDetector::from_checkpoint(&bytes).unwrap();
+        let mut untrained = CnnDetector::untrained(3, 80, 60);
+        let (hit, false_hit) = hit_rates(&mut trained, &test);
+        // Where the best cell puts the box, whatever its score: the untrained net's
+        // best cell is the chance level.
+        (trained.threshold, untrained.threshold) = (0.0, 0.0);
+        let (best_hit, _) = hit_rates(&mut trained, &test);
+        let (best_hit0, _) = hit_rates(&mut untrained, &test);
+        // Measured: 0.22 found at the default threshold, 0.37 by the best cell, 0 false
+        // and 0 for the untrained net.
+        assert!(hit > 0.1 && false_hit <= 0.2, "trained: {hit} found, {false_hit} false");
+        assert!(best_hit >= 0.25, "trained: best cell finds {best_hit}");
+        assert!(best_hit0 < 0.1, "untrained: {best_hit0} found");
+    }
+
+    #[test]
+    fn damaged_or_mismatched_checkpoints_are_errors_naming_what_is_wrong() {
+        let device = Device::flex();
+        let mut header = CnnDetector::untrained(0, 80, 60).header;
+        let good = checkpoint::write(MAGIC, &header, DetectorNet::new(0, &device));
+        assert!(CnnDetector::from_checkpoint(&good).is_ok());
+        let message = |bytes: &[u8]| match CnnDetector::from_checkpoint(bytes) {
+            Err(VisionError::Checkpoint { what, message }) => format!("{what}: {message}"),
+            other => panic!("expected a checkpoint error, got {:?}", other.map(|d| d.header)),
+        };
+        let mut flipped = good.clone();
+        flipped[40] ^= 0x10;
+        assert!(message(&flipped).contains("checksum"));
+        assert!(message(&good[..good.len() / 2]).contains("checksum"));
+        assert!(message(b"LLVDEP01rest").contains("magic"));
+        assert!(message(&[]).contains("magic"));
+        header.channels = [4, 4, 4, 4];
+        let other = checkpoint::write(MAGIC, &header, DetectorNet::new(0, &device));
+        assert!(message(&other).contains("channels"));
+        header.channels = CHANNELS;
+        let depth_net = crate::depth_cnn::DepthNet::new(0, &device);
+        let wrong = checkpoint::write(MAGIC, &header, depth_net);
+        assert!(message(&wrong).contains("weights"), "{}", message(&wrong));
+    }
+
+    #[test]
+    fn the_plain_forward_pass_equals_burns() {
+        let mut det = CnnDetector::untrained(9, 80, 60);
+        for s in frames(14, 4) {
+            let plain = det.grid(&s.frame).to_vec();
+            let reference = det.grid_burn(&s.frame);
+            assert_eq!(plain.len(), OUT * 20);
+            let worst = plain.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+            assert!(worst < 1e-4, "differs by {worst}");
+        }
+    }
+
+    #[test]
+    fn the_shipped_detector_loads_and_finds_the_lp() {
+        let mut det = CnnDetector::default_model().unwrap();
+        let (hit, false_hit) = hit_rates(&mut det, &frames(13, 60));
+        assert!(hit >= 0.75 && false_hit <= 0.2, "{hit} found, {false_hit} false");
+        // Another resolution than it was trained on finds nothing rather than garbage.
+        let f = Frame { width_px: 16, height_px: 16, pixels: vec![0; 256], ..frames(13, 1)[0].frame.clone() };
+        assert!(det.detect(&f).is_none());
     }
 }

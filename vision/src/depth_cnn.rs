@@ -27,6 +27,7 @@ use crate::checkpoint::{self, conv, dense, values, Init};
 use crate::config::VisionError;
 use crate::dataset::Sample;
 use crate::detection::{DepthContext, DepthEstimator, Detection};
+use crate::plain_forward::{max_pool_2x2, ConvLayer, DenseLayer};
 
 const MAGIC: &[u8; 8] = b"LLVDEP01";
 const WHAT: &str = "depth";
@@ -208,12 +209,41 @@ struct Online {
     steps: usize,
 }
 
+/// The frozen network's layers as plain loops (`plain_forward`), for inference.
+#[derive(Clone, Debug)]
+struct PlainNet {
+    c1: ConvLayer,
+    c2: ConvLayer,
+    fc: DenseLayer,
+}
+
+impl PlainNet {
+    fn new(net: &DepthNet) -> Self {
+        Self {
+            c1: ConvLayer::from_burn(&net.c1, 0),
+            c2: ConvLayer::from_burn(&net.c2, 0),
+            fc: DenseLayer::from_burn(&net.fc),
+        }
+    }
+    fn forward(&self, x: &[f32], a: &mut Vec<f32>, b: &mut Vec<f32>) -> f32 {
+        let (h, w) = self.c1.forward(x, INPUT_PX, INPUT_PX, true, a);
+        let (h, w) = max_pool_2x2(a, CHANNELS, h, w, b);
+        let (h, w) = self.c2.forward(b, h, w, true, a);
+        max_pool_2x2(a, CHANNELS, h, w, b);
+        self.fc.forward(b, a);
+        a[0]
+    }
+}
+
 /// The depth estimator at inference, and while it learns online.
 pub struct DepthCnn {
     net: DepthNet,
     device: Device,
     online: Option<Online>,
+    /// Set once the net is frozen: inference runs in plain loops.
+    plain: Option<PlainNet>,
     input: Vec<f32>,
+    scratch: [Vec<f32>; 2],
 }
 
 impl std::fmt::Debug for DepthCnn {
@@ -230,14 +260,16 @@ impl DepthCnn {
             net: DepthNet::new(seed, &device),
             device,
             online: Some(Online { optim: sgd(), stop, last: None, streak: 0, steps: 0 }),
+            plain: None,
             input: Vec::new(),
+            scratch: [Vec::new(), Vec::new()],
         }
     }
 
     /// An untrained, frozen net (for tests).
     pub fn untrained(seed: u64) -> Self {
         let device = Device::flex();
-        Self { net: DepthNet::new(seed, &device), device, online: None, input: Vec::new() }
+        Self::frozen(DepthNet::new(seed, &device), device)
     }
 
     /// A frozen net from a checkpoint written by [`train`]; a foreign, damaged or
@@ -258,11 +290,33 @@ impl DepthCnn {
         }
         let device = Device::flex();
         let net = checkpoint::load_into(WHAT, DepthNet::new(0, &device), burnpack)?;
-        Ok(Self { net, device, online: None, input: Vec::new() })
+        Ok(Self::frozen(net, device))
     }
 
     pub fn default_model() -> Result<Self, VisionError> {
         Self::from_checkpoint(DEFAULT_CHECKPOINT)
+    }
+
+    fn frozen(net: DepthNet, device: Device) -> Self {
+        Self {
+            plain: Some(PlainNet::new(&net)),
+            net,
+            device,
+            online: None,
+            input: Vec::new(),
+            scratch: [Vec::new(), Vec::new()],
+        }
+    }
+
+    /// The height for a box computed by burn (the reference of the plain loops).
+    pub fn estimate_box_burn_m(&mut self, frame: &Frame, b: &PixelBox) -> f32 {
+        self.input.clear();
+        roi_input(frame, b, &mut self.input);
+        let x = Tensor::<4>::from_data(
+            TensorData::new(self.input.clone(), [1, 1, INPUT_PX, INPUT_PX]),
+            &self.device,
+        );
+        values(self.net.forward(x))[0]
     }
 
     /// Still learning online.
@@ -278,6 +332,10 @@ impl DepthCnn {
     pub fn estimate_box_m(&mut self, frame: &Frame, b: &PixelBox) -> f32 {
         self.input.clear();
         roi_input(frame, b, &mut self.input);
+        if let Some(p) = &self.plain {
+            let [a, s] = &mut self.scratch;
+            return p.forward(&self.input, a, s);
+        }
         let x = Tensor::<4>::from_data(
             TensorData::new(self.input.clone(), [1, 1, INPUT_PX, INPUT_PX]),
             &self.device,
@@ -310,6 +368,7 @@ impl DepthEstimator for DepthCnn {
             let net = std::mem::replace(&mut self.net, DepthNet::new(0, &Device::flex()));
             self.net = net.valid();
             self.device = Device::flex();
+            self.plain = Some(PlainNet::new(&self.net));
             return;
         }
         o.steps += 1;
@@ -320,5 +379,113 @@ impl DepthEstimator for DepthCnn {
 
     fn name(&self) -> &'static str {
         "cnn"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::{generate, DatasetConfig};
+    use landing_sim::SimConfig;
+
+    fn frames(seed: u64, n: usize) -> Vec<Sample> {
+        let cfg = DatasetConfig { n_frames: n, no_lp_fraction: 0.0, ..Default::default() };
+        generate(&SimConfig::default(), &cfg, seed).unwrap()
+    }
+
+    fn mean_abs_err_m(net: &mut DepthCnn, test: &[Sample]) -> f32 {
+        let errs: Vec<f32> = test
+            .iter()
+            .filter_map(|s| Some((net.estimate_box_m(&s.frame, &s.frame.label.box_px?) - s.height_m).abs()))
+            .collect();
+        errs.iter().sum::<f32>() / errs.len() as f32
+    }
+
+    #[test]
+    fn a_briefly_trained_depth_net_beats_a_constant_and_an_untrained_one_does_not() {
+        let train_set = frames(21, 96);
+        let test = frames(22, 60);
+        let bytes = train(&train_set, &TrainDepthConfig { seed: 4, steps: 3000, batch: 8 }, |_, _| {});
+        let mut trained = DepthCnn::from_checkpoint(&bytes).unwrap();
+        let mean_m = train_set.iter().map(|s| s.height_m).sum::<f32>() / train_set.len() as f32;
+        let constant_err_m =
+            test.iter().map(|s| (s.height_m - mean_m).abs()).sum::<f32>() / test.len() as f32;
+        let err_m = mean_abs_err_m(&mut trained, &test);
+        let err0_m = mean_abs_err_m(&mut DepthCnn::untrained(4), &test);
+        assert!(err_m < 0.85 * constant_err_m, "trained {err_m} m vs constant {constant_err_m} m");
+        assert!(err0_m >= constant_err_m, "untrained {err0_m} m vs constant {constant_err_m} m");
+    }
+
+    #[test]
+    fn the_plain_forward_pass_equals_burns() {
+        // Weights larger than IV-A's start, so that every layer matters.
+        let device = Device::flex();
+        let mut rng = SimRng::from_seed_and_stream(5, 0);
+        let mut net = DepthNet::new(6, &device);
+        net.c1 = conv(&mut rng, [1, CHANNELS], KERNEL_PX, 1, 0, Init::He, 0.1, &device);
+        net.c2 = conv(&mut rng, [CHANNELS, CHANNELS], KERNEL_PX, 1, 0, Init::He, 0.1, &device);
+        net.fc = dense(&mut rng, CHANNELS * FEATURE_PX * FEATURE_PX, 1, Init::He, 0.1, &device);
+        let mut d = DepthCnn::frozen(net, device);
+        for s in frames(25, 4) {
+            let b = s.frame.label.box_px.unwrap();
+            let (plain, reference) = (d.estimate_box_m(&s.frame, &b), d.estimate_box_burn_m(&s.frame, &b));
+            assert!((plain - reference).abs() < 1e-4 * reference.abs().max(1.0), "{plain} vs {reference}");
+        }
+    }
+
+    #[test]
+    fn online_training_learns_until_the_error_stays_small_then_freezes() {
+        let s = &frames(23, 3)[0];
+        let b = s.frame.label.box_px.unwrap();
+        // Never small enough: it keeps learning and its estimate moves to the truth.
+        let mut net = DepthCnn::online(5, OnlineStop { error_m: 1e-6, streak: 15 });
+        let first_m = net.estimate_box_m(&s.frame, &b);
+        for _ in 0..200 {
+            net.estimate_box_m(&s.frame, &b);
+            net.learn(s.height_m);
+        }
+        let last_m = net.estimate_box_m(&s.frame, &b);
+        assert!(net.is_learning() && net.online_steps() == 200);
+        assert!((last_m - s.height_m).abs() < 0.5 * (first_m - s.height_m).abs(), "{first_m} -> {last_m}");
+        // A loose bound: three estimates inside it in a row, and it stops.
+        let mut net = DepthCnn::online(5, OnlineStop { error_m: 100.0, streak: 3 });
+        for _ in 0..3 {
+            assert!(net.is_learning());
+            net.estimate_box_m(&s.frame, &b);
+            net.learn(s.height_m);
+        }
+        assert!(!net.is_learning());
+        assert_eq!(net.estimate_box_m(&s.frame, &b), net.estimate_box_m(&s.frame, &b));
+    }
+
+    #[test]
+    fn damaged_or_mismatched_checkpoints_are_errors_and_the_shipped_one_loads() {
+        let device = Device::flex();
+        let header = DepthHeader {
+            format_version: 1,
+            input_px: 16,
+            channels: CHANNELS,
+            roi_margin_px: ROI_MARGIN_PX,
+            seed: 0,
+            steps: 0,
+            batch: 1,
+            n_frames: 0,
+            train_s: 0.0,
+        };
+        let message = |bytes: &[u8]| match DepthCnn::from_checkpoint(bytes) {
+            Err(VisionError::Checkpoint { what, message }) => format!("{what}: {message}"),
+            other => panic!("expected a checkpoint error, got {other:?}"),
+        };
+        let small = checkpoint::write(MAGIC, &header, DepthNet::new(0, &device));
+        assert!(message(&small).contains("input_px"));
+        let mut bad = checkpoint::write(MAGIC, &DepthHeader { input_px: INPUT_PX, ..header }, DepthNet::new(0, &device));
+        assert!(DepthCnn::from_checkpoint(&bad).is_ok());
+        let n = bad.len();
+        bad[n - 20] ^= 1;
+        assert!(message(&bad).contains("checksum"));
+        assert!(message(crate::cnn_detector::DEFAULT_CHECKPOINT).contains("magic"));
+        let mut shipped = DepthCnn::default_model().unwrap();
+        let test = frames(24, 30);
+        assert!(mean_abs_err_m(&mut shipped, &test) < 0.5);
     }
 }

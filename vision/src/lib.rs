@@ -20,6 +20,7 @@ pub mod eval;
 pub mod geometry;
 pub mod marker;
 pub mod pipeline;
+pub mod plain_forward;
 pub mod velocity;
 
 pub use config::{DepthKind, DetectorKind, VelocityKind, VisionConfig, VisionError};
