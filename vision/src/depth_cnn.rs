@@ -459,6 +459,25 @@ mod tests {
     }
 
     #[test]
+    fn the_config_names_the_cnns_and_builds_them() {
+        use crate::config::{DepthKind, DetectorKind, VisionConfig};
+        let cfg: VisionConfig =
+            serde_json::from_str(r#"{"detector": "cnn", "depth": "cnn", "depth_online": true}"#).unwrap();
+        assert_eq!((cfg.detector, cfg.depth), (DetectorKind::Cnn, DepthKind::Cnn));
+        assert_eq!((cfg.depth_stop_error_m, cfg.depth_stop_streak), (0.2, 15));
+        assert_eq!(crate::pipeline::build_detector(&cfg).unwrap().name(), "cnn");
+        assert_eq!(crate::pipeline::build_depth(&cfg).unwrap().name(), "cnn");
+        let frozen = VisionConfig { depth_online: false, ..cfg.clone() };
+        assert_eq!(crate::pipeline::build_depth(&frozen).unwrap().name(), "cnn");
+        for (bad, field) in [
+            (VisionConfig { depth_stop_error_m: 0.0, ..cfg.clone() }, "depth_stop_error_m"),
+            (VisionConfig { depth_stop_streak: 0, ..cfg.clone() }, "depth_stop_streak"),
+        ] {
+            assert_eq!(bad.validate().unwrap_err().field, field);
+        }
+    }
+
+    #[test]
     fn damaged_or_mismatched_checkpoints_are_errors_and_the_shipped_one_loads() {
         let device = Device::flex();
         let header = DepthHeader {
