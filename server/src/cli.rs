@@ -91,6 +91,13 @@ pub enum VisionWhat {
         steps: usize,
         #[arg(long, default_value_t = 16)]
         batch: usize,
+        /// Train online instead, as IV-A does: one SGD step per frame of PD-flown
+        /// scenario-B episodes (the CNN detector's boxes, the true height), until the
+        /// error stays under 0.2 m 15 times in a row or --episodes run out.
+        #[arg(long)]
+        online: bool,
+        #[arg(long, default_value_t = 200)]
+        episodes: u64,
         #[arg(long)]
         out: PathBuf,
     },

@@ -11,7 +11,8 @@ use landing_sim::camera::{Camera, Frame, RecordedScene, Visibility};
 use landing_sim::{LandingEnv, PdLander, SimConfig};
 use landing_vision::cnn_detector::{self, CnnDetector, TrainDetectorConfig};
 use landing_vision::dataset::{self, DatasetConfig};
-use landing_vision::depth_cnn::{self, DepthCnn, TrainDepthConfig};
+use landing_vision::depth_cnn::{self, DepthCnn, OnlineStop, TrainDepthConfig};
+use landing_vision::detection::{DepthContext, DepthEstimator, Detector};
 use landing_vision::eval;
 use landing_vision::geometry::BoxSizeDepth;
 use landing_vision::marker::MarkerDetector;
@@ -49,7 +50,10 @@ pub fn run(args: VisionArgs) -> anyhow::Result<()> {
             let d = CnnDetector::from_checkpoint(&bytes)?;
             write_checkpoint(&out, &bytes, d.header().train_s)
         }
-        VisionWhat::TrainDepth { seed, frames, steps, batch, out } => {
+        VisionWhat::TrainDepth { seed, online: true, episodes, out, .. } => {
+            train_depth_online(seed, episodes, &out)
+        }
+        VisionWhat::TrainDepth { seed, frames, steps, batch, out, .. } => {
             check_counts(frames, steps, batch)?;
             let samples = samples(seed, frames)?;
             let cfg = TrainDepthConfig { seed, steps, batch };
@@ -64,6 +68,47 @@ pub fn run(args: VisionArgs) -> anyhow::Result<()> {
     }
 }
 
+/// IV-A's online training: the depth net learns from each frame of PD-flown episodes
+/// against the true height until its error stays small (`VisionConfig`'s defaults).
+fn train_depth_online(seed: u64, episodes: u64, out: &Path) -> anyhow::Result<()> {
+    let start = std::time::Instant::now();
+    let sim = SimConfig::scenario_b();
+    let vision = landing_vision::VisionConfig::default();
+    let stop = OnlineStop { error_m: vision.depth_stop_error_m, streak: vision.depth_stop_streak };
+    let camera = Camera::new(&sim)?;
+    let mut env = LandingEnv::new(sim.clone())?;
+    let mut pd = PdLander::for_env(&env);
+    let mut detector = CnnDetector::default_model()?;
+    let mut depth = DepthCnn::online(seed, stop);
+    let mut n_frames = 0;
+    let mut episode = 0;
+    while episode < episodes && depth.is_learning() {
+        let ep_seed = seed.wrapping_mul(1_000_003).wrapping_add(episode);
+        for s in landing_sim::camera::record_scenes(&mut env, &mut pd, ep_seed) {
+            let frame = camera.render(&s.scene, ep_seed, s.step_idx);
+            let Some(d) = detector.detect(&frame) else { continue };
+            let ctx =
+                DepthContext { camera: &camera, uav_rotation_xyzw: s.scene.uav_rotation_xyzw };
+            depth.estimate_m(&frame, &d, &ctx);
+            depth.learn(s.height_above_lp_m);
+            n_frames += 1;
+            if !depth.is_learning() {
+                break;
+            }
+        }
+        episode += 1;
+        println!("episode {episode}: {n_frames} frames, {} updates", depth.online_steps());
+    }
+    let train_s = start.elapsed().as_secs_f32();
+    println!(
+        "{} after {n_frames} frames of {episode} episodes ({} updates)",
+        if depth.is_learning() { "still learning" } else { "frozen" },
+        depth.online_steps()
+    );
+    let bytes = depth.to_checkpoint(seed, depth.online_steps(), n_frames, train_s);
+    write_checkpoint(out, &bytes, train_s)
+}
+
 fn check_counts(frames: usize, steps: usize, batch: usize) -> anyhow::Result<()> {
     if frames == 0 || steps == 0 || !(1..=1024).contains(&batch) {
         anyhow::bail!("--frames and --steps must be at least 1 and --batch within [1, 1024]");
@@ -76,7 +121,10 @@ fn samples(seed: u64, n_frames: usize) -> anyhow::Result<Vec<dataset::Sample>> {
     let start = std::time::Instant::now();
     let cfg = DatasetConfig { n_frames, ..Default::default() };
     let s = dataset::generate(&SimConfig::scenario_b(), &cfg, seed)?;
-    println!("{n_frames} frames from seed {seed} rendered in {:.1} s", start.elapsed().as_secs_f32());
+    println!(
+        "{n_frames} frames from seed {seed} rendered in {:.1} s",
+        start.elapsed().as_secs_f32()
+    );
     Ok(s)
 }
 
@@ -141,8 +189,8 @@ fn dataset(seed: u64, n_frames: usize, out: &Path) -> anyhow::Result<()> {
     for (i, s) in samples.iter().enumerate() {
         let name = format!("frame_{i:05}.png");
         let path = out.join(&name);
-        let file = std::fs::File::create(&path)
-            .with_context(|| format!("creating {}", path.display()))?;
+        let file =
+            std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
         let mut encoder =
             png::Encoder::new(BufWriter::new(file), s.frame.width_px, s.frame.height_px);
         encoder.set_color(png::ColorType::Grayscale);

@@ -28,7 +28,7 @@ fn main() {
                 if env.perception_snapshot().unwrap().track_lost {
                     lost += 1;
                 }
-                let b = ((t.dz_m as usize).min(4)) as usize;
+                let b = (t.dz_m as usize).min(4);
                 bands[b][0] += 1.0;
                 bands[b][1] += ((o[0] - t.dx_m).hypot(o[1] - t.dy_m)) as f64;
                 bands[b][2] += (o[2] - t.dz_m).abs() as f64;

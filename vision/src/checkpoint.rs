@@ -3,7 +3,7 @@
 //! record (`burn::store`) and an FNV-1a checksum over all of it. Reads from bytes alone,
 //! so the shipped defaults load from `include_bytes!` natively and in wasm.
 
-use burn::module::{Module, Param};
+use burn::module::{Module, Param, ParamId};
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{Linear, PaddingConfig2d};
 use burn::store::ModuleRecord;
@@ -67,7 +67,11 @@ pub fn read<'a, H: DeserializeOwned>(
 }
 
 /// `module` with the weights of a burnpack record; shapes that differ are an error.
-pub fn load_into<M: Module>(what: &'static str, module: M, burnpack: &[u8]) -> Result<M, VisionError> {
+pub fn load_into<M: Module>(
+    what: &'static str,
+    module: M,
+    burnpack: &[u8],
+) -> Result<M, VisionError> {
     let record = ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(burnpack.to_vec()))
         .map_err(|e| VisionError::checkpoint(what, format!("weights: {e}")))?;
     module
@@ -92,6 +96,12 @@ fn draw(rng: &mut SimRng, init: Init, n: usize, fan_in: usize) -> Vec<f32> {
     (0..n).map(|_| rng.normal(0.0, std)).collect()
 }
 
+/// A parameter whose id is drawn from the seeded stream too: burnpack records keep the
+/// ids, so a checkpoint's bytes repeat for a seed (burn would draw them at random).
+fn param<const D: usize>(rng: &mut SimRng, t: Tensor<D>) -> Param<Tensor<D>> {
+    Param::initialized(ParamId::from(rng.next_u64()), t)
+}
+
 /// A 3x3 or 5x5 convolution with seeded weights and constant biases.
 #[allow(clippy::too_many_arguments)]
 pub fn conv(
@@ -112,23 +122,30 @@ pub fn conv(
     let shape = [channels[1], channels[0], kernel_px, kernel_px];
     let fan_in = channels[0] * kernel_px * kernel_px;
     let w = draw(rng, init, shape.iter().product(), fan_in);
-    c.weight = Param::from_tensor(Tensor::from_data(TensorData::new(w, shape), device));
-    c.bias = Some(Param::from_tensor(Tensor::from_data(
-        TensorData::new(vec![bias; channels[1]], [channels[1]]),
-        device,
-    )));
+    c.weight = param(rng, Tensor::from_data(TensorData::new(w, shape), device));
+    c.bias = Some(param(
+        rng,
+        Tensor::from_data(TensorData::new(vec![bias; channels[1]], [channels[1]]), device),
+    ));
     c
 }
 
 /// A dense layer with seeded weights and constant biases.
-pub fn dense(rng: &mut SimRng, d_in: usize, d_out: usize, init: Init, bias: f32, device: &Device) -> Linear {
+pub fn dense(
+    rng: &mut SimRng,
+    d_in: usize,
+    d_out: usize,
+    init: Init,
+    bias: f32,
+    device: &Device,
+) -> Linear {
     let w = draw(rng, init, d_in * d_out, d_in);
     Linear {
-        weight: Param::from_tensor(Tensor::from_data(TensorData::new(w, [d_in, d_out]), device)),
-        bias: Some(Param::from_tensor(Tensor::from_data(
-            TensorData::new(vec![bias; d_out], [d_out]),
-            device,
-        ))),
+        weight: param(rng, Tensor::from_data(TensorData::new(w, [d_in, d_out]), device)),
+        bias: Some(param(
+            rng,
+            Tensor::from_data(TensorData::new(vec![bias; d_out], [d_out]), device),
+        )),
     }
 }
 

@@ -111,7 +111,14 @@ impl Default for TrainDetectorConfig {
 
 /// One frame's targets on the grid: objectness, and the six regressed numbers with a
 /// mask that is 1 only at the cell holding the box's centre.
-fn targets(frame: &Frame, gw: usize, gh: usize, obj: &mut [f32], reg: &mut [f32], mask: &mut [f32]) {
+fn targets(
+    frame: &Frame,
+    gw: usize,
+    gh: usize,
+    obj: &mut [f32],
+    reg: &mut [f32],
+    mask: &mut [f32],
+) {
     let (cw, ch) = (frame.width_px as f32 / gw as f32, frame.height_px as f32 / gh as f32);
     let cells = gw * gh;
     let Some(b) = frame.label.box_px else { return };
@@ -142,7 +149,11 @@ fn bce_with_logits(x: Tensor<4>, y: Tensor<4>) -> Tensor<4> {
 }
 
 /// Trains a detector on `samples` (all the same size); the checkpoint's bytes.
-pub fn train(samples: &[Sample], cfg: &TrainDetectorConfig, mut log: impl FnMut(usize, f32)) -> Vec<u8> {
+pub fn train(
+    samples: &[Sample],
+    cfg: &TrainDetectorConfig,
+    mut log: impl FnMut(usize, f32),
+) -> Vec<u8> {
     let start = std::time::Instant::now();
     let device = Device::flex().autodiff();
     let mut net = DetectorNet::new(cfg.seed, &device);
@@ -171,7 +182,8 @@ pub fn train(samples: &[Sample], cfg: &TrainDetectorConfig, mut log: impl FnMut(
         let t = |v: Vec<f32>, c: usize| {
             Tensor::<4>::from_data(TensorData::new(v, [bsz, c, gh, gw]), &device)
         };
-        let input = Tensor::<4>::from_data(TensorData::new(x, [bsz, 1, h as usize, w as usize]), &device);
+        let input =
+            Tensor::<4>::from_data(TensorData::new(x, [bsz, 1, h as usize, w as usize]), &device);
         let out = net.forward(input);
         let logits = out.clone().slice([0..bsz, 0..1, 0..gh, 0..gw]);
         let pred = out.slice([0..bsz, 1..OUT, 0..gh, 0..gw]);
@@ -267,7 +279,10 @@ impl CnnDetector {
     pub fn from_checkpoint(bytes: &[u8]) -> Result<Self, VisionError> {
         let (header, burnpack) = checkpoint::read::<DetectorHeader>(WHAT, MAGIC, bytes)?;
         if header.format_version != 1 {
-            return Err(VisionError::checkpoint(WHAT, format!("format_version {} is not supported", header.format_version)));
+            return Err(VisionError::checkpoint(
+                WHAT,
+                format!("format_version {} is not supported", header.format_version),
+            ));
         }
         if header.channels != CHANNELS {
             return Err(VisionError::checkpoint(
@@ -275,8 +290,13 @@ impl CnnDetector {
                 format!("channels {:?} differ from this build's {CHANNELS:?}", header.channels),
             ));
         }
-        if !(8..=4096).contains(&header.image_width_px) || !(8..=4096).contains(&header.image_height_px) {
-            return Err(VisionError::checkpoint(WHAT, "image_width_px/image_height_px out of range"));
+        if !(8..=4096).contains(&header.image_width_px)
+            || !(8..=4096).contains(&header.image_height_px)
+        {
+            return Err(VisionError::checkpoint(
+                WHAT,
+                "image_width_px/image_height_px out of range",
+            ));
         }
         let device = Device::flex();
         let net = checkpoint::load_into(WHAT, DetectorNet::new(0, &device), burnpack)?;
@@ -309,7 +329,8 @@ impl CnnDetector {
         self.input.clear();
         normalise_into(frame, &mut self.input);
         let (w, h) = (frame.width_px as usize, frame.height_px as usize);
-        let x = Tensor::<4>::from_data(TensorData::new(self.input.clone(), [1, 1, h, w]), &self.device);
+        let x =
+            Tensor::<4>::from_data(TensorData::new(self.input.clone(), [1, 1, h, w]), &self.device);
         values(self.net.forward(x))
     }
 }
@@ -345,7 +366,9 @@ pub fn decode(grid: &[f32], width_px: u32, height_px: u32, threshold: f32) -> Op
 impl Detector for CnnDetector {
     /// `None` also for a frame of another size than the network was trained on.
     fn detect(&mut self, frame: &Frame) -> Option<Detection> {
-        if (frame.width_px, frame.height_px) != (self.header.image_width_px, self.header.image_height_px) {
+        if (frame.width_px, frame.height_px)
+            != (self.header.image_width_px, self.header.image_height_px)
+        {
             return None;
         }
         let threshold = self.threshold;
@@ -441,7 +464,8 @@ mod tests {
             let plain = det.grid(&s.frame).to_vec();
             let reference = det.grid_burn(&s.frame);
             assert_eq!(plain.len(), OUT * 20);
-            let worst = plain.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+            let worst =
+                plain.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
             assert!(worst < 1e-4, "differs by {worst}");
         }
     }
@@ -452,7 +476,12 @@ mod tests {
         let (hit, false_hit) = hit_rates(&mut det, &frames(13, 60));
         assert!(hit >= 0.75 && false_hit <= 0.2, "{hit} found, {false_hit} false");
         // Another resolution than it was trained on finds nothing rather than garbage.
-        let f = Frame { width_px: 16, height_px: 16, pixels: vec![0; 256], ..frames(13, 1)[0].frame.clone() };
+        let f = Frame {
+            width_px: 16,
+            height_px: 16,
+            pixels: vec![0; 256],
+            ..frames(13, 1)[0].frame.clone()
+        };
         assert!(det.detect(&f).is_none());
     }
 }

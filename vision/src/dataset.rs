@@ -72,7 +72,11 @@ fn quat_mul(a: [f32; 4], b: [f32; 4]) -> [f32; 4] {
 }
 
 /// `cfg.n_frames` frames from `seed`, rendered with `sim`'s camera and LP.
-pub fn generate(sim: &SimConfig, cfg: &DatasetConfig, seed: u64) -> Result<Vec<Sample>, landing_sim::ConfigError> {
+pub fn generate(
+    sim: &SimConfig,
+    cfg: &DatasetConfig,
+    seed: u64,
+) -> Result<Vec<Sample>, landing_sim::ConfigError> {
     let camera = Camera::new(sim)?;
     let lp_top_z_m = sim.ugv.lp_top_z_m();
     let mut rng = SimRng::from_seed_and_stream(derive_seed(seed, SCENE_SALT, 0), 0);

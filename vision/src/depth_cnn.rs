@@ -11,9 +11,9 @@
 //! small patch inside a wide margin, a near one nearly fills the input.
 
 use burn::module::Module;
-use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::nn::conv::Conv2d;
 use burn::nn::loss::{HuberLossConfig, Reduction};
+use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::nn::Linear;
 use burn::optim::momentum::MomentumConfig;
 use burn::optim::{GradientsParams, ModuleOptimizer, SgdConfig};
@@ -38,8 +38,13 @@ pub const INPUT_PX: usize = 32;
 /// IV-A: ten channels, 5x5 kernels.
 pub const CHANNELS: usize = 10;
 const KERNEL_PX: usize = 5;
-/// Side of the last feature map: (32 - 4) / 2 = 14, (14 - 4) / 2 = 5.
-const FEATURE_PX: usize = ((INPUT_PX - KERNEL_PX + 1) / 2 - KERNEL_PX + 1) / 2;
+/// Side of the last feature map: a valid 5x5 convolution takes 4 px, a 2x2 pooling
+/// halves (rounding down): (32 - 4) / 2 = 14, (14 - 4) / 2 = 5.
+const FEATURE_PX: usize = conv_out(conv_out(INPUT_PX) / 2) / 2;
+
+const fn conv_out(side_px: usize) -> usize {
+    side_px - KERNEL_PX + 1
+}
 /// IV-A's optimiser and initialisation.
 pub const LEARNING_RATE: f64 = 1e-3;
 pub const MOMENTUM: f64 = 0.9;
@@ -140,11 +145,21 @@ fn sgd() -> ModuleOptimizer {
 }
 
 /// One SGD step on a batch of ROI inputs; the batch's mean Huber loss.
-fn sgd_step(net: DepthNet, optim: &mut ModuleOptimizer, x: Vec<f32>, heights_m: Vec<f32>, device: &Device) -> (DepthNet, f32) {
+fn sgd_step(
+    net: DepthNet,
+    optim: &mut ModuleOptimizer,
+    x: Vec<f32>,
+    heights_m: Vec<f32>,
+    device: &Device,
+) -> (DepthNet, f32) {
     let n = heights_m.len();
     let input = Tensor::<4>::from_data(TensorData::new(x, [n, 1, INPUT_PX, INPUT_PX]), device);
     let target = Tensor::<2>::from_data(TensorData::new(heights_m, [n, 1]), device);
-    let loss = HuberLossConfig::new(HUBER_DELTA_M).init().forward(net.forward(input), target, Reduction::Mean);
+    let loss = HuberLossConfig::new(HUBER_DELTA_M).init().forward(
+        net.forward(input),
+        target,
+        Reduction::Mean,
+    );
     let l = values(loss.clone())[0];
     let grads = GradientsParams::from_grads(loss.backward(), &net);
     (optim.step(LEARNING_RATE, net, grads), l)
@@ -152,7 +167,11 @@ fn sgd_step(net: DepthNet, optim: &mut ModuleOptimizer, x: Vec<f32>, heights_m: 
 
 /// Trains on the frames of `samples` that show the LP, cropped at their true boxes
 /// jittered by up to 2 px (a detector's boxes are not exact); the checkpoint's bytes.
-pub fn train(samples: &[Sample], cfg: &TrainDepthConfig, mut log: impl FnMut(usize, f32)) -> Vec<u8> {
+pub fn train(
+    samples: &[Sample],
+    cfg: &TrainDepthConfig,
+    mut log: impl FnMut(usize, f32),
+) -> Vec<u8> {
     let start = std::time::Instant::now();
     let device = Device::flex().autodiff();
     let mut net = DepthNet::new(cfg.seed, &device);
@@ -277,7 +296,10 @@ impl DepthCnn {
     pub fn from_checkpoint(bytes: &[u8]) -> Result<Self, VisionError> {
         let (h, burnpack) = checkpoint::read::<DepthHeader>(WHAT, MAGIC, bytes)?;
         if h.format_version != 1 {
-            return Err(VisionError::checkpoint(WHAT, format!("format_version {} is not supported", h.format_version)));
+            return Err(VisionError::checkpoint(
+                WHAT,
+                format!("format_version {} is not supported", h.format_version),
+            ));
         }
         if (h.input_px, h.channels) != (INPUT_PX, CHANNELS) || h.roi_margin_px != ROI_MARGIN_PX {
             return Err(VisionError::checkpoint(
@@ -317,6 +339,22 @@ impl DepthCnn {
             &self.device,
         );
         values(self.net.forward(x))[0]
+    }
+
+    /// The net as a checkpoint (as [`train`] writes it), e.g. after online training.
+    pub fn to_checkpoint(&self, seed: u64, steps: usize, n_frames: usize, train_s: f32) -> Vec<u8> {
+        let header = DepthHeader {
+            format_version: 1,
+            input_px: INPUT_PX,
+            channels: CHANNELS,
+            roi_margin_px: ROI_MARGIN_PX,
+            seed,
+            steps,
+            batch: 1,
+            n_frames,
+            train_s,
+        };
+        checkpoint::write(MAGIC, &header, self.net.clone().valid())
     }
 
     /// Still learning online.
@@ -396,7 +434,9 @@ mod tests {
     fn mean_abs_err_m(net: &mut DepthCnn, test: &[Sample]) -> f32 {
         let errs: Vec<f32> = test
             .iter()
-            .filter_map(|s| Some((net.estimate_box_m(&s.frame, &s.frame.label.box_px?) - s.height_m).abs()))
+            .filter_map(|s| {
+                Some((net.estimate_box_m(&s.frame, &s.frame.label.box_px?) - s.height_m).abs())
+            })
             .collect();
         errs.iter().sum::<f32>() / errs.len() as f32
     }
@@ -405,7 +445,8 @@ mod tests {
     fn a_briefly_trained_depth_net_beats_a_constant_and_an_untrained_one_does_not() {
         let train_set = frames(21, 96);
         let test = frames(22, 60);
-        let bytes = train(&train_set, &TrainDepthConfig { seed: 4, steps: 3000, batch: 8 }, |_, _| {});
+        let bytes =
+            train(&train_set, &TrainDepthConfig { seed: 4, steps: 3000, batch: 8 }, |_, _| {});
         let mut trained = DepthCnn::from_checkpoint(&bytes).unwrap();
         let mean_m = train_set.iter().map(|s| s.height_m).sum::<f32>() / train_set.len() as f32;
         let constant_err_m =
@@ -428,8 +469,12 @@ mod tests {
         let mut d = DepthCnn::frozen(net, device);
         for s in frames(25, 4) {
             let b = s.frame.label.box_px.unwrap();
-            let (plain, reference) = (d.estimate_box_m(&s.frame, &b), d.estimate_box_burn_m(&s.frame, &b));
-            assert!((plain - reference).abs() < 1e-4 * reference.abs().max(1.0), "{plain} vs {reference}");
+            let (plain, reference) =
+                (d.estimate_box_m(&s.frame, &b), d.estimate_box_burn_m(&s.frame, &b));
+            assert!(
+                (plain - reference).abs() < 1e-4 * reference.abs().max(1.0),
+                "{plain} vs {reference}"
+            );
         }
     }
 
@@ -446,7 +491,10 @@ mod tests {
         }
         let last_m = net.estimate_box_m(&s.frame, &b);
         assert!(net.is_learning() && net.online_steps() == 200);
-        assert!((last_m - s.height_m).abs() < 0.5 * (first_m - s.height_m).abs(), "{first_m} -> {last_m}");
+        assert!(
+            (last_m - s.height_m).abs() < 0.5 * (first_m - s.height_m).abs(),
+            "{first_m} -> {last_m}"
+        );
         // A loose bound: three estimates inside it in a row, and it stops.
         let mut net = DepthCnn::online(5, OnlineStop { error_m: 100.0, streak: 3 });
         for _ in 0..3 {
@@ -462,7 +510,8 @@ mod tests {
     fn the_config_names_the_cnns_and_builds_them() {
         use crate::config::{DepthKind, DetectorKind, VisionConfig};
         let cfg: VisionConfig =
-            serde_json::from_str(r#"{"detector": "cnn", "depth": "cnn", "depth_online": true}"#).unwrap();
+            serde_json::from_str(r#"{"detector": "cnn", "depth": "cnn", "depth_online": true}"#)
+                .unwrap();
         assert_eq!((cfg.detector, cfg.depth), (DetectorKind::Cnn, DepthKind::Cnn));
         assert_eq!((cfg.depth_stop_error_m, cfg.depth_stop_streak), (0.2, 15));
         assert_eq!(crate::pipeline::build_detector(&cfg).unwrap().name(), "cnn");
@@ -497,7 +546,11 @@ mod tests {
         };
         let small = checkpoint::write(MAGIC, &header, DepthNet::new(0, &device));
         assert!(message(&small).contains("input_px"));
-        let mut bad = checkpoint::write(MAGIC, &DepthHeader { input_px: INPUT_PX, ..header }, DepthNet::new(0, &device));
+        let mut bad = checkpoint::write(
+            MAGIC,
+            &DepthHeader { input_px: INPUT_PX, ..header },
+            DepthNet::new(0, &device),
+        );
         assert!(DepthCnn::from_checkpoint(&bad).is_ok());
         let n = bad.len();
         bad[n - 20] ^= 1;

@@ -127,7 +127,8 @@ pub fn evaluate(
         }
         let dist = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
         band.box_center_err_px_sum += dist(d.box_px.center_px(), truth.center_px());
-        band.lp_center_err_px_sum += dist(d.center_px, label.center_px.unwrap_or(truth.center_px()));
+        band.lp_center_err_px_sum +=
+            dist(d.center_px, label.center_px.unwrap_or(truth.center_px()));
         if let Some(est) = depth.as_deref_mut() {
             let ctx = DepthContext { camera, uav_rotation_xyzw: sample.scene.uav_rotation_xyzw };
             let t0 = Instant::now();
@@ -151,7 +152,8 @@ pub fn table(name: &str, s: &Scores) -> String {
     );
     out += "  band (m)   frames  precision  recall  mean IoU  box-centre err px  LP-centre err px  depth err m\n";
     let total = s.total();
-    let names = HEIGHT_BANDS_M.iter().map(|(lo, hi)| format!("{lo:.1}-{hi:.0}")).chain(["all".to_string()]);
+    let names =
+        HEIGHT_BANDS_M.iter().map(|(lo, hi)| format!("{lo:.1}-{hi:.0}")).chain(["all".to_string()]);
     for (n, b) in names.zip(s.bands.iter().chain([&total])) {
         out += &format!(
             "  {n:<9} {:>7}  {:>9.3}  {:>6.3}  {:>8.3}  {:>17.2}  {:>16.2}  {:>11}\n",

@@ -23,7 +23,8 @@ pub fn build_detector(cfg: &VisionConfig) -> Result<Box<dyn Detector>, ConfigErr
     Ok(match cfg.detector {
         DetectorKind::Marker => Box::new(MarkerDetector::new()),
         DetectorKind::Cnn => Box::new(
-            CnnDetector::default_model().map_err(|e| ConfigError::new("detector", e.to_string()))?,
+            CnnDetector::default_model()
+                .map_err(|e| ConfigError::new("detector", e.to_string()))?,
         ),
     })
 }

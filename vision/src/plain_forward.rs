@@ -39,7 +39,14 @@ impl ConvLayer {
     /// and returns `(oh, ow)`. Each output position's input patch is gathered once
     /// (zeros outside the image), then every channel is one contiguous dot product
     /// with it, which the compiler vectorises.
-    pub fn forward(&self, x: &[f32], h: usize, w: usize, relu: bool, out: &mut Vec<f32>) -> (usize, usize) {
+    pub fn forward(
+        &self,
+        x: &[f32],
+        h: usize,
+        w: usize,
+        relu: bool,
+        out: &mut Vec<f32>,
+    ) -> (usize, usize) {
         let (k, s, p) = (self.kernel_px, self.stride_px, self.padding_px);
         let oh = (h + 2 * p - k) / s + 1;
         let ow = (w + 2 * p - k) / s + 1;
@@ -55,11 +62,12 @@ impl ConvLayer {
                         let iy = (oy * s + ky) as isize - p as isize;
                         for kx in 0..k {
                             let ix = (ox * s + kx) as isize - p as isize;
-                            patch[i] = if iy >= 0 && ix >= 0 && (iy as usize) < h && (ix as usize) < w {
-                                x[(ic * h + iy as usize) * w + ix as usize]
-                            } else {
-                                0.0
-                            };
+                            patch[i] =
+                                if iy >= 0 && ix >= 0 && (iy as usize) < h && (ix as usize) < w {
+                                    x[(ic * h + iy as usize) * w + ix as usize]
+                                } else {
+                                    0.0
+                                };
                             i += 1;
                         }
                     }
