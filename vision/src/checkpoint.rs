@@ -99,7 +99,7 @@ fn draw(rng: &mut SimRng, init: Init, n: usize, fan_in: usize) -> Vec<f32> {
 /// A parameter whose id is drawn from the seeded stream too: burnpack records keep the
 /// ids, so a checkpoint's bytes repeat for a seed (burn would draw them at random).
 fn param<const D: usize>(rng: &mut SimRng, t: Tensor<D>) -> Param<Tensor<D>> {
-    Param::initialized(ParamId::from(rng.next_u64()), t)
+    Param::initialized(ParamId::from(rng.next_u64()), t).set_require_grad(true)
 }
 
 /// A 3x3 or 5x5 convolution with seeded weights and constant biases.
