@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use landing_sim::camera::{Camera, Frame, RecordedScene, Visibility};
-use landing_sim::{LandingEnv, PdLander, SimConfig};
+use landing_sim::{Controller, LandingEnv, PdLander, SimConfig};
 use landing_vision::cnn_detector::{self, CnnDetector, TrainDetectorConfig};
 use landing_vision::dataset::{self, DatasetConfig};
 use landing_vision::depth_cnn::{self, DepthCnn, OnlineStop, TrainDepthConfig};
@@ -16,6 +16,7 @@ use landing_vision::detection::{DepthContext, DepthEstimator, Detector};
 use landing_vision::eval;
 use landing_vision::geometry::BoxSizeDepth;
 use landing_vision::marker::MarkerDetector;
+use landing_vision::{VisionConfig, VisionPerception};
 
 use crate::cli::{VisionArgs, VisionWhat};
 
@@ -152,11 +153,13 @@ fn eval(
             .with_context(|| format!("detector {}", p.display()))?,
         None => CnnDetector::default_model()?,
     };
-    let mut dep = match &depth {
-        Some(p) => DepthCnn::from_checkpoint(&read_file(p)?)
-            .with_context(|| format!("depth {}", p.display()))?,
-        None => DepthCnn::default_model()?,
+    let dep_bytes = match &depth {
+        Some(p) => read_file(p)?,
+        None => depth_cnn::DEFAULT_CHECKPOINT.to_vec(),
     };
+    let mut dep = DepthCnn::from_checkpoint(&dep_bytes).with_context(|| {
+        format!("depth {}", depth.as_ref().map_or("(shipped)".into(), |p| p.display().to_string()))
+    })?;
     let sim = SimConfig::scenario_b();
     let camera = Camera::new(&sim)?;
     let samples = samples(seed, n_frames)?;
@@ -175,6 +178,64 @@ fn eval(
     print!("{}", eval::table("marker detector + box-size depth (baseline)", &m));
     let m_cnn = eval::evaluate(&camera, &samples, &mut marker, Some(&mut dep));
     print!("{}", eval::table("marker detector + cnn depth", &m_cnn));
+    // The same nets' forward passes in burn, for comparison with the plain loops above.
+    let start = std::time::Instant::now();
+    for s in &samples {
+        det.grid_burn(&s.frame);
+    }
+    let det_us = 1e6 * start.elapsed().as_secs_f64() / samples.len() as f64;
+    let boxed: Vec<_> = samples.iter().filter_map(|s| Some((s, s.frame.label.box_px?))).collect();
+    let start = std::time::Instant::now();
+    for (s, b) in &boxed {
+        dep.estimate_box_burn_m(&s.frame, b);
+    }
+    let dep_us = 1e6 * start.elapsed().as_secs_f64() / boxed.len().max(1) as f64;
+    println!("the same forward passes in burn: detector {det_us:.0} us/frame, depth {dep_us:.0} us/box");
+    println!("in the loop: the PD baseline flying on the vision estimates, 0.5 m/s, seeds 0-9");
+    let stages: [(&str, Box<dyn Detector>, Box<dyn DepthEstimator>); 3] = [
+        ("marker + box-size", Box::new(MarkerDetector::new()), Box::new(BoxSizeDepth)),
+        ("cnn + cnn", Box::new(det), Box::new(dep)),
+        ("marker + cnn depth", Box::new(MarkerDetector::new()), Box::new(DepthCnn::from_checkpoint(&dep_bytes)?)),
+    ];
+    for (name, detector, depth) in stages {
+        in_loop(name, detector, depth)?;
+    }
+    Ok(())
+}
+
+/// Flies the PD baseline on a `VisionPerception` with the given stages and prints the
+/// landing rate and the estimate's errors against the truth.
+fn in_loop(name: &str, detector: Box<dyn Detector>, depth: Box<dyn DepthEstimator>) -> anyhow::Result<()> {
+    let sim = SimConfig::test_speed(0.5);
+    let camera = Camera::new(&sim)?;
+    let p = VisionPerception::with_stages(VisionConfig::default(), camera, detector, depth);
+    let mut env = LandingEnv::with_perception(sim, Box::new(p))?;
+    let mut pd = PdLander::for_env(&env);
+    let (mut landed, mut n, mut xy_err_m, mut z_err_m) = (0, 0usize, 0.0f64, 0.0f64);
+    let episodes = 10;
+    let start = std::time::Instant::now();
+    for seed in 0..episodes {
+        pd.reset();
+        let mut obs = env.reset(seed);
+        loop {
+            let r = env.step(pd.act(&obs))?;
+            let (o, t) = (r.observation.values, r.info.truth);
+            n += 1;
+            xy_err_m += (o[0] - t.dx_m).hypot(o[1] - t.dy_m) as f64;
+            z_err_m += (o[2] - t.dz_m).abs() as f64;
+            if r.terminated || r.truncated {
+                landed += usize::from(r.info.outcome == Some(landing_sim::env::Outcome::Landed));
+                break;
+            }
+            obs = r.observation;
+        }
+    }
+    println!(
+        "  {name:<20} landed {landed}/{episodes}, position error {:.3} m, height error {:.3} m, {:.0} us per step ({n} steps)",
+        xy_err_m / n as f64,
+        z_err_m / n as f64,
+        1e6 * start.elapsed().as_secs_f64() / n as f64,
+    );
     Ok(())
 }
 

@@ -225,7 +225,6 @@ struct Online {
     stop: OnlineStop,
     last: Option<(Vec<f32>, f32)>,
     streak: u32,
-    steps: usize,
 }
 
 /// The frozen network's layers as plain loops (`plain_forward`), for inference.
@@ -261,6 +260,8 @@ pub struct DepthCnn {
     online: Option<Online>,
     /// Set once the net is frozen: inference runs in plain loops.
     plain: Option<PlainNet>,
+    /// Online updates made (kept after freezing).
+    online_steps: usize,
     input: Vec<f32>,
     scratch: [Vec<f32>; 2],
 }
@@ -278,7 +279,8 @@ impl DepthCnn {
         Self {
             net: DepthNet::new(seed, &device),
             device,
-            online: Some(Online { optim: sgd(), stop, last: None, streak: 0, steps: 0 }),
+            online: Some(Online { optim: sgd(), stop, last: None, streak: 0 }),
+            online_steps: 0,
             plain: None,
             input: Vec::new(),
             scratch: [Vec::new(), Vec::new()],
@@ -325,6 +327,7 @@ impl DepthCnn {
             net,
             device,
             online: None,
+            online_steps: 0,
             input: Vec::new(),
             scratch: [Vec::new(), Vec::new()],
         }
@@ -363,7 +366,7 @@ impl DepthCnn {
     }
     /// Online updates made so far.
     pub fn online_steps(&self) -> usize {
-        self.online.as_ref().map_or(0, |o| o.steps)
+        self.online_steps
     }
 
     /// The height for a box in a frame.
@@ -409,7 +412,7 @@ impl DepthEstimator for DepthCnn {
             self.plain = Some(PlainNet::new(&self.net));
             return;
         }
-        o.steps += 1;
+        self.online_steps += 1;
         let net = std::mem::replace(&mut self.net, DepthNet::new(0, &self.device));
         let (net, _) = sgd_step(net, &mut o.optim, x, vec![true_height_m], &self.device);
         self.net = net;
