@@ -190,12 +190,18 @@ fn eval(
         dep.estimate_box_burn_m(&s.frame, b);
     }
     let dep_us = 1e6 * start.elapsed().as_secs_f64() / boxed.len().max(1) as f64;
-    println!("the same forward passes in burn: detector {det_us:.0} us/frame, depth {dep_us:.0} us/box");
+    println!(
+        "the same forward passes in burn: detector {det_us:.0} us/frame, depth {dep_us:.0} us/box"
+    );
     println!("in the loop: the PD baseline flying on the vision estimates, 0.5 m/s, seeds 0-9");
-    let stages: [(&str, Box<dyn Detector>, Box<dyn DepthEstimator>); 3] = [
+    let stages: [Stages; 3] = [
         ("marker + box-size", Box::new(MarkerDetector::new()), Box::new(BoxSizeDepth)),
         ("cnn + cnn", Box::new(det), Box::new(dep)),
-        ("marker + cnn depth", Box::new(MarkerDetector::new()), Box::new(DepthCnn::from_checkpoint(&dep_bytes)?)),
+        (
+            "marker + cnn depth",
+            Box::new(MarkerDetector::new()),
+            Box::new(DepthCnn::from_checkpoint(&dep_bytes)?),
+        ),
     ];
     for (name, detector, depth) in stages {
         in_loop(name, detector, depth)?;
@@ -203,9 +209,16 @@ fn eval(
     Ok(())
 }
 
+/// A named detector and depth estimator to fly on.
+type Stages = (&'static str, Box<dyn Detector>, Box<dyn DepthEstimator>);
+
 /// Flies the PD baseline on a `VisionPerception` with the given stages and prints the
 /// landing rate and the estimate's errors against the truth.
-fn in_loop(name: &str, detector: Box<dyn Detector>, depth: Box<dyn DepthEstimator>) -> anyhow::Result<()> {
+fn in_loop(
+    name: &str,
+    detector: Box<dyn Detector>,
+    depth: Box<dyn DepthEstimator>,
+) -> anyhow::Result<()> {
     let sim = SimConfig::test_speed(0.5);
     let camera = Camera::new(&sim)?;
     let p = VisionPerception::with_stages(VisionConfig::default(), camera, detector, depth);
