@@ -231,6 +231,32 @@ fn logs_get_plain_lines_and_help_states_the_defaults() {
 }
 
 #[test]
+fn vision_trains_a_depth_net_and_refuses_a_damaged_checkpoint_by_name() {
+    let net = tmp("depth.bin");
+    let status = bin()
+        .args(["vision", "train-depth", "--frames", "40", "--steps", "5", "--out"])
+        .arg(&net)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let mut bytes = std::fs::read(&net).unwrap();
+    assert!(bytes.len() < 1 << 20);
+    let n = bytes.len();
+    bytes[n / 2] ^= 0x40;
+    let damaged = tmp("damaged-depth.bin");
+    std::fs::write(&damaged, &bytes).unwrap();
+    for (flag, file, what) in
+        [("--depth", &damaged, "depth checkpoint"), ("--detector", &net, "detector checkpoint")]
+    {
+        let out =
+            bin().args(["vision", "eval", "--frames", "10", flag]).arg(file).output().unwrap();
+        assert!(!out.status.success());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(what), "{stderr}");
+    }
+}
+
+#[test]
 fn vision_render_writes_pngs_and_their_labels() {
     let dir = tmp("frames");
     let _ = std::fs::remove_dir_all(&dir);
