@@ -47,7 +47,7 @@ pub fn run(args: VisionArgs) -> anyhow::Result<()> {
             let cfg = TrainDetectorConfig { seed, steps, batch, ..Default::default() };
             let bytes = cnn_detector::train(&samples, &cfg, |step, loss| {
                 println!("step {step:>5}: loss {loss:.4}");
-            });
+            })?;
             let d = CnnDetector::from_checkpoint(&bytes)?;
             write_checkpoint(&out, &bytes, d.header().train_s)
         }
@@ -61,7 +61,7 @@ pub fn run(args: VisionArgs) -> anyhow::Result<()> {
             let start = std::time::Instant::now();
             let bytes = depth_cnn::train(&samples, &cfg, |step, loss| {
                 println!("step {step:>5}: Huber loss (running mean) {loss:.4}");
-            });
+            })?;
             DepthCnn::from_checkpoint(&bytes)?;
             write_checkpoint(&out, &bytes, start.elapsed().as_secs_f32())
         }

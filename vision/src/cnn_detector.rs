@@ -21,6 +21,7 @@ use crate::config::VisionError;
 use crate::dataset::Sample;
 use crate::detection::{Detection, Detector};
 use crate::plain_forward::ConvLayer;
+use landing_sim::ConfigError;
 
 const MAGIC: &[u8; 8] = b"LLVDET01";
 const WHAT: &str = "detector";
@@ -148,13 +149,17 @@ fn bce_with_logits(x: Tensor<4>, y: Tensor<4>) -> Tensor<4> {
     relu(x.clone()) - x.clone() * y + x.abs().neg().exp().log1p()
 }
 
-/// Trains a detector on `samples` (all the same size); the checkpoint's bytes.
+/// Trains a detector on `samples` (all the same size); the checkpoint's bytes. No
+/// frames, or a zero batch, is an error.
 pub fn train(
     samples: &[Sample],
     cfg: &TrainDetectorConfig,
     mut log: impl FnMut(usize, f32),
-) -> Vec<u8> {
+) -> Result<Vec<u8>, VisionError> {
     let start = std::time::Instant::now();
+    if samples.is_empty() || cfg.batch == 0 {
+        return Err(ConfigError::new("samples", "no frames, or the batch is empty").into());
+    }
     let device = Device::flex().autodiff();
     let mut net = DetectorNet::new(cfg.seed, &device);
     let mut optim = AdamConfig::new().init();
@@ -208,7 +213,7 @@ pub fn train(
         n_frames: samples.len(),
         train_s: start.elapsed().as_secs_f32(),
     };
-    checkpoint::write(MAGIC, &header, net.valid())
+    Ok(checkpoint::write(MAGIC, &header, net.valid()))
 }
 
 /// The network's layers as plain loops (`plain_forward`), for inference.
@@ -416,7 +421,7 @@ mod tests {
         let train_set = frames(11, 64);
         let test = frames(12, 60);
         let cfg = TrainDetectorConfig { seed: 3, steps: 600, batch: 16, lr: 3e-3 };
-        let bytes = train(&train_set, &cfg, |_, _| {});
+        let bytes = train(&train_set, &cfg, |_, _| {}).unwrap();
         let mut trained = CnnDetector::from_checkpoint(&bytes).unwrap();
         let mut untrained = CnnDetector::untrained(3, 80, 60);
         let (hit, false_hit) = hit_rates(&mut trained, &test);

@@ -28,6 +28,7 @@ use crate::config::VisionError;
 use crate::dataset::Sample;
 use crate::detection::{DepthContext, DepthEstimator, Detection};
 use crate::plain_forward::{max_pool_2x2, ConvLayer, DenseLayer};
+use landing_sim::ConfigError;
 
 const MAGIC: &[u8; 8] = b"LLVDEP01";
 const WHAT: &str = "depth";
@@ -167,16 +168,22 @@ fn sgd_step(
 
 /// Trains on the frames of `samples` that show the LP, cropped at their true boxes
 /// jittered by up to 2 px (a detector's boxes are not exact); the checkpoint's bytes.
+/// No frame with the LP, or a zero batch, is an error.
 pub fn train(
     samples: &[Sample],
     cfg: &TrainDepthConfig,
     mut log: impl FnMut(usize, f32),
-) -> Vec<u8> {
+) -> Result<Vec<u8>, VisionError> {
     let start = std::time::Instant::now();
     let device = Device::flex().autodiff();
     let mut net = DepthNet::new(cfg.seed, &device);
     let mut optim = sgd();
     let seen: Vec<&Sample> = samples.iter().filter(|s| s.frame.label.box_px.is_some()).collect();
+    if seen.is_empty() || cfg.batch == 0 {
+        return Err(
+            ConfigError::new("samples", "no frame shows the LP, or the batch is empty").into()
+        );
+    }
     let mut rng = SimRng::from_seed_and_stream(derive_seed(cfg.seed, 0x6261_7464, 0), 0);
     let mut running = 0.0;
     for step in 0..cfg.steps {
@@ -209,7 +216,7 @@ pub fn train(
         n_frames: seen.len(),
         train_s: start.elapsed().as_secs_f32(),
     };
-    checkpoint::write(MAGIC, &header, net.valid())
+    Ok(checkpoint::write(MAGIC, &header, net.valid()))
 }
 
 /// When online training stops (IV-A: an error under 0.2 m fifteen times in a row).
@@ -449,7 +456,8 @@ mod tests {
         let train_set = frames(21, 96);
         let test = frames(22, 60);
         let bytes =
-            train(&train_set, &TrainDepthConfig { seed: 4, steps: 3000, batch: 8 }, |_, _| {});
+            train(&train_set, &TrainDepthConfig { seed: 4, steps: 3000, batch: 8 }, |_, _| {})
+                .unwrap();
         let mut trained = DepthCnn::from_checkpoint(&bytes).unwrap();
         let mean_m = train_set.iter().map(|s| s.height_m).sum::<f32>() / train_set.len() as f32;
         let constant_err_m =
