@@ -1,7 +1,7 @@
-//! Plain-Rust forward passes of the two trained networks for one frame. burn's per-op
-//! cost (tensor allocation and dispatch for each of a dozen small ops) is most of an
-//! 80x60 frame's inference time, so inference copies the trained weights into these
-//! direct loops; training stays in burn, and tests check the two agree.
+//! Plain-Rust forward passes of the two trained networks for one frame: inference copies
+//! the trained weights into these direct loops (only `+` and `*`, in a fixed order), so a
+//! frame's result does not depend on which gemm kernel burn picks for the CPU (decision
+//! 0037); training stays in burn, and tests check the two agree.
 
 use burn::nn::conv::Conv2d;
 use burn::nn::Linear;
