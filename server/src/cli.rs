@@ -194,6 +194,10 @@ pub struct EvaluateArgs {
     /// baseline, ground-truth.
     #[arg(long, value_parser = perception_parser())]
     pub perception: Option<landing_sim::perception::PerceptionMode>,
+    /// With vision: a VisionConfig JSON file (which detector, depth and velocity estimator;
+    /// e.g. {"detector": "cnn", "depth": "cnn"}); the defaults otherwise.
+    #[arg(long)]
+    pub vision: Option<PathBuf>,
     /// Episodes per speed (per condition of a suite).
     #[arg(long, default_value_t = 100)]
     pub trials: u32,

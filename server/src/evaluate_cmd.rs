@@ -2,7 +2,6 @@
 
 use anyhow::{bail, Context};
 use landing_sim::evaluate::{evaluate, EvalReport, EvalSettings, TestConditions};
-use landing_sim::perception::PerceptionMode;
 use landing_sim::trajectory::TrajectoryFile;
 use landing_sim::{Ending, PdLander, SimConfig, TrajectorySpec};
 use landing_vision::VisionConfig;
@@ -25,8 +24,15 @@ pub fn parse_speeds(text: &str) -> anyhow::Result<Vec<f32>> {
     Ok(out)
 }
 
-fn maker(mode: PerceptionMode) -> Box<dyn landing_sim::perception::MakePerception> {
-    landing_vision::pipeline::maker(mode, &VisionConfig::default())
+/// The `--vision` file's settings, or the defaults.
+fn vision_config(path: Option<&std::path::Path>) -> anyhow::Result<VisionConfig> {
+    let Some(p) = path else { return Ok(VisionConfig::default()) };
+    let text =
+        std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+    let cfg: VisionConfig =
+        serde_json::from_str(&text).with_context(|| format!("vision config {}", p.display()))?;
+    cfg.validate().with_context(|| format!("vision config {}", p.display()))?;
+    Ok(cfg)
 }
 
 pub fn load_base_config(path: Option<&std::path::Path>) -> anyhow::Result<SimConfig> {
@@ -62,6 +68,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         (None, None) => TestConditions::Speeds(parse_speeds(&args.speeds)?),
     };
     let settings = EvalSettings { conditions, trials: args.trials, seed: args.seed };
+    let vision = vision_config(args.vision.as_deref())?;
     let started = std::time::Instant::now();
     let report = match (&args.policy, args.controller) {
         (Some(path), _) => {
@@ -80,7 +87,8 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
                 h.action_scale.frame.as_str(),
                 h.perception
             );
-            let perception = maker(args.perception.unwrap_or(trained));
+            let perception =
+                landing_vision::pipeline::maker(args.perception.unwrap_or(trained), &vision);
             let mut report = evaluate(&base, &mut policy, &name, &settings, perception.as_ref())?;
             report.trained_perception = Some(trained);
             report
@@ -90,7 +98,8 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
                 dt_s: 1.0 / base.control_hz,
                 ..Default::default()
             });
-            let perception = maker(args.perception.unwrap_or_default());
+            let perception =
+                landing_vision::pipeline::maker(args.perception.unwrap_or_default(), &vision);
             evaluate(&base, &mut pd, "pd", &settings, perception.as_ref())?
         }
     };

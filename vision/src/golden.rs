@@ -22,8 +22,7 @@ pub fn golden_vision_episode_hash(seed: u64) -> String {
         pd.reset();
         let mut obs = env.reset(seed);
         h.write_f32s(&obs.values);
-        loop {
-            let Ok(r) = env.step(pd.act(&obs)) else { break };
+        while let Ok(r) = env.step(pd.act(&obs)) {
             h.write_f32s(&r.observation.values);
             h.write_f32s(&r.observation.lp_velocity_mps);
             obs = r.observation;
