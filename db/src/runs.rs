@@ -157,6 +157,22 @@ macro_rules! run_filter {
     };
 }
 
+/// Adds `tags` to run `id` (a tag it has already is kept once).
+async fn insert_tags(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    id: i64,
+    tags: &[String],
+) -> DbResult<()> {
+    for tag in tags {
+        sqlx::query("INSERT OR IGNORE INTO run_tags (run_id, tag) VALUES (?, ?)")
+            .bind(id)
+            .bind(tag)
+            .execute(&mut **tx)
+            .await?;
+    }
+    Ok(())
+}
+
 fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
     let config: String = row.try_get("config_json")?;
     let tags: Option<String> = row.try_get("tags")?;
@@ -209,13 +225,7 @@ impl Db {
         .bind(run.accepts_web_advice as i64)
         .fetch_one(&mut *tx)
         .await?;
-        for tag in &run.tags {
-            sqlx::query("INSERT OR IGNORE INTO run_tags (run_id, tag) VALUES (?, ?)")
-                .bind(id)
-                .bind(tag)
-                .execute(&mut *tx)
-                .await?;
-        }
+        insert_tags(&mut tx, id, &run.tags).await?;
         tx.commit().await?;
         self.get_run(id)
             .await?
@@ -282,13 +292,7 @@ impl Db {
         }
         if let Some(tags) = &update.tags {
             sqlx::query("DELETE FROM run_tags WHERE run_id = ?").bind(id).execute(&mut *tx).await?;
-            for tag in tags {
-                sqlx::query("INSERT OR IGNORE INTO run_tags (run_id, tag) VALUES (?, ?)")
-                    .bind(id)
-                    .bind(tag)
-                    .execute(&mut *tx)
-                    .await?;
-            }
+            insert_tags(&mut tx, id, tags).await?;
         }
         tx.commit().await?;
         self.get_run(id).await

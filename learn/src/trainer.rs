@@ -193,9 +193,8 @@ fn new_buffers(cfg: &TrainConfig) -> (ReplayBuffer, Option<ReplayBuffer>) {
 
 /// The training environment: the run's simulator, seen through the run's perception.
 fn new_env(cfg: &TrainConfig) -> Result<LandingEnv, LearnError> {
-    let sim = cfg.sim_config();
-    let perception = cfg.perception_maker().make(&sim).map_err(|e| e.within("sim"))?;
-    Ok(LandingEnv::with_perception(sim, perception).map_err(|e| e.within("sim"))?)
+    Ok(LandingEnv::seen_through(cfg.sim_config(), cfg.perception_maker().as_ref())
+        .map_err(|e| e.within("sim"))?)
 }
 
 impl Trainer {

@@ -225,10 +225,9 @@ const XI_SEED_SALT: u64 = 0x5e_0071;
 /// The environment of `config` seen through `perception` (the vision pipeline with its
 /// default settings).
 fn new_env(config: &SimConfig, perception: PerceptionMode) -> Result<LandingEnv, ViewError> {
-    let seen =
-        landing_vision::pipeline::maker(perception, &landing_vision::VisionConfig::default())
-            .make(config)?;
-    Ok(LandingEnv::with_perception(config.clone(), seen)?)
+    let maker =
+        landing_vision::pipeline::maker(perception, &landing_vision::VisionConfig::default());
+    Ok(LandingEnv::seen_through(config.clone(), maker.as_ref())?)
 }
 
 /// The camera's image and what the pipeline made of it, for the page.

@@ -156,6 +156,15 @@ impl LandingEnv {
         Self::with_perception(cfg, Box::new(ExactPerception))
     }
 
+    /// The environment of `cfg` seen through the perception `maker` builds for it.
+    pub fn seen_through(
+        cfg: SimConfig,
+        maker: &dyn crate::perception::MakePerception,
+    ) -> Result<Self, ConfigError> {
+        let perception = maker.make(&cfg)?;
+        Self::with_perception(cfg, perception)
+    }
+
     pub fn with_perception(
         cfg: SimConfig,
         perception: Box<dyn Perception>,

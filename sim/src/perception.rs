@@ -113,19 +113,14 @@ impl MakePerception for GroundTruth {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ExactPerception;
 
-impl ExactPerception {
-    pub fn of(t: &RelativeState, reward: &RewardConfig) -> Observation {
+impl Perception for ExactPerception {
+    fn observe(&mut self, info: &StepInfo, reward: &RewardConfig) -> Observation {
+        let t = &info.truth;
         let d_t = reward.warning_indicator(t.horizontal_distance_m());
         Observation {
             values: [t.dx_m, t.dy_m, t.dz_m, t.dvx_mps, t.dvy_mps, d_t],
             lp_velocity_mps: t.lp_velocity_mps,
         }
-    }
-}
-
-impl Perception for ExactPerception {
-    fn observe(&mut self, info: &StepInfo, reward: &RewardConfig) -> Observation {
-        Self::of(&info.truth, reward)
     }
     fn name(&self) -> &'static str {
         "ground-truth"

@@ -100,7 +100,7 @@ pub fn replay_seen_until(
     if actions.is_empty() {
         return Err(ReplayError::Empty);
     }
-    let mut env = LandingEnv::with_perception(cfg.clone(), perception.make(cfg)?)?;
+    let mut env = LandingEnv::seen_through(cfg.clone(), perception)?;
     let initial_observation = env.reset(seed);
     let mut steps = Vec::with_capacity(actions.len());
     for (index, a) in actions.iter().enumerate() {

@@ -1,5 +1,4 @@
 use landing_sim::evaluate::{evaluate, EvalSettings, TestConditions};
-use landing_sim::perception::Perception;
 use landing_sim::*;
 use landing_vision::*;
 
@@ -72,5 +71,4 @@ fn main() {
             s.success_rate, s.mean_landing_distance_m, s.outcomes
         );
     }
-    let _ = <dyn Perception>::name;
 }

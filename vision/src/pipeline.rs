@@ -107,10 +107,6 @@ impl VisionPerception {
         }
     }
 
-    pub fn camera(&self) -> &Camera {
-        &self.camera
-    }
-
     /// True when the box is cut by the image's edge on one side of an axis only.
     fn leaving_view(&self, d: &Detection) -> bool {
         let c = self.camera.config();
