@@ -1,14 +1,13 @@
 #!/usr/bin/env bash
 # Builds sim-wasm for wasm32 and writes the browser package to web/pkg/:
-#   cargo (profile wasm-release, target dir target/wasm) -> wasm-bindgen --target web
-#   -> wasm-opt -Oz (when binaryen is there). Idempotent: a second run with nothing
+#   cargo (profile wasm-release, target dir target/wasm) -> wasm-bindgen's web target
+#   (tools/wasm-bindgen) -> wasm-opt -Oz (when binaryen is there). Idempotent: a second run with nothing
 #   changed takes about a second. Paths 1 and 2: shared/design/wasm-toolchain.md.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 
-WASM_BINDGEN_VERSION="0.2.130"   # must equal the wasm-bindgen crate pinned in Cargo.toml
 CRATE="sim-wasm"
 ARTIFACT="sim_wasm"
 OUT_DIR="web/pkg"
@@ -39,22 +38,26 @@ fi
 raw_bytes=$(stat -c %s "$wasm_file")
 
 # --- 2. Bindings ------------------------------------------------------------
-if [ "$(wasm-bindgen --version 2>/dev/null || true)" != "wasm-bindgen $WASM_BINDGEN_VERSION" ]; then
-  # Without --locked: its lock file names a webpki-roots version the registry lacks.
-  log "installing wasm-bindgen-cli $WASM_BINDGEN_VERSION (a few minutes, once)"
-  cargo install wasm-bindgen-cli --version "=$WASM_BINDGEN_VERSION"
-fi
+# tools/wasm-bindgen: the wasm-bindgen library at the crate's pinned version, built in the
+# workspace's dev profile (target/debug, shared with run.sh and the tests) in well under a
+# minute, where `cargo install wasm-bindgen-cli` compiled a test runner and a TLS stack too.
+cargo build --quiet --bin landing-bindgen
+BINDGEN="$ROOT/target/debug/landing-bindgen"
 
-# Skip bindgen + opt when the package is newer than the compiled wasm.
+# Skip bindgen + opt when the package was made from this very wasm.
 stamp="$OUT_DIR/.built-from"
 fingerprint="$(sha256sum "$wasm_file" | cut -d' ' -f1)"
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$fingerprint" ] && [ -f "$OUT_DIR/${ARTIFACT}_bg.wasm" ] && [ -f "$OUT_DIR/${ARTIFACT}.js" ] \
     && [ -f "$OUT_DIR/${ARTIFACT}_bg.wasm.gz" ]; then
   log "web/pkg is up to date"
 else
-  mkdir -p "$OUT_DIR"
-  wasm-bindgen --target web --out-dir "$OUT_DIR" "$wasm_file"
-  log "after wasm-bindgen: $(stat -c %s "$OUT_DIR/${ARTIFACT}_bg.wasm") bytes"
+  # Built aside and moved into place at the end, so a server already serving web/ never
+  # hands out half a package (run.sh starts the server before this build).
+  next="$OUT_DIR.next"
+  rm -rf "$next"
+  mkdir -p "$next"
+  "$BINDGEN" "$wasm_file" "$next"
+  log "after wasm-bindgen: $(stat -c %s "$next/${ARTIFACT}_bg.wasm") bytes"
 
   # --- 3. Shrink --------------------------------------------------------------
   # wasm-bindgen's output uses reference types (externref tables); binaryen before
@@ -68,16 +71,20 @@ else
   if [ -n "$opt_version" ] && [ "$opt_version" -ge 116 ]; then
     wasm-opt -Oz --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext \
       --enable-mutable-globals --enable-reference-types --enable-multivalue \
-      "$OUT_DIR/${ARTIFACT}_bg.wasm" -o "$OUT_DIR/${ARTIFACT}_bg.wasm.opt"
-    mv "$OUT_DIR/${ARTIFACT}_bg.wasm.opt" "$OUT_DIR/${ARTIFACT}_bg.wasm"
-    log "after wasm-opt -Oz: $(stat -c %s "$OUT_DIR/${ARTIFACT}_bg.wasm") bytes"
+      "$next/${ARTIFACT}_bg.wasm" -o "$next/${ARTIFACT}_bg.wasm.opt"
+    mv "$next/${ARTIFACT}_bg.wasm.opt" "$next/${ARTIFACT}_bg.wasm"
+    log "after wasm-opt -Oz: $(stat -c %s "$next/${ARTIFACT}_bg.wasm") bytes"
   else
     log "skipping wasm-opt: need binaryen >= 116, found '${opt_version:-none}'"
   fi
   # The server sends this to browsers that accept gzip (ServeDir::precompressed_gzip).
-  gzip -9 -k -f "$OUT_DIR/${ARTIFACT}_bg.wasm"
-  log "gzip -9 for the wire: $(stat -c %s "$OUT_DIR/${ARTIFACT}_bg.wasm.gz") bytes"
-  echo "$fingerprint" > "$stamp"
+  gzip -9 -k -f "$next/${ARTIFACT}_bg.wasm"
+  log "gzip -9 for the wire: $(stat -c %s "$next/${ARTIFACT}_bg.wasm.gz") bytes"
+  echo "$fingerprint" > "$next/.built-from"
+  rm -rf "$OUT_DIR.old"
+  if [ -d "$OUT_DIR" ]; then mv "$OUT_DIR" "$OUT_DIR.old"; fi
+  mv "$next" "$OUT_DIR"
+  rm -rf "$OUT_DIR.old"
 fi
 
 final_bytes=$(stat -c %s "$OUT_DIR/${ARTIFACT}_bg.wasm")

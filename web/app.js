@@ -5,14 +5,11 @@
 import { api, parseJson } from './dashboard/api.js';
 import { RunLink, shareRecording } from './live-run.js';
 import { CameraPanel } from './camera-view.js';
-import { buildHud, fmt, resizeCanvas, showHudRows, wireOrbit } from './view-common.js';
+import { buildHud, fmt, isControlFlowMessage, loadSimWasm, resizeCanvas, showHudRows, wireOrbit } from './view-common.js';
 
 // Imported in main(), so a missing build shows a message instead of a blank page.
 let wasm = null;
 
-// winit (inside three-d's own window loop) leaves the JS call stack by throwing this;
-// it is not an error. We do not use winit, but a build that does must not look broken.
-const CONTROL_FLOW_MESSAGE = "Using exceptions for control flow, don't mind me";
 const AUTO_RESET_DELAY_MS = 2000;
 // Longest real-time step fed to the simulator per frame, so a stalled tab does not
 // fast-forward through an episode when it wakes up.
@@ -20,10 +17,6 @@ const MAX_FRAME_DT_S = 0.1;
 const KEY_HORIZONTAL_MPS = 1.0;
 const KEY_VERTICAL_MPS = 0.5;
 
-function isControlFlowMessage(error) {
-  const message = error && typeof error === 'object' && 'message' in error ? error.message : String(error);
-  return message === CONTROL_FLOW_MESSAGE;
-}
 
 window.addEventListener('error', (event) => {
   if (isControlFlowMessage(event.error ?? event.message)) event.preventDefault();
@@ -466,16 +459,10 @@ window.landingLab = {
 };
 
 async function main() {
-  try {
-    wasm = await import('./pkg/sim_wasm.js');
-  } catch (error) {
-    throw new Error(`could not load ./pkg/sim_wasm.js (build it with scripts/build-wasm.sh): ${error.message ?? error}`);
-  }
-  try {
-    await wasm.default();
-  } catch (error) {
-    if (!isControlFlowMessage(error)) throw error;
-  }
+  wasm = await loadSimWasm((message) => {
+    elements.loadError.hidden = false;
+    elements.loadError.textContent = message;
+  });
   applyUrlParams();
   state.view = new wasm.LiveView('view', wasm.scenario_config_json(elements.scenario.value));
   state.run = new RunLink(state.view, updateRunPanel);

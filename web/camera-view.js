@@ -37,7 +37,9 @@ export class CameraPanel {
     }
     this.scratch.getContext('2d').putImageData(this.image, 0, 0);
     const scale = this.canvas.width / w;
-    this.canvas.height = Math.round(h * scale);
+    // Resizing a canvas clears and reallocates it: only when the frame's shape changes.
+    const height = Math.round(h * scale);
+    if (this.canvas.height !== height) this.canvas.height = height;
     const ctx = this.ctx;
     ctx.imageSmoothingEnabled = false;
     ctx.drawImage(this.scratch, 0, 0, this.canvas.width, this.canvas.height);

@@ -3,7 +3,7 @@
 // verifies, and plays it with play/pause, scrubbing and speed. All simulation and
 // drawing happen in wasm (sim-wasm's ReplayView).
 
-import { buildHud, fmt, resizeCanvas, showHudRows, wireOrbit } from '/view-common.js';
+import { buildHud, fmt, loadSimWasm, resizeCanvas, showHudRows, wireOrbit } from '/view-common.js';
 import { CameraPanel } from '/camera-view.js';
 
 const MAX_FRAME_DT_S = 0.1;
@@ -176,8 +176,10 @@ async function main() {
   }
   const text = await response.text();
   state.recording = JSON.parse(text);
-  const wasm = await import('/pkg/sim_wasm.js');
-  await wasm.default();
+  const wasm = await loadSimWasm((message) => {
+    elements.loadError.hidden = false;
+    elements.loadError.textContent = message;
+  });
   state.view = new wasm.ReplayView('view', text);
   state.camera = new CameraPanel(document.getElementById('camera'), document.getElementById('camera-caption'));
   state.duration = state.view.duration_s();

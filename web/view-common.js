@@ -111,3 +111,44 @@ export function showHudRows(hud) {
   set('hud-cmd', hud.commanded_velocity_mps.map((v) => fmt(v, 1)).join(' '));
   set('hud-wind', fmt(Math.hypot(...hud.wind_mps)));
 }
+
+/**
+ * The simulator's wasm package (web/pkg), initialised. scripts/run.sh starts the server
+ * before it has built the package on a fresh clone: while /api/health says it is not
+ * there yet, `onWaiting(message)` is told and the page reloads itself once it is.
+ */
+export async function loadSimWasm(onWaiting) {
+  let wasm;
+  try {
+    wasm = await import('/pkg/sim_wasm.js');
+  } catch (error) {
+    const health = await fetch('/api/health').then((r) => r.json()).catch(() => null);
+    if (health && health.wasm_built === false) {
+      onWaiting('The simulator for the browser (web/pkg) is still being built: scripts/run.sh compiles it after starting the server, a few minutes on a fresh clone. This page reloads itself when it is ready.');
+      const poll = setInterval(async () => {
+        const now = await fetch('/api/health').then((r) => r.json()).catch(() => null);
+        if (now?.wasm_built) {
+          clearInterval(poll);
+          window.location.reload();
+        }
+      }, 5000);
+      return new Promise(() => {});
+    }
+    throw new Error(`could not load /pkg/sim_wasm.js (build it with scripts/build-wasm.sh): ${error.message ?? error}`);
+  }
+  try {
+    await wasm.default();
+  } catch (error) {
+    if (!isControlFlowMessage(error)) throw error;
+  }
+  return wasm;
+}
+
+// winit (inside three-d's own window loop) leaves the JS call stack by throwing this;
+// it is not an error. We do not use winit, but a build that does must not look broken.
+const CONTROL_FLOW_MESSAGE = "Using exceptions for control flow, don't mind me";
+
+export function isControlFlowMessage(error) {
+  const message = error && typeof error === 'object' && 'message' in error ? error.message : String(error);
+  return message === CONTROL_FLOW_MESSAGE;
+}

@@ -179,6 +179,9 @@ fn create_watch_evaluate_compare_delete() {
         (Some("vision"), Some("vision")),
         "{ev}"
     );
+    // f32 settings read back as written, not widened to 0.20000000298023224.
+    let raw = server.get(&format!("/api/evaluations/{ev_id}")).body;
+    assert!(raw.contains(r#""speeds_mps":[0.2]"#), "{raw}");
     let bad = json!({"config": {"perception": "vision", "vision": {"velocity_window_frames": 0}}});
     let r = server.post("/api/runs", &bad.to_string());
     assert_eq!(

@@ -232,6 +232,24 @@ test('an evaluation with 2 trials renders the paper tables and figures', async (
   assert.match(t3, /%/);
   assert.equal(await page.locator('.lp-row .figure').count(), 3);
   assert.equal(await page.locator('.report canvas').count(), 5);
+  // The figures in metres are drawn to scale: one metre as long on both axes, one scale
+  // and one height across the landing-point row, and every shape (LP, 2-sigma ellipse
+  // and circle, points) inside the axes.
+  const geometry = await page.evaluate(() =>
+    window.dashboard.report.figures.slice(2).map((f) => {
+      const u = f.plot;
+      const inside = u.data.slice(1).every(([xs, ys]) => xs.every((x, i) => x >= u.scales.x.min - 1e-9 && x <= u.scales.x.max + 1e-9 && ys[i] >= u.scales.y.min - 1e-9 && ys[i] <= u.scales.y.max + 1e-9));
+      return { title: f.title, height: u.height, xPx: u.valToPos(1, 'x') - u.valToPos(0, 'x'), yPx: u.valToPos(0, 'y') - u.valToPos(1, 'y'), inside };
+    }),
+  );
+  for (const g of geometry) {
+    assert.ok(Math.abs(g.xPx - g.yPx) < 0.5, `${g.title}: 1 m is ${g.xPx.toFixed(1)} px across, ${g.yPx.toFixed(1)} px up`);
+    assert.ok(g.inside, `${g.title}: a shape leaves the axes`);
+  }
+  const landing = geometry.filter((g) => g.title.startsWith('Landing points'));
+  assert.equal(landing.length, 3);
+  assert.equal(new Set(landing.map((g) => g.height)).size, 1, 'landing-point panels of one height');
+  assert.ok(landing.every((g) => Math.abs(g.xPx - landing[0].xPx) < 0.5), 'landing-point panels at one scale');
   const evals = (await apiCall(baseUrl, 'GET', `/api/runs/${launchedRunId}/evaluations`)).body;
   assert.equal(evals[0].report.trials_per_condition, 2);
   assert.equal(evals[0].checkpoint_id, best.id);

@@ -3,7 +3,8 @@
 // group with distinct labels and says when there is no interval, episodes count from 1 in
 // the run page, the evaluation form defaults to the best policy, a finished run's event
 // stream is closed by the page, the unknown-replay page shows only its message, and the live
-// view opened before a run's first checkpoint switches to it when it arrives.
+// view opened before a run's first checkpoint switches to it when it arrives; opened while
+// scripts/run.sh is still building web/pkg, it says so and starts by itself once it is built.
 // Screenshots (1366x768) go to tests/browser/screenshots/firsthour-*.png.
 //
 // Needs: the server binary (cargo build --bin landing-lab, or LANDING_LAB_BIN), web/vendor/
@@ -11,7 +12,9 @@
 
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { existsSync, rmSync } from 'node:fs';
+import { cpSync, existsSync, mkdtempSync, renameSync, rmSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
 import { apiCall, launchBrowser, root, screenshotDir, startServer, VIEWPORT } from './helpers.mjs';
 
 const FINAL = ['completed', 'failed', 'cancelled', 'interrupted'];
@@ -219,4 +222,32 @@ test("the live view opened before a run's first checkpoint flies it when it arri
   await shot('06-live-checkpoint-arrived');
   await apiCall(baseUrl, 'POST', `/api/runs/${queued.id}/cancel`);
   assert.deepEqual(pageErrors, []);
+});
+
+test('the live view opened before web/pkg is built says so, then starts by itself', async () => {
+  // A web directory without the wasm package, as a fresh clone has while run.sh builds it.
+  const webDir = mkdtempSync(join(tmpdir(), 'landing-lab-web-'));
+  cpSync(`${root}web`, webDir, { recursive: true, filter: (src) => !/[/\\]pkg([/\\]|$)/.test(src.slice(`${root}web`.length)) });
+  const early = startServer([], { webDir });
+  try {
+    const url = await early.url;
+    assert.equal((await apiCall(url, 'GET', '/api/health')).body.wasm_built, false);
+    const p = await (await browser.newContext({ viewport: VIEWPORT })).newPage();
+    const errors = [];
+    p.on('pageerror', (error) => errors.push(String(error)));
+    await p.goto(`${url}/live.html`);
+    await p.waitForFunction(() => /still being built/.test(document.getElementById('load-error')?.textContent ?? ''));
+    await shot('live-building', p);
+    // Moved into place whole, as scripts/build-wasm.sh does.
+    cpSync(`${root}web/pkg`, join(webDir, 'pkg.next'), { recursive: true });
+    renameSync(join(webDir, 'pkg.next'), join(webDir, 'pkg'));
+    await p.waitForFunction(() => window.landingLab?.ready === true, null, { timeout: 30_000 });
+    assert.equal(await p.locator('#load-error').isHidden(), true);
+    assert.deepEqual(errors, []);
+    await p.context().close();
+  } finally {
+    early.child.kill('SIGTERM');
+    rmSync(early.dbDir, { recursive: true, force: true });
+    rmSync(webDir, { recursive: true, force: true });
+  }
 });

@@ -16,11 +16,14 @@ export const serverBin = process.env.LANDING_LAB_BIN ?? `${root}target/debug/lan
 export const chromiumPath = process.env.CHROMIUM_PATH ?? '/usr/bin/chromium';
 export const VIEWPORT = { width: 1366, height: 768 };
 
-/** Starts `landing-lab serve --port 0` on a fresh database; resolves `url` with the address it prints. */
-export function startServer(extraArgs = []) {
-  assert.ok(existsSync(serverBin), `${serverBin} is missing: cargo build -p landing-lab (or set LANDING_LAB_BIN)`);
+/**
+ * Starts `landing-lab serve --port 0` on a fresh database, serving `webDir` (the checkout's
+ * web/ unless given); resolves `url` with the address it prints.
+ */
+export function startServer(extraArgs = [], { webDir = 'web' } = {}) {
+  assert.ok(existsSync(serverBin), `${serverBin} is missing: cargo build --bin landing-lab (or set LANDING_LAB_BIN)`);
   const dbDir = mkdtempSync(join(tmpdir(), 'landing-lab-test-'));
-  const child = spawn(serverBin, ['serve', '--port', '0', '--web-dir', 'web', '--db', join(dbDir, 'test.db'), ...extraArgs], {
+  const child = spawn(serverBin, ['serve', '--port', '0', '--web-dir', webDir, '--db', join(dbDir, 'test.db'), ...extraArgs], {
     cwd: root,
     stdio: ['ignore', 'pipe', 'pipe'],
   });
@@ -50,7 +53,10 @@ export async function launchBrowser() {
   return chromium.launch({
     executablePath: chromiumPath,
     headless: true,
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-component-update', '--disable-sync', '--no-first-run', '--disable-quic'],
+    // WebGL through ANGLE's SwiftShader rather than --disable-gpu's default path: that path
+    // composited a 2D canvas lying over the WebGL view (the live view's camera panel) as a
+    // transparent hole, mirrored top to bottom, in every screenshot.
+    args: ['--headless', '--no-sandbox', '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--disable-background-networking', '--disable-component-update', '--disable-sync', '--no-first-run', '--disable-quic'],
   });
 }
 

@@ -154,7 +154,17 @@ test('the runs list is searched by name and notes and filtered by tag, within 13
   await page.click(`#runs-table tr[data-run-id="${a}"] .tag:text-is("gusts")`);
   await page.waitForFunction((b) => !document.querySelector(`#runs-table tr[data-run-id="${b}"]`), b);
   assert.equal(await page.inputValue('#filter-tag'), 'gusts');
+  // The filters are in the address: a reload (or a shared link) shows the same list.
+  await page.fill('#filter-q', 'compare with');
+  assert.equal(new URL(page.url()).hash, '#/?tag=gusts&q=compare+with');
+  await page.reload();
+  await page.locator(`#runs-table tr[data-run-id="${a}"]`).waitFor();
+  assert.equal(await page.inputValue('#filter-tag'), 'gusts');
+  assert.equal(await page.inputValue('#filter-q'), 'compare with');
+  assert.deepEqual(await visibleRunIds(), [a]);
+  await page.fill('#filter-q', '');
   await page.fill('#filter-tag', '');
+  assert.equal(new URL(page.url()).hash, '#/');
   await page.locator(`#runs-table tr[data-run-id="${b}"]`).waitFor();
   const overflow = await page.evaluate(() => {
     const wrap = document.querySelector('.runs-list .table-wrap');

@@ -19,8 +19,13 @@ const AXIS = { stroke: '#333', grid: { stroke: '#e6e6e6', width: 1 }, ticks: { s
 
 /** A figure: a titled frame holding one uPlot, resized with its container. */
 class Figure {
-  constructor(container, title, opts, data, { aspect = 0.42, minHeight = 220, maxHeight = 340 } = {}) {
+  /**
+   * `equalScale`: a box {x: [min, max], y: [min, max]} in metres that must be in view with
+   * one metre the same length on both axes; the ranges then follow the plot area's shape.
+   */
+  constructor(container, title, opts, data, { aspect = 0.42, minHeight = 220, maxHeight = 340, equalScale = null } = {}) {
     this.title = title;
+    if (equalScale) opts = withEqualScale(opts, equalScale);
     this.frame = h('figure', { class: 'figure' }, h('figcaption', {}, title));
     this.plotHolder = h('div', { class: 'plot' });
     this.frame.append(this.plotHolder);
@@ -85,6 +90,43 @@ class Figure {
     this.plot.destroy();
     this.frame.remove();
   }
+}
+
+/**
+ * uPlot options whose x and y ranges keep metres square: after every layout the box is
+ * centred and the axis with room to spare is widened, so shapes are drawn to scale.
+ */
+function withEqualScale(opts, box) {
+  const keep = (initial) => (u, min, max) => (min == null || max == null ? initial : [min, max]);
+  const fit = (u) => {
+    const widthPx = u.bbox.width / uPlot.pxRatio;
+    const heightPx = u.bbox.height / uPlot.pxRatio;
+    if (!(widthPx > 0 && heightPx > 0)) return;
+    const [x0, x1] = box.x;
+    const [y0, y1] = box.y;
+    const metresPerPx = Math.max((x1 - x0) / widthPx, (y1 - y0) / heightPx);
+    const cx = (x0 + x1) / 2;
+    const cy = (y0 + y1) / 2;
+    const halfX = (metresPerPx * widthPx) / 2;
+    const halfY = (metresPerPx * heightPx) / 2;
+    // Setting a scale can resize the axes and so call this again: stop once it holds.
+    const near = (a, b) => a != null && Math.abs(a - b) <= 1e-6 * (1 + Math.abs(b));
+    const { x, y } = u.scales;
+    if (near(x.min, cx - halfX) && near(x.max, cx + halfX) && near(y.min, cy - halfY) && near(y.max, cy + halfY)) return;
+    u.batch(() => {
+      u.setScale('x', { min: cx - halfX, max: cx + halfX });
+      u.setScale('y', { min: cy - halfY, max: cy + halfY });
+    });
+  };
+  const hooks = opts.hooks ?? {};
+  return {
+    ...opts,
+    scales: {
+      x: { time: false, auto: false, range: keep(box.x) },
+      y: { auto: false, range: keep(box.y) },
+    },
+    hooks: { ...hooks, ready: [...(hooks.ready ?? []), fit], setSize: [...(hooks.setSize ?? []), fit] },
+  };
 }
 
 /**
@@ -184,30 +226,60 @@ function ellipse(cx, cy, rx, ry, n = 73) {
 }
 
 /**
+ * The part of the LP frame a landing-point figure shows: the LP with a margin, every point,
+ * and both 2-sigma shapes. The report takes the union over its test speeds, so every
+ * panel has one scale and one size.
+ */
+export function landingPointsExtent({ points, sigma, lpLength = 0.8, lpWidth = 0.6 }) {
+  const margin = 0.1;
+  const xs = [-lpLength / 2 - margin, lpLength / 2 + margin];
+  const ys = [-lpWidth / 2 - margin, lpWidth / 2 + margin];
+  const spread = pointSpread(points);
+  for (const [x, y] of points) {
+    xs.push(x);
+    ys.push(y);
+  }
+  if (points.length >= 2) {
+    const rx = Math.max(2 * spread.sx, sigma ? 2 * sigma : 0);
+    const ry = Math.max(2 * spread.sy, sigma ? 2 * sigma : 0);
+    xs.push(spread.mx - rx, spread.mx + rx);
+    ys.push(spread.my - ry, spread.my + ry);
+  }
+  const pad = 0.03;
+  return { x: [Math.min(...xs) - pad, Math.max(...xs) + pad], y: [Math.min(...ys) - pad, Math.max(...ys) + pad] };
+}
+
+/** Mean and per-axis (population) standard deviation of [x, y] points. */
+function pointSpread(points) {
+  const n = points.length;
+  if (!n) return { mx: 0, my: 0, sx: 0, sy: 0 };
+  const mx = points.reduce((a, p) => a + p[0], 0) / n;
+  const my = points.reduce((a, p) => a + p[1], 0) / n;
+  const sx = Math.sqrt(points.reduce((a, p) => a + (p[0] - mx) ** 2, 0) / n);
+  const sy = Math.sqrt(points.reduce((a, p) => a + (p[1] - my) ** 2, 0) / n);
+  return { mx, my, sx, sy };
+}
+
+/**
  * Landing points in the LP frame (x along the UGV's heading) on the 0.8 m x 0.6 m
  * LP with its safe zone, the 2-sigma ellipse (per-axis std) and the paper's
- * 2-sigma circle (radial sigma), both centred on the mean landing point.
+ * 2-sigma circle (radial sigma), both centred on the mean landing point. Drawn to
+ * scale; `extent` (landingPointsExtent's box) defaults to this panel's own.
  */
-export function landingPointsChart(container, { title, points, sigma, lpLength = 0.8, lpWidth = 0.6, safeFraction = 0.75 }) {
+export function landingPointsChart(container, { title, points, sigma, lpLength = 0.8, lpWidth = 0.6, safeFraction = 0.75, extent = null }) {
   const px = points.map((p) => p[0]);
   const py = points.map((p) => p[1]);
-  const mean = (xs) => (xs.length ? xs.reduce((a, b) => a + b, 0) / xs.length : 0);
-  const std = (xs, m) => (xs.length ? Math.sqrt(xs.reduce((a, x) => a + (x - m) ** 2, 0) / xs.length) : 0);
-  const mx = mean(px);
-  const my = mean(py);
+  const { mx, my, sx, sy } = pointSpread(points);
   const shapes = [
-    { label: 'LP 0.8 × 0.6 m', stroke: '#333', width: 2, data: rectangle(lpLength / 2, lpWidth / 2) },
+    { label: `LP ${lpLength} × ${lpWidth} m`, stroke: '#333', width: 2, data: rectangle(lpLength / 2, lpWidth / 2) },
     { label: `safe zone (${Math.round(safeFraction * 100)} %)`, stroke: '#2ca02c', width: 1.5, dash: [6, 4], data: rectangle((lpLength * safeFraction) / 2, (lpWidth * safeFraction) / 2) },
   ];
   if (points.length >= 2) {
-    shapes.push({ label: '2σ ellipse', stroke: '#ff7f0e', width: 1.5, data: ellipse(mx, my, 2 * std(px, mx), 2 * std(py, my)) });
+    shapes.push({ label: '2σ ellipse', stroke: '#ff7f0e', width: 1.5, data: ellipse(mx, my, 2 * sx, 2 * sy) });
     if (sigma) shapes.push({ label: '2σ circle', stroke: '#9467bd', width: 1.5, dash: [3, 3], data: ellipse(mx, my, 2 * sigma, 2 * sigma) });
   }
-  const limX = Math.max(0.5, ...px.map((x) => Math.abs(x) * 1.1));
-  const limY = Math.max(0.4, ...py.map((y) => Math.abs(y) * 1.1));
   const opts = {
     mode: 2,
-    scales: { x: { time: false, range: [-limX, limX] }, y: { range: [-limY, limY] } },
     axes: [
       { ...AXIS, label: 'x along heading (m)' },
       { ...AXIS, label: 'y (m)', size: 55 },
@@ -221,8 +293,8 @@ export function landingPointsChart(container, { title, points, sigma, lpLength =
     ],
   };
   const data = [null, [px, py], ...shapes.map((s) => s.data)];
-  // The plot's aspect follows the axis ranges so the LP keeps its shape.
-  return new Figure(container, title, opts, data, { aspect: limY / limX, minHeight: 200, maxHeight: 420 });
+  const box = extent ?? landingPointsExtent({ points, sigma, lpLength, lpWidth });
+  return new Figure(container, title, opts, data, { aspect: 0.8, minHeight: 220, maxHeight: 420, equalScale: box });
 }
 
 /**
@@ -244,12 +316,12 @@ export function trajectoriesChart(container, { title, trajectories }) {
   const xs = all.map((p) => p[0]);
   const ys = all.map((p) => p[1]);
   const pad = 0.3;
-  const x0 = Math.min(...xs) - pad;
-  const x1 = Math.max(...xs) + pad;
-  const yHalf = Math.max(0.6, ...ys.map((y) => Math.abs(y) + pad));
+  const box = {
+    x: [Math.min(...xs) - pad, Math.max(...xs) + pad],
+    y: [Math.min(-0.6, ...ys.map((y) => y - pad)), Math.max(0.6, ...ys.map((y) => y + pad))],
+  };
   const opts = {
     mode: 2,
-    scales: { x: { time: false, range: [x0, x1] }, y: { range: [-yHalf, yHalf] } },
     axes: [
       { ...AXIS, label: 'x (m, east)' },
       { ...AXIS, label: 'y (m, north)', size: 55 },
@@ -258,5 +330,6 @@ export function trajectoriesChart(container, { title, trajectories }) {
     cursor: { show: false },
     series,
   };
-  return new Figure(container, title, opts, data, { aspect: Math.min(0.8, (2 * yHalf) / (x1 - x0)), minHeight: 180, maxHeight: 360 });
+  // A top view to scale, in panels of one shape at every speed.
+  return new Figure(container, title, opts, data, { aspect: 0.75, minHeight: 220, maxHeight: 380, equalScale: box });
 }

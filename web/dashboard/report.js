@@ -3,7 +3,7 @@
 // (trajectory errors), the per-speed figures and the landing points on the LP,
 // with CSV/JSON/PNG exports.
 
-import { barChart, landingPointsChart, PALETTE, trajectoriesChart } from './charts.js';
+import { barChart, landingPointsChart, landingPointsExtent, PALETTE, trajectoriesChart } from './charts.js';
 import { download as save, fmt, h, meanStd, pct, toCsv } from './util.js';
 
 // A plain constant speed is shown as its speed (the paper's tables); anything else (a
@@ -140,6 +140,14 @@ export function renderReport(holder, evaluation, basename, run) {
 
   const lpRow = h('div', { class: 'lp-row' });
   holder.append(h('h4', {}, 'Landing points on the LP (x along the UGV heading)'), lpRow);
+  // One box for every speed's panel: equal sizes and one scale across the row.
+  const boxes = s.map((r) => landingPointsExtent({ points: r.landing_points?.points_m ?? [], sigma: r.landing_points?.sigma_m ?? null, lpLength, lpWidth }));
+  const extent = boxes.length
+    ? {
+        x: [Math.min(...boxes.map((b) => b.x[0])), Math.max(...boxes.map((b) => b.x[1]))],
+        y: [Math.min(...boxes.map((b) => b.y[0])), Math.max(...boxes.map((b) => b.y[1]))],
+      }
+    : null;
   const lpFigs = s.map((r, i) => {
     const col = h('div', { class: 'lp-col' });
     lpRow.append(col);
@@ -150,6 +158,7 @@ export function renderReport(holder, evaluation, basename, run) {
       lpLength,
       lpWidth,
       safeFraction,
+      extent,
     });
     pngButton(fig, `${basename}-landing-points-${i}.png`);
     return fig;

@@ -83,6 +83,10 @@ export async function mount(root, params) {
   searchInput.name = 'q';
   const onFilter = () => {
     Object.assign(filters, { status: statusSel.value, algo: algoSel.value, scenario: scenarioSel.value, tag: tagInput.value.trim(), q: searchInput.value.trim().slice(0, 200) });
+    // The filters live in the address (#/?q=gusts&tag=sweep), so a filtered list can be
+    // bookmarked, shared and reloaded; replaceState does not fire hashchange.
+    const query = new URLSearchParams(Object.entries(filters).filter(([, v]) => v)).toString();
+    window.history.replaceState(null, '', query ? `#/?${query}` : '#/');
     refresh();
   };
   for (const el of [statusSel, algoSel, scenarioSel]) el.addEventListener('change', onFilter);
@@ -308,7 +312,7 @@ function buildLaunchForm(onLaunched) {
     h(
       'details',
       { class: 'advanced' },
-      h('summary', {}, 'Advanced: td3 / mctd3 / acoach / validation / sim sections (JSON)'),
+      h('summary', {}, `Advanced: ${ADVANCED_SECTIONS.join(' / ')} sections (JSON)`),
       field('advanced', 'Sections (defaults of GET /api/sim/default-config; sim: null = the scenario\'s simulator)', advanced),
       h('div', { class: 'advanced-buttons' }, resetAdvanced, insertSim),
     ),

@@ -128,9 +128,12 @@ pub async fn start_evaluation(
         None => TestConditions::Speeds(speeds.clone()),
     };
     let perception = req.perception.map_or(cfg.perception, PerceptionMode::from);
+    // Each f32 speed as its shortest decimal (0.2, not the f64 widening 0.20000000298023224).
+    let speeds_json: Vec<f64> =
+        speeds.iter().map(|v| v.to_string().parse().unwrap_or(f64::from(*v))).collect();
     let settings_json = serde_json::json!({
         "perception": perception, "trained_perception": cfg.perception,
-        "suite": req.suite, "speeds_mps": req.suite.is_none().then_some(&speeds), "trials": trials, "seed": req.seed.unwrap_or(0), "checkpoint_id": meta.id,
+        "suite": req.suite, "speeds_mps": req.suite.is_none().then_some(&speeds_json), "trials": trials, "seed": req.seed.unwrap_or(0), "checkpoint_id": meta.id,
         "checkpoint_episode": meta.episode_idx, "checkpoint_source": meta.source,
     });
     let eval_id =

@@ -26,7 +26,7 @@ pub async fn health(State(s): State<AppState>) -> Json<Health> {
     Json(Health {
         status: "ok",
         version: env!("CARGO_PKG_VERSION"),
-        wasm_built: s.web_dir.join("pkg").is_dir(),
+        wasm_built: s.web_dir.join("pkg").join("sim_wasm_bg.wasm").is_file(),
         auth_required: s.token.is_some(),
     })
 }
