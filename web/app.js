@@ -268,6 +268,8 @@ async function linkRun(id) {
   try {
     await state.run.connect(id);
     if (!params.get('scenario')) useRunScenario(state.run.run);
+    // The camera pipeline the run trained with (its detector, depth and velocity stages).
+    state.view.set_vision_config(JSON.stringify(state.run.run.config?.vision ?? {}));
     // The run's policy flies with what it was trained with, unless the URL says otherwise.
     if (!params.get('perception')) {
       elements.perception.value = state.run.run.config?.perception ?? 'ground-truth';
@@ -422,6 +424,7 @@ window.landingLab = {
   },
   hud: () => state.hud,
   camera: () => JSON.parse(state.view.camera_json()),
+  visionConfig: () => JSON.parse(state.view.vision_config_json()),
   get episodesFinished() {
     return state.episodesFinished;
   },

@@ -4,13 +4,13 @@
 
 use serde::Serialize;
 
+use crate::text_column::text_enum;
 use crate::{Db, DbResult};
 
 /// What a checkpoint holds; stored as the same snake_case text as in JSON.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, sqlx::Type)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
-#[sqlx(rename_all = "snake_case")]
 pub enum CheckpointKind {
     /// The actor's record (what the browser and evaluations load).
     Policy,
@@ -19,16 +19,17 @@ pub enum CheckpointKind {
 }
 
 /// Why a policy checkpoint was stored (migration 0003); a trainer state is always periodic.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, sqlx::Type)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
-#[sqlx(rename_all = "snake_case")]
 pub enum CheckpointSource {
     /// Every `checkpoint_every` episodes; "the latest policy" is the latest of these.
     Periodic,
     /// The best policy by validation so far.
     Validation,
 }
+text_enum!(CheckpointKind { Policy => "policy", TrainerState => "trainer_state" });
+text_enum!(CheckpointSource { Periodic => "periodic", Validation => "validation" });
 
 #[derive(Clone, Debug, Serialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

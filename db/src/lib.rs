@@ -8,8 +8,10 @@
 
 mod checkpoints;
 mod evaluations;
+mod migrations;
 mod recordings;
 mod runs;
+mod text_column;
 
 use std::path::Path;
 use std::str::FromStr;
@@ -85,7 +87,7 @@ impl Db {
             .foreign_keys(true)
             .busy_timeout(Duration::from_secs(10));
         let pool = SqlitePoolOptions::new().max_connections(4).connect_with(options).await?;
-        sqlx::migrate!("../migrations").run(&pool).await?;
+        migrations::migrator().run(&pool).await?;
         Ok(Db { pool })
     }
 

@@ -2,13 +2,13 @@
 
 use serde::Serialize;
 
+use crate::text_column::text_enum;
 use crate::{Db, DbError, DbResult};
 
 /// What a recorded episode was; stored as the same snake_case text as in JSON.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, sqlx::Type)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
-#[sqlx(rename_all = "snake_case")]
 pub enum RecordingKind {
     /// A training episode (one per run and episode index).
     Training,
@@ -19,15 +19,15 @@ pub enum RecordingKind {
     /// An episode flown in the browser with a run's policy while a user gave advice.
     Advised,
 }
+text_enum!(RecordingKind { Training => "training", Evaluation => "evaluation", Live => "live", Advised => "advised" });
 
 /// A recording's id, the only thing a replay link (`/replay/<id>`) carries: 96 random bits
 /// as [`RecordingId::HEX_DIGITS`] lowercase hex digits. Parsing refuses anything else; in
 /// JSON and in the database it is that text.
 /// Rows are decoded as stored: the table holds only ids made by [`RecordingId::from_bits`]
 /// or parsed.
-#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, serde::Deserialize, sqlx::Type)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
 #[serde(try_from = "String", into = "String")]
-#[sqlx(transparent)]
 pub struct RecordingId(String);
 
 /// Why a string is not a [`RecordingId`].
@@ -53,6 +53,30 @@ impl RecordingId {
 
     pub fn as_str(&self) -> &str {
         &self.0
+    }
+}
+
+impl sqlx::Type<sqlx::Sqlite> for RecordingId {
+    fn type_info() -> sqlx::sqlite::SqliteTypeInfo {
+        crate::text_column::text_type_info()
+    }
+    fn compatible(ty: &sqlx::sqlite::SqliteTypeInfo) -> bool {
+        crate::text_column::text_compatible(ty)
+    }
+}
+
+impl<'q> sqlx::Encode<'q, sqlx::Sqlite> for RecordingId {
+    fn encode_by_ref(
+        &self,
+        buf: &mut <sqlx::Sqlite as sqlx::Database>::ArgumentBuffer,
+    ) -> Result<sqlx::encode::IsNull, sqlx::error::BoxDynError> {
+        crate::text_column::encode_text(&self.0, buf)
+    }
+}
+
+impl<'r> sqlx::Decode<'r, sqlx::Sqlite> for RecordingId {
+    fn decode(value: sqlx::sqlite::SqliteValueRef<'r>) -> Result<Self, sqlx::error::BoxDynError> {
+        Ok(RecordingId(crate::text_column::decode_text(value)?.to_owned()))
     }
 }
 

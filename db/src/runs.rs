@@ -4,13 +4,13 @@ use serde::Serialize;
 use sqlx::Row;
 
 use crate::recordings::{NewRecording, RecordingId};
+use crate::text_column::text_enum;
 use crate::{Db, DbError, DbResult};
 
 /// The state of a run or an evaluation; stored as the same snake_case text as in JSON.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, sqlx::Type)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
-#[sqlx(rename_all = "snake_case")]
 pub enum RunStatus {
     Queued,
     Running,
@@ -20,17 +20,16 @@ pub enum RunStatus {
     Interrupted,
 }
 
+text_enum!(RunStatus {
+    Queued => "queued",
+    Running => "running",
+    Completed => "completed",
+    Failed => "failed",
+    Cancelled => "cancelled",
+    Interrupted => "interrupted",
+});
+
 impl RunStatus {
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            RunStatus::Queued => "queued",
-            RunStatus::Running => "running",
-            RunStatus::Completed => "completed",
-            RunStatus::Failed => "failed",
-            RunStatus::Cancelled => "cancelled",
-            RunStatus::Interrupted => "interrupted",
-        }
-    }
     pub fn is_final(&self) -> bool {
         matches!(
             self,

@@ -10,6 +10,7 @@ use landing_sim::{
     Action, BodyState, Controller, LandingEnv, Observation, Outcome, PdLander, SimConfig,
     StateHash, StepInfo,
 };
+use landing_vision::VisionConfig;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -182,6 +183,8 @@ pub struct LiveEpisode {
     config: SimConfig,
     /// Where the pilots' state comes from; the vision pipeline runs in the page.
     perception: PerceptionMode,
+    /// The pipeline's stages and parameters (a linked run's own, or the defaults).
+    vision: VisionConfig,
     env: LandingEnv,
     /// Renders the camera image for the view when the perception has none of its own.
     camera: Camera,
@@ -222,11 +225,14 @@ pub struct LiveEpisode {
 /// it receives the executed actions).
 const XI_SEED_SALT: u64 = 0x5e_0071;
 
-/// The environment of `config` seen through `perception` (the vision pipeline with its
-/// default settings).
-fn new_env(config: &SimConfig, perception: PerceptionMode) -> Result<LandingEnv, ViewError> {
-    let maker =
-        landing_vision::pipeline::maker(perception, &landing_vision::VisionConfig::default());
+/// The environment of `config` seen through `perception` (with `vision`'s pipeline when
+/// that is the vision one).
+fn new_env(
+    config: &SimConfig,
+    perception: PerceptionMode,
+    vision: &VisionConfig,
+) -> Result<LandingEnv, ViewError> {
+    let maker = landing_vision::pipeline::maker(perception, vision);
     Ok(LandingEnv::seen_through(config.clone(), maker.as_ref())?)
 }
 
@@ -280,13 +286,15 @@ fn norm3(v: [f32; 3]) -> f32 {
 impl LiveEpisode {
     pub fn new(config: SimConfig, seed: u64) -> Result<Self, ViewError> {
         let perception = PerceptionMode::GroundTruth;
-        let env = new_env(&config, perception)?;
+        let vision = VisionConfig::default();
+        let env = new_env(&config, perception, &vision)?;
         let baseline = baseline_for(&env);
         let mut episode = Self {
             camera: Camera::new(&config)?,
             shown_frame: None,
             config,
             perception,
+            vision,
             env,
             baseline,
             seed,
@@ -321,7 +329,7 @@ impl LiveEpisode {
 
     /// Replaces the configuration and restarts with the current seed.
     pub fn set_config(&mut self, config: SimConfig) -> Result<(), ViewError> {
-        self.env = new_env(&config, self.perception)?;
+        self.env = new_env(&config, self.perception, &self.vision)?;
         self.camera = Camera::new(&config)?;
         self.baseline = baseline_for(&self.env);
         self.config = config;
@@ -331,10 +339,23 @@ impl LiveEpisode {
 
     /// Switches between the exact state and the vision pipeline, and restarts the episode.
     pub fn set_perception(&mut self, perception: PerceptionMode) -> Result<(), ViewError> {
-        self.env = new_env(&self.config, perception)?;
+        self.env = new_env(&self.config, perception, &self.vision)?;
         self.perception = perception;
         self.reset(self.seed);
         Ok(())
+    }
+
+    /// Sets the vision pipeline's stages and parameters (checked first) and restarts.
+    pub fn set_vision(&mut self, vision: VisionConfig) -> Result<(), ViewError> {
+        vision.validate()?;
+        self.env = new_env(&self.config, self.perception, &vision)?;
+        self.vision = vision;
+        self.reset(self.seed);
+        Ok(())
+    }
+
+    pub fn vision(&self) -> &VisionConfig {
+        &self.vision
     }
 
     pub fn perception(&self) -> PerceptionMode {
@@ -697,6 +718,29 @@ mod tests {
         assert!((dx - hud.truth.dx_m).abs() < 0.2, "{dx} vs {}", hud.truth.dx_m);
         let (w, h) = (seen["width_px"].as_u64().unwrap(), seen["height_px"].as_u64().unwrap());
         assert_eq!(ep.camera_view().frame.pixels.len() as u64, w * h);
+    }
+
+    #[test]
+    fn a_runs_vision_settings_change_the_estimate_and_bad_ones_are_refused() {
+        let flown = |vision: Option<VisionConfig>| {
+            let mut ep = LiveEpisode::new(SimConfig::scenario_a(), 2).unwrap();
+            ep.set_perception(PerceptionMode::Vision).unwrap();
+            if let Some(v) = vision {
+                ep.set_vision(v).unwrap();
+            }
+            ep.advance(1.5, Pilot::Baseline, [0.0; 3]).unwrap();
+            ep.hud().observation
+        };
+        let difference = VisionConfig {
+            velocity: landing_vision::VelocityKind::Difference,
+            ..Default::default()
+        };
+        assert_ne!(flown(None), flown(Some(difference)), "the velocity stage is the run's");
+        let mut ep = LiveEpisode::new(SimConfig::scenario_a(), 2).unwrap();
+        let bad = VisionConfig { velocity_window_frames: 0, ..Default::default() };
+        let err = ep.set_vision(bad).unwrap_err().to_string();
+        assert!(err.contains("velocity_window_frames"), "{err}");
+        assert_eq!(ep.vision(), &VisionConfig::default(), "a refused config changes nothing");
     }
 
     #[test]

@@ -27,6 +27,8 @@ pub enum ViewError {
     NotARecording(#[source] serde_json::Error),
     #[error("acoach config: {0}")]
     AcoachConfig(#[source] serde_json::Error),
+    #[error("vision config: {0}")]
+    VisionConfig(#[source] serde_json::Error),
     /// A record that does not serialise (cannot happen with the simulator's types).
     #[error(transparent)]
     Json(#[from] serde_json::Error),

@@ -104,6 +104,21 @@ impl LiveView {
         Ok(())
     }
 
+    /// The vision pipeline's settings as JSON (a run's `config.vision`; absent fields take
+    /// their defaults): the live view flies a linked run with the pipeline it trained on.
+    /// Restarts the episode.
+    pub fn set_vision_config(&mut self, vision_json: &str) -> Result<(), JsError> {
+        let vision = serde_json::from_str(vision_json).map_err(ViewError::VisionConfig)?;
+        self.episode.set_vision(vision)?;
+        self.scene.forget_heading();
+        Ok(())
+    }
+
+    /// The vision pipeline's settings in use, as JSON.
+    pub fn vision_config_json(&self) -> String {
+        serde_json::to_string(self.episode.vision()).unwrap_or_default()
+    }
+
     /// The downward camera's grey image now, row-major from the top-left.
     pub fn camera_pixels(&mut self) -> Vec<u8> {
         self.episode.camera_view().frame.pixels.clone()

@@ -1,13 +1,14 @@
 // The live view with the Landing Vision System (web/live.html?perception=vision): the
 // downward camera panel shows the wasm pipeline's frame with the detected and the true box,
 // the pilot flies the estimate (it differs from the truth, a little), the PD baseline still
-// lands on it, and the frame rate with the camera drawn every frame is printed. Screenshots
+// lands on it, a linked run is flown with its own pipeline settings, and the frame rate with
+// the camera drawn every frame is printed. Screenshots
 // go to tests/browser/screenshots/ for a person to look at.
 
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { existsSync, rmSync } from 'node:fs';
-import { launchBrowser, root, screenshotDir, startServer, VIEWPORT } from './helpers.mjs';
+import { apiCall, launchBrowser, root, screenshotDir, startServer, VIEWPORT } from './helpers.mjs';
 
 let server;
 let browser;
@@ -111,5 +112,23 @@ test('the baseline lands on vision estimates in the browser, and the frame rate'
   await page.waitForFunction(() => window.landingLab.camera().perception === 'ground-truth', null, { timeout: 10_000 });
   const cam = await page.evaluate(() => window.landingLab.camera());
   assert.equal(cam.estimate, null);
+  assert.deepEqual(pageErrors, []);
+});
+
+test("a linked vision run is flown through the pipeline it trained with", async () => {
+  const vision = { detector: 'marker', depth: 'box-size', velocity: 'difference', velocity_window_frames: 3 };
+  const r = await apiCall(baseUrl, 'POST', '/api/runs', { name: 'vision link', config: { algo: 'td3', scenario: 'a', episodes: 2, seed: 5, perception: 'vision', vision } });
+  assert.equal(r.status, 201, JSON.stringify(r.body));
+  await page.goto(`${baseUrl}/live.html?run=${r.body.id}`);
+  await page.waitForFunction(() => window.landingLab?.ready && window.landingLab.visionConfig().velocity === 'difference', null, { timeout: 30_000 });
+  const used = await page.evaluate(() => window.landingLab.visionConfig());
+  assert.equal(used.velocity_window_frames, 3);
+  assert.equal(await page.inputValue('#perception'), 'vision');
+  await page.waitForFunction(() => window.landingLab.camera().perception === 'vision', null, { timeout: 10_000 });
+  // An unlinked page keeps the defaults.
+  await page.goto(`${baseUrl}/live.html?perception=vision`);
+  await page.waitForFunction(() => window.landingLab?.ready === true);
+  assert.equal((await page.evaluate(() => window.landingLab.visionConfig())).velocity, 'kalman');
+  await apiCall(baseUrl, 'POST', `/api/runs/${r.body.id}/cancel`);
   assert.deepEqual(pageErrors, []);
 });

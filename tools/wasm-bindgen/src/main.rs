@@ -15,10 +15,7 @@ fn main() -> Result<()> {
     if !input.is_file() {
         bail!("{}: no such wasm module", input.display());
     }
-    Bindgen::new()
-        .input_path(input)
-        .web(true)?
-        .typescript(true)
-        .generate(out_dir)
-        .with_context(|| format!("generating bindings for {} in {}", input.display(), out_dir.display()))
+    Bindgen::new().input_path(input).web(true)?.typescript(true).generate(out_dir).with_context(
+        || format!("generating bindings for {} in {}", input.display(), out_dir.display()),
+    )
 }
