@@ -181,6 +181,12 @@ async function main() {
     elements.loadError.textContent = message;
   });
   state.view = new wasm.ReplayView('view', text);
+  // The camera panel runs the recorded run's own pipeline settings (the defaults when the
+  // episode has no run, or the run is gone).
+  if (state.recording.run_id) {
+    const run = await fetch(`/api/runs/${state.recording.run_id}`).then((r) => (r.ok ? r.json() : null)).catch(() => null);
+    if (run?.config?.vision) state.view.set_vision_config(JSON.stringify(run.config.vision));
+  }
   state.camera = new CameraPanel(document.getElementById('camera'), document.getElementById('camera-caption'));
   state.duration = state.view.duration_s();
   elements.scrub.max = String(state.duration);

@@ -230,6 +230,13 @@ impl ReplayView {
         self.playback.seek(t_s);
     }
 
+    /// The vision pipeline's settings as JSON (the recorded run's `config.vision`; absent
+    /// fields take their defaults) for the camera panel.
+    pub fn set_vision_config(&mut self, vision_json: &str) -> Result<(), JsError> {
+        let vision = serde_json::from_str(vision_json).map_err(ViewError::VisionConfig)?;
+        Ok(self.playback.set_vision(&vision)?)
+    }
+
     /// The downward camera's grey image at the current time, through the vision pipeline.
     pub fn camera_pixels(&mut self) -> Vec<u8> {
         self.playback.camera_view().frame.pixels.clone()

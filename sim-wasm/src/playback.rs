@@ -84,6 +84,17 @@ impl Playback {
         })
     }
 
+    /// Runs the vision pipeline with `vision`'s stages and parameters (the recorded run's
+    /// own) instead of the defaults; checked first. The pipeline starts over from frame 0.
+    pub fn set_vision(&mut self, vision: &VisionConfig) -> Result<(), ViewError> {
+        vision.validate()?;
+        let mut pipeline = VisionPerception::new(&self.config, vision)?;
+        pipeline.reset(self.seed);
+        self.vision = pipeline;
+        self.seen.clear();
+        Ok(())
+    }
+
     /// What the vision pipeline sees at the current frame (the downward camera's image,
     /// the detection and the estimate), computed through every frame before it once.
     pub fn camera_view(&mut self) -> CameraView<'_> {
@@ -228,6 +239,27 @@ mod tests {
         let again: serde_json::Value = serde_json::from_str(&p.camera_json()).unwrap();
         assert_eq!(again, at_mid);
         assert_ne!(first, at_mid);
+    }
+
+    #[test]
+    fn the_recorded_runs_vision_settings_replace_the_defaults() {
+        let rec = recording_of(&flown(3));
+        let estimate_at = |vision: Option<VisionConfig>| {
+            let mut p = Playback::from_json(&rec).unwrap();
+            if let Some(v) = vision {
+                p.set_vision(&v).unwrap();
+            }
+            p.seek(1.5);
+            p.camera_view().estimate.unwrap()
+        };
+        let difference = VisionConfig {
+            velocity: landing_vision::VelocityKind::Difference,
+            ..Default::default()
+        };
+        assert_ne!(estimate_at(None), estimate_at(Some(difference)));
+        let mut p = Playback::from_json(&rec).unwrap();
+        let bad = VisionConfig { velocity_window_frames: 0, ..Default::default() };
+        assert!(p.set_vision(&bad).unwrap_err().to_string().contains("velocity_window_frames"));
     }
 
     #[test]

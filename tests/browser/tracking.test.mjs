@@ -156,7 +156,8 @@ test('the runs list is searched by name and notes and filtered by tag, within 13
   assert.equal(await page.inputValue('#filter-tag'), 'gusts');
   // The filters are in the address: a reload (or a shared link) shows the same list.
   await page.fill('#filter-q', 'compare with');
-  assert.equal(new URL(page.url()).hash, '#/?tag=gusts&q=compare+with');
+  // (page.url() learns of replaceState late: read the address in the page.)
+  await page.waitForFunction(() => window.location.hash === '#/?tag=gusts&q=compare+with');
   await page.reload();
   await page.locator(`#runs-table tr[data-run-id="${a}"]`).waitFor();
   assert.equal(await page.inputValue('#filter-tag'), 'gusts');
@@ -164,7 +165,7 @@ test('the runs list is searched by name and notes and filtered by tag, within 13
   assert.deepEqual(await visibleRunIds(), [a]);
   await page.fill('#filter-q', '');
   await page.fill('#filter-tag', '');
-  assert.equal(new URL(page.url()).hash, '#/');
+  await page.waitForFunction(() => window.location.hash === '#/');
   await page.locator(`#runs-table tr[data-run-id="${b}"]`).waitFor();
   const overflow = await page.evaluate(() => {
     const wrap = document.querySelector('.runs-list .table-wrap');

@@ -15,7 +15,15 @@ fn main() -> Result<()> {
     if !input.is_file() {
         bail!("{}: no such wasm module", input.display());
     }
-    Bindgen::new().input_path(input).web(true)?.typescript(true).generate(out_dir).with_context(
-        || format!("generating bindings for {} in {}", input.display(), out_dir.display()),
-    )
+    Bindgen::new()
+        .input_path(input)
+        .web(true)?
+        .typescript(true)
+        // The CLI's default, not the library's: `init()` without arguments fetches the
+        // `_bg.wasm` beside the module (`new URL(..., import.meta.url)`).
+        .omit_default_module_path(false)
+        .generate(out_dir)
+        .with_context(|| {
+            format!("generating bindings for {} in {}", input.display(), out_dir.display())
+        })
 }
