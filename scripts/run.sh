@@ -5,7 +5,7 @@
 #
 # The server is built in the dev profile (dependencies and the simulator, learner and
 # vision crates optimised; see Cargo.toml), the profile and target directory the tests
-# use, so scripts/test.sh afterwards compiles no dependency again. On a fresh clone the
+# use, so scripts/test.sh afterwards builds no dependency again. On a fresh clone the
 # dashboard answers once the server is built; the live view and the replays wait for the
 # wasm build, say so, and start by themselves when it lands (log: target/build-wasm.log).
 set -euo pipefail
@@ -15,7 +15,7 @@ export PATH="$HOME/.cargo/bin:$PATH"
 log() { printf '[run] %s\n' "$*" >&2; }
 
 bash scripts/setup.sh
-cargo build --bin landing-lab --bin landing-bindgen
+cargo build --bin landing-lab
 
 mkdir -p target
 wasm_log="$ROOT/target/build-wasm.log"
