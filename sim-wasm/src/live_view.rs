@@ -108,8 +108,7 @@ impl LiveView {
     /// their defaults): the live view flies a linked run with the pipeline it trained on.
     /// Restarts the episode.
     pub fn set_vision_config(&mut self, vision_json: &str) -> Result<(), JsError> {
-        let vision = serde_json::from_str(vision_json).map_err(ViewError::VisionConfig)?;
-        self.episode.set_vision(vision)?;
+        self.episode.set_vision(vision_from_json(vision_json)?)?;
         self.scene.forget_heading();
         Ok(())
     }
@@ -233,8 +232,7 @@ impl ReplayView {
     /// The vision pipeline's settings as JSON (the recorded run's `config.vision`; absent
     /// fields take their defaults) for the camera panel.
     pub fn set_vision_config(&mut self, vision_json: &str) -> Result<(), JsError> {
-        let vision = serde_json::from_str(vision_json).map_err(ViewError::VisionConfig)?;
-        Ok(self.playback.set_vision(&vision)?)
+        Ok(self.playback.set_vision(&vision_from_json(vision_json)?)?)
     }
 
     /// The downward camera's grey image at the current time, through the vision pipeline.
@@ -272,4 +270,9 @@ impl ReplayView {
     pub fn hud_json(&self) -> String {
         serde_json::to_string(&self.playback.hud()).expect("the HUD record always serialises")
     }
+}
+
+/// A run's `config.vision` as the page hands it over (absent fields take their defaults).
+fn vision_from_json(vision_json: &str) -> Result<landing_vision::VisionConfig, ViewError> {
+    serde_json::from_str(vision_json).map_err(ViewError::VisionConfig)
 }

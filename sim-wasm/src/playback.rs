@@ -85,9 +85,9 @@ impl Playback {
     }
 
     /// Runs the vision pipeline with `vision`'s stages and parameters (the recorded run's
-    /// own) instead of the defaults; checked first. The pipeline starts over from frame 0.
+    /// own) instead of the defaults (`VisionPerception::new` checks them). The pipeline
+    /// starts over from frame 0.
     pub fn set_vision(&mut self, vision: &VisionConfig) -> Result<(), ViewError> {
-        vision.validate()?;
         let mut pipeline = VisionPerception::new(&self.config, vision)?;
         pipeline.reset(self.seed);
         self.vision = pipeline;

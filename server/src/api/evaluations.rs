@@ -4,7 +4,7 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::IntoResponse;
 use axum::Json;
-use landing_db::{CheckpointKind, EvaluationRow, RecordingSummary};
+use landing_db::{CheckpointKind, CheckpointSource, EvaluationRow, RecordingSummary};
 use landing_learn::TrainConfig;
 use landing_sim::evaluate::{EvalSettings, Suite, TestConditions};
 use landing_sim::perception::PerceptionMode;
@@ -79,6 +79,21 @@ pub struct StartEvaluation {
     pub checkpoint_id: Option<i64>,
 }
 
+/// An evaluation's `settings` as stored. Serialised from the types straight to text: through
+/// `serde_json::Value` each f32 would be widened (0.2 stored as 0.20000000298023224).
+#[derive(Serialize)]
+struct StoredSettings<'a> {
+    perception: PerceptionMode,
+    trained_perception: PerceptionMode,
+    suite: Option<SuiteName>,
+    speeds_mps: Option<&'a [f32]>,
+    trials: u32,
+    seed: u64,
+    checkpoint_id: i64,
+    checkpoint_episode: u32,
+    checkpoint_source: CheckpointSource,
+}
+
 #[utoipa::path(post, path = "/api/runs/{id}/evaluations", params(("id" = i64, Path, minimum = 1, maximum = 9223372036854775807_i64)), request_body = StartEvaluation, tag = "evaluations",
     responses((status = 202, body = EvaluationRow), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn start_evaluation(
@@ -128,16 +143,20 @@ pub async fn start_evaluation(
         None => TestConditions::Speeds(speeds.clone()),
     };
     let perception = req.perception.map_or(cfg.perception, PerceptionMode::from);
-    // Each f32 speed as its shortest decimal (0.2, not the f64 widening 0.20000000298023224).
-    let speeds_json: Vec<f64> =
-        speeds.iter().map(|v| v.to_string().parse().unwrap_or(f64::from(*v))).collect();
-    let settings_json = serde_json::json!({
-        "perception": perception, "trained_perception": cfg.perception,
-        "suite": req.suite, "speeds_mps": req.suite.is_none().then_some(&speeds_json), "trials": trials, "seed": req.seed.unwrap_or(0), "checkpoint_id": meta.id,
-        "checkpoint_episode": meta.episode_idx, "checkpoint_source": meta.source,
-    });
-    let eval_id =
-        s.db.insert_evaluation(Some(id), Some(meta.id), &settings_json.to_string()).await?;
+    let settings = StoredSettings {
+        perception,
+        trained_perception: cfg.perception,
+        suite: req.suite,
+        speeds_mps: req.suite.is_none().then_some(&speeds),
+        trials,
+        seed: req.seed.unwrap_or(0),
+        checkpoint_id: meta.id,
+        checkpoint_episode: meta.episode_idx,
+        checkpoint_source: meta.source,
+    };
+    let settings_json = serde_json::to_string(&settings)
+        .map_err(|e| ApiError::Internal(anyhow::anyhow!("evaluation settings: {e}")))?;
+    let eval_id = s.db.insert_evaluation(Some(id), Some(meta.id), &settings_json).await?;
     s.jobs.submit_evaluation(EvaluationJob {
         evaluation_id: eval_id,
         run_id: id,
