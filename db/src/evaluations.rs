@@ -83,6 +83,7 @@ impl Db {
     ) -> DbResult<()> {
         sqlx::query(
             "UPDATE evaluations SET status = ?2, report_json = coalesce(?3, report_json), error = ?4, \
+             started_at = CASE WHEN ?2 = 'running' THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE started_at END, \
              finished_at = CASE WHEN ?2 IN ('completed', 'failed', 'cancelled', 'interrupted') THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE NULL END \
              WHERE id = ?1",
         )

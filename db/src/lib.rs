@@ -11,6 +11,7 @@ mod evaluations;
 mod migrations;
 mod recordings;
 mod runs;
+mod studies;
 mod text_column;
 
 use std::path::Path;
@@ -28,6 +29,7 @@ pub use recordings::{
     StoredAdvice,
 };
 pub use runs::{EpisodeRow, NewRun, RunErrorKind, RunFilter, RunRow, RunStatus, RunUpdate};
+pub use studies::{NewStudyCell, StudyCellRow, StudyRow, StudyStatus};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DbError {

@@ -24,6 +24,7 @@ const FILES: &[(&str, &str)] = &[
     ("0004_advice_replay.sql", include_str!("../../migrations/0004_advice_replay.sql")),
     ("0005_run_error_kind.sql", include_str!("../../migrations/0005_run_error_kind.sql")),
     ("0006_run_notes.sql", include_str!("../../migrations/0006_run_notes.sql")),
+    ("0007_studies.sql", include_str!("../../migrations/0007_studies.sql")),
 ];
 
 /// The migrator over [`FILES`].

@@ -172,6 +172,28 @@ async fn insert_tags(
     Ok(())
 }
 
+/// Inserts a queued run and its tags inside `tx`; its id.
+pub(crate) async fn insert_run_in(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    run: &NewRun,
+) -> DbResult<i64> {
+    let id: i64 = sqlx::query_scalar(
+        "INSERT INTO runs (name, algo, scenario, seed, config_json, status, episodes_total, accepts_web_advice) \
+         VALUES (?, ?, ?, ?, ?, 'queued', ?, ?) RETURNING id",
+    )
+    .bind(&run.name)
+    .bind(&run.algo)
+    .bind(&run.scenario)
+    .bind(run.seed as i64)
+    .bind(&run.config_json)
+    .bind(run.episodes_total as i64)
+    .bind(run.accepts_web_advice as i64)
+    .fetch_one(&mut **tx)
+    .await?;
+    insert_tags(tx, id, &run.tags).await?;
+    Ok(id)
+}
+
 fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
     let config: String = row.try_get("config_json")?;
     let tags: Option<String> = row.try_get("tags")?;
@@ -211,20 +233,7 @@ fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
 impl Db {
     pub async fn insert_run(&self, run: &NewRun) -> DbResult<RunRow> {
         let mut tx = self.pool.begin().await?;
-        let id: i64 = sqlx::query_scalar(
-            "INSERT INTO runs (name, algo, scenario, seed, config_json, status, episodes_total, accepts_web_advice) \
-             VALUES (?, ?, ?, ?, ?, 'queued', ?, ?) RETURNING id",
-        )
-        .bind(&run.name)
-        .bind(&run.algo)
-        .bind(&run.scenario)
-        .bind(run.seed as i64)
-        .bind(&run.config_json)
-        .bind(run.episodes_total as i64)
-        .bind(run.accepts_web_advice as i64)
-        .fetch_one(&mut *tx)
-        .await?;
-        insert_tags(&mut tx, id, &run.tags).await?;
+        let id = insert_run_in(&mut tx, run).await?;
         tx.commit().await?;
         self.get_run(id)
             .await?
@@ -443,6 +452,17 @@ impl Db {
                 })
             })
             .collect()
+    }
+
+    /// A run's stored episodes as (return, success), in order: its learning curve.
+    pub async fn episode_outcomes(&self, run_id: i64) -> DbResult<Vec<(f64, bool)>> {
+        let rows: Vec<(f64, i64)> = sqlx::query_as(
+            "SELECT episode_return, success FROM episodes WHERE run_id = ? ORDER BY episode_idx",
+        )
+        .bind(run_id)
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows.into_iter().map(|(r, s)| (r, s != 0)).collect())
     }
 
     pub async fn count_episodes(&self, run_id: i64) -> DbResult<u64> {

@@ -1,9 +1,9 @@
 //! Storage round trips against a real SQLite file.
 
 use landing_db::{
-    parse_version, CheckpointKind, CheckpointSource, Db, NewRecording, NewRun, RecordingId,
-    RecordingKind, RunErrorKind, RunFilter, RunStatus, RunUpdate, ValidationFigures,
-    MIN_SQLITE_VERSION,
+    parse_version, CheckpointKind, CheckpointSource, Db, NewRecording, NewRun, NewStudyCell,
+    RecordingId, RecordingKind, RunErrorKind, RunFilter, RunStatus, RunUpdate, StudyStatus,
+    ValidationFigures, MIN_SQLITE_VERSION,
 };
 
 /// A recording id named after `name` (its bytes, up to 12).
@@ -309,4 +309,70 @@ async fn a_run_is_edited_and_found_by_its_text() {
     db.close().await;
     let db = Db::open(&path).await.unwrap();
     assert_eq!(db.get_run(a.id).await.unwrap().unwrap().notes, edited.notes, "stored");
+}
+
+#[tokio::test]
+async fn a_study_stores_its_runs_and_follows_their_tests() {
+    let db = Db::open(&temp_db_path("study")).await.unwrap();
+    let cells: Vec<NewStudyCell> = ["td3", "lcs", "lcs"]
+        .iter()
+        .enumerate()
+        .map(|(i, algo)| NewStudyCell {
+            variant: if i == 2 { "td3.actor_lr=0.001".into() } else { String::new() },
+            variant_json: if i == 2 { r#"{"td3.actor_lr":0.001}"#.into() } else { "{}".into() },
+            run: new_run(algo, &["study"]),
+        })
+        .collect();
+    let (id, run_ids) = db.insert_study("paper", r#"{"episodes": 3}"#, &cells).await.unwrap();
+    assert_eq!(run_ids.len(), 3);
+    assert_eq!(db.study_of_run(run_ids[1]).await.unwrap(), Some(id));
+    let study = db.get_study(id).await.unwrap().unwrap();
+    assert_eq!(
+        (study.status, study.cells_total, study.cells_trained),
+        (StudyStatus::Running, 3, 0)
+    );
+    let listed = db.study_cells(id).await.unwrap();
+    assert_eq!(listed[2].variant, "td3.actor_lr=0.001");
+    assert_eq!(listed[2].variant_values["td3.actor_lr"], 0.001);
+    assert_eq!(listed[0].algo.as_deref(), Some("td3"));
+    assert!(!listed[0].has_ended());
+
+    // cell 0: trained and tested; cell 1: its run failed; cell 2: trained, its test running
+    db.set_run_status(run_ids[0], RunStatus::Completed, None).await.unwrap();
+    db.set_run_status(run_ids[1], RunStatus::Failed, Some("boom")).await.unwrap();
+    db.set_run_status(run_ids[2], RunStatus::Completed, None).await.unwrap();
+    let e0 = db.insert_evaluation(Some(run_ids[0]), None, "{}").await.unwrap();
+    db.set_evaluation_status(
+        e0,
+        RunStatus::Completed,
+        Some(r#"{"mean_success_rate": 0.75}"#),
+        None,
+    )
+    .await
+    .unwrap();
+    db.set_cell_evaluation(id, 0, e0).await.unwrap();
+    let e2 = db.insert_evaluation(Some(run_ids[2]), None, "{}").await.unwrap();
+    db.set_cell_evaluation(id, 2, e2).await.unwrap();
+    let listed = db.study_cells(id).await.unwrap();
+    assert_eq!(listed[0].mean_success_rate, Some(0.75));
+    assert!(listed[0].has_ended() && !listed[0].has_failed());
+    assert!(listed[1].has_ended() && listed[1].has_failed());
+    assert!(!listed[2].has_ended(), "a queued test is still to come");
+    let study = db.get_study(id).await.unwrap().unwrap();
+    assert_eq!((study.cells_trained, study.cells_tested, study.cells_failed), (2, 1, 1));
+
+    let (train_s, test_s) = db.study_job_seconds(id).await.unwrap();
+    assert!(train_s >= 0.0 && test_s >= 0.0, "{train_s} {test_s}");
+    assert!(db.finish_study(id, StudyStatus::Completed).await.unwrap());
+    assert!(!db.finish_study(id, StudyStatus::Cancelled).await.unwrap(), "only once");
+    assert_eq!(db.studies_with_status(StudyStatus::Running).await.unwrap(), Vec::<i64>::new());
+    assert!(db.get_study(id).await.unwrap().unwrap().finished_at.is_some());
+
+    // a deleted run leaves its cell ended, without a run
+    db.delete_run(run_ids[2]).await.unwrap();
+    let listed = db.study_cells(id).await.unwrap();
+    assert_eq!((listed[2].run_id, listed[2].has_failed()), (None, true));
+    assert!(db.delete_study(id, true).await.unwrap());
+    assert!(db.get_run(run_ids[0]).await.unwrap().is_none(), "the study's runs went with it");
+    assert!(db.get_study(id).await.unwrap().is_none());
 }

@@ -65,7 +65,7 @@ pub use config::{
 pub use driver::{drive, DriveEnd, DriveOptions, RunSink};
 pub use policy::{PolicyController, PolicyHeader};
 pub use replay::Transition;
-pub use trainer::{BestPolicy, EpisodeMetrics, Trainer};
+pub use trainer::{BestPolicy, EpisodeMetrics, PhaseTimes, Trainer};
 
 /// Errors of the learning crate.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -137,6 +137,41 @@ pub struct Trainer {
     best_learner: Option<Vec<(&'static str, Vec<u8>)>>,
     /// The highest mean validation success so far (`validation.success_tolerance`).
     highest_validation_success: f64,
+    /// Wall time per phase, when asked for ([`Trainer::time_phases`]).
+    phase_times: Option<PhaseTimes>,
+}
+
+/// Where a trainer's wall time went: flying the training episodes (policy forward
+/// passes, advice, physics), the gradient updates after them, and validation. Native
+/// only: `std::time::Instant` has no clock on wasm32.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    pub episodes_s: f64,
+    pub updates_s: f64,
+    pub validation_s: f64,
+}
+
+/// A phase's clock: `Some(start)` when timing, nothing on wasm32 or when not asked.
+#[derive(Clone, Copy)]
+struct PhaseClock(#[cfg(not(target_arch = "wasm32"))] Option<std::time::Instant>);
+
+impl PhaseClock {
+    fn start(on: bool) -> PhaseClock {
+        #[cfg(not(target_arch = "wasm32"))]
+        return PhaseClock(on.then(std::time::Instant::now));
+        #[cfg(target_arch = "wasm32")]
+        {
+            let _ = on;
+            PhaseClock()
+        }
+    }
+
+    fn seconds(self) -> f64 {
+        #[cfg(not(target_arch = "wasm32"))]
+        return self.0.map_or(0.0, |t| t.elapsed().as_secs_f64());
+        #[cfg(target_arch = "wasm32")]
+        0.0
+    }
 }
 
 /// The best policy by validation so far.
@@ -220,6 +255,7 @@ impl Trainer {
             best_learner: None,
             highest_validation_success: 0.0,
             best: None,
+            phase_times: None,
         })
     }
 
@@ -331,9 +367,21 @@ impl Trainer {
         }
     }
 
+    /// Starts timing the phases of every episode from now on ([`Trainer::phase_times`]).
+    pub fn time_phases(&mut self) {
+        self.phase_times.get_or_insert_with(PhaseTimes::default);
+    }
+
+    /// The wall time per phase since [`Trainer::time_phases`] (None when not timing).
+    pub fn phase_times(&self) -> Option<PhaseTimes> {
+        self.phase_times
+    }
+
     /// Runs one episode plus its updates.
     #[allow(clippy::manual_is_multiple_of)] // rust-version 1.86 predates usize::is_multiple_of
     pub fn run_episode(&mut self) -> EpisodeMetrics {
+        let timing = self.phase_times.is_some();
+        let clock = PhaseClock::start(timing);
         let episode_idx = self.episodes_done;
         let seed = derive_seed(self.cfg.seed, TRAIN_SEED_SALT, episode_idx as u64);
         let mut obs = self.env.reset(seed);
@@ -412,11 +460,20 @@ impl Trainer {
                 break r;
             }
         };
+        let episode_s = clock.seconds();
+        let clock = PhaseClock::start(timing);
         let (updates, sums) = self.train_after_episode(last.info.step_idx);
+        let updates_s = clock.seconds();
         self.episodes_done += 1;
         let every = self.cfg.validation.every_episodes;
+        let clock = PhaseClock::start(timing);
         let validation = (every > 0 && (self.episodes_done % every == 0 || self.is_finished()))
             .then(|| self.validate());
+        if let Some(t) = &mut self.phase_times {
+            t.episodes_s += episode_s;
+            t.updates_s += updates_s;
+            t.validation_s += clock.seconds();
+        }
         let outcome = last.info.outcome.expect("terminal step has an outcome");
         let p = last.info.landing_point_lp_m;
         EpisodeMetrics {
@@ -647,6 +704,7 @@ impl Trainer {
             .or(best.as_ref().map(|b| b.mean_success_rate))
             .unwrap_or(0.0);
         Ok(Trainer {
+            phase_times: None,
             best,
             best_learner,
             highest_validation_success,

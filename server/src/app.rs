@@ -32,6 +32,7 @@ use tower_http::timeout::TimeoutLayer;
 use crate::api;
 use crate::api::error::ApiError;
 use crate::jobs::Jobs;
+use crate::studies::Studies;
 use crate::token::AccessToken;
 
 /// Largest accepted request body.
@@ -48,6 +49,7 @@ pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(30);
 pub struct AppState {
     pub db: Db,
     pub jobs: Jobs,
+    pub studies: Studies,
     pub web_dir: PathBuf,
     pub token: Option<AccessToken>,
     /// The address the server listens on (the port chosen, when 0 was asked for).

@@ -17,6 +17,13 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         }
         BenchWhat::Api { rate, seconds, web_dir } => crate::bench_api::run(rate, seconds, &web_dir),
         BenchWhat::Vision { frames } => crate::bench_vision::run(frames),
+        BenchWhat::Study { algos, scenarios, seeds, episodes, trials, max_jobs } => {
+            let req = serde_json::json!({
+                "name": "bench", "algos": algos, "scenarios": scenarios, "seeds": seeds,
+                "episodes": episodes, "tests": {"trials": trials},
+            });
+            crate::bench_study::run(req, max_jobs)
+        }
     }
 }
 

@@ -97,6 +97,7 @@ pub fn run(updates: u32, episodes: usize, batch_sizes: &[u32]) -> anyhow::Result
             ..TrainConfig::default()
         };
         let mut t = Trainer::new(cfg.clone(), default_advisor(&cfg))?;
+        t.time_phases();
         let start = Instant::now();
         let mut steps = 0u64;
         let mut successes = 0;
@@ -110,6 +111,22 @@ pub fn run(updates: u32, episodes: usize, batch_sizes: &[u32]) -> anyhow::Result
             "  full run: lcs, scenario B, {episodes} episodes, seed 0: {s:.1} s wall ({steps} env steps, {} updates, {successes} training successes)",
             t.updates_done()
         );
+        if let Some(p) = t.phase_times() {
+            let share = |x: f64| 100.0 * x / s;
+            let rest = (s - p.episodes_s - p.updates_s - p.validation_s).max(0.0);
+            println!(
+                "    split: training episodes {:.1} s ({:.0} %, {:.1} us per env step), updates {:.1} s ({:.0} %, {:.0} per s), validation {:.1} s ({:.0} %), the rest {:.1} s (no storage: a server run adds its store's time, `bench study`)",
+                p.episodes_s,
+                share(p.episodes_s),
+                1e6 * p.episodes_s / steps.max(1) as f64,
+                p.updates_s,
+                share(p.updates_s),
+                t.updates_done() as f64 / p.updates_s.max(1e-9),
+                p.validation_s,
+                share(p.validation_s),
+                rest,
+            );
+        }
     }
     Ok(())
 }

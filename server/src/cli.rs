@@ -29,6 +29,71 @@ pub enum Command {
     Train(TrainArgs),
     /// The downward camera: render an episode's frames with their true LP boxes.
     Vision(VisionArgs),
+    /// Launch a study (a matrix of runs and the test of every policy), serve the dashboard
+    /// while it runs, and write its report when it ends.
+    Study(StudyArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct StudyArgs {
+    #[command(subcommand)]
+    pub what: StudyWhat,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum StudyWhat {
+    /// The paper's matrix: td3, td3-acoach, mctd3 and lcs on scenarios A and B, 10 seeds,
+    /// 400 episodes, every policy tested at 0, 0.2, 0.5 and 1.0 m/s with 100 trials (the
+    /// options below change any of it).
+    Paper(StudyRunArgs),
+    /// A study described by a JSON file: the body of `POST /api/studies` (matrix, sweep,
+    /// tests); the options below override its fields.
+    Run {
+        /// The study's JSON file.
+        #[arg(long)]
+        spec: PathBuf,
+        #[command(flatten)]
+        run: StudyRunArgs,
+    },
+    /// Resume the studies a stopped server left running (their runs resume from their
+    /// last trainer state), serve the dashboard, and exit when they have ended.
+    Resume(StudyRunArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct StudyRunArgs {
+    /// The study's name.
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Algorithms, comma-separated (td3, td3-acoach, mctd3, lcs).
+    #[arg(long, value_delimiter = ',')]
+    pub algos: Option<Vec<String>>,
+    /// Training scenarios, comma-separated (a, b).
+    #[arg(long, value_delimiter = ',')]
+    pub scenarios: Option<Vec<String>>,
+    /// Seeds per algorithm, scenario and variant.
+    #[arg(long)]
+    pub seeds: Option<u32>,
+    /// Training episodes of every run.
+    #[arg(long)]
+    pub episodes: Option<u32>,
+    /// Test trials per speed.
+    #[arg(long)]
+    pub trials: Option<u32>,
+    /// What every run is trained with: ground-truth or vision.
+    #[arg(long)]
+    pub perception: Option<String>,
+    /// Write the report as Markdown here when the study ends.
+    #[arg(long)]
+    pub report_md: Option<PathBuf>,
+    /// Write the report as a self-contained HTML file here when the study ends.
+    #[arg(long)]
+    pub report_html: Option<PathBuf>,
+    /// Keep serving the dashboard after the study has ended (stop with Ctrl-C).
+    #[arg(long)]
+    pub keep_serving: bool,
+    #[command(flatten)]
+    pub serve: ServeArgs,
 }
 
 #[derive(Args, Debug)]
@@ -182,7 +247,9 @@ pub struct EvaluateArgs {
     /// Comma-separated constant UGV speeds in m/s.
     #[arg(long, default_value = "0,0.2,0.5,1.0", conflicts_with = "trajectory")]
     pub speeds: String,
-    /// A trajectory file (JSON or TOML list of segments) instead of --speeds.
+    /// A trajectory file instead of --speeds: a JSON or TOML list of segments, or a `.csv`
+    /// log with columns t_s,x_m,y_m,yaw_rad (or time,x,y,yaw) replayed from its first
+    /// sample at the UGV's start (origin, heading +x); the UGV stops after the last sample.
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
     /// A named benchmark suite instead of --speeds: `paper` (VI-C's four speeds) or `hard`
@@ -250,6 +317,26 @@ pub enum BenchWhat {
         seconds: u32,
         #[arg(long, default_value = "web")]
         web_dir: PathBuf,
+    },
+    /// A study's wall time through the job runner (no HTTP) on a throwaway database, and
+    /// its split: training, testing, and the job slots left idle.
+    Study {
+        /// Algorithms, comma-separated (default: the paper's four).
+        #[arg(long, value_delimiter = ',', default_value = "td3,td3-acoach,mctd3,lcs")]
+        algos: Vec<String>,
+        /// Training scenarios, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "a,b")]
+        scenarios: Vec<String>,
+        #[arg(long, default_value_t = 1)]
+        seeds: u32,
+        #[arg(long, default_value_t = 400)]
+        episodes: u32,
+        /// Test trials per speed.
+        #[arg(long, default_value_t = 100)]
+        trials: u32,
+        /// Jobs at once (default: one per core).
+        #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+        max_jobs: usize,
     },
     /// Camera frames rendered per second on one core, at the default size and 640x480.
     Vision {

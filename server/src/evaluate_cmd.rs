@@ -2,7 +2,7 @@
 
 use anyhow::{bail, Context};
 use landing_sim::evaluate::{evaluate, EvalReport, EvalSettings, TestConditions};
-use landing_sim::trajectory::TrajectoryFile;
+use landing_sim::trajectory::{RecordedPath, TrajectoryFile, TrajectoryFileError};
 use landing_sim::{Ending, PdLander, SimConfig, TrajectorySpec};
 use landing_vision::VisionConfig;
 
@@ -35,6 +35,16 @@ fn vision_config(path: Option<&std::path::Path>) -> anyhow::Result<VisionConfig>
     Ok(cfg)
 }
 
+/// `--trajectory FILE`: a `.csv` file is a recorded log replayed relative to its first
+/// sample (labelled with the file name); any other file is a list of segments (TOML/JSON).
+pub fn load_trajectory(path: &std::path::Path) -> Result<TrajectorySpec, TrajectoryFileError> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
+        Ok(TrajectorySpec::Recorded(RecordedPath::load(path)?))
+    } else {
+        Ok(TrajectorySpec::Segments(TrajectoryFile::load(path)?))
+    }
+}
+
 pub fn load_base_config(path: Option<&std::path::Path>) -> anyhow::Result<SimConfig> {
     match path {
         None => Ok(SimConfig::default()),
@@ -61,9 +71,7 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         base.wind.enabled = false;
     }
     let conditions = match (&args.trajectory, args.suite) {
-        (Some(path), _) => {
-            TestConditions::Trajectory(TrajectorySpec::Segments(TrajectoryFile::load(path)?))
-        }
+        (Some(path), _) => TestConditions::Trajectory(load_trajectory(path)?),
         (None, Some(suite)) => TestConditions::Suite(suite),
         (None, None) => TestConditions::Speeds(parse_speeds(&args.speeds)?),
     };

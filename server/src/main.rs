@@ -8,14 +8,18 @@ mod bench;
 mod bench_api;
 mod bench_learn;
 mod bench_roofline;
+mod bench_study;
 mod bench_vision;
 mod cli;
 mod evaluate_cmd;
 mod ids;
 mod jobs;
 mod listen;
+mod policy_test;
 mod serde_message;
 mod serve;
+mod studies;
+mod study_cmd;
 mod token;
 mod train_cmd;
 mod user_config;
@@ -36,6 +40,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Bench(a) => bench::run(a),
         cli::Command::Train(a) => train_cmd::run(a),
         cli::Command::Vision(a) => vision_cmd::run(a),
+        cli::Command::Study(a) => study_cmd::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -2,20 +2,38 @@
 //! serves the application until SIGINT/SIGTERM.
 
 use std::io::IsTerminal;
+use std::io::Write;
 use std::net::SocketAddr;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{bail, Context};
-use landing_db::Db;
+use landing_db::{Db, StudyStatus};
 
 use crate::app::{self, AppState};
 use crate::cli::ServeArgs;
 use crate::jobs::Jobs;
 use crate::listen;
+use crate::studies::plan::{plan, CreateStudy};
+use crate::studies::report::study_report;
+use crate::studies::{wait_until_ended, Studies};
 use crate::token::AccessToken;
 
-pub fn run(mut args: ServeArgs) -> anyhow::Result<()> {
+/// What `landing-lab study` asks of the server beside serving: a study to launch (none:
+/// follow the ones a stopped server left running), where to write the report when it
+/// ends, and whether to stop then.
+pub struct StudyTask {
+    pub create: Option<CreateStudy>,
+    pub report_md: Option<PathBuf>,
+    pub report_html: Option<PathBuf>,
+    pub keep_serving: bool,
+}
+
+pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    run_with(args, None)
+}
+
+pub fn run_with(mut args: ServeArgs, study: Option<StudyTask>) -> anyhow::Result<()> {
     let index = args.web_dir.join("index.html");
     if !index.is_file() {
         bail!(
@@ -49,20 +67,38 @@ pub fn run(mut args: ServeArgs) -> anyhow::Result<()> {
         .with_ansi(std::io::stderr().is_terminal())
         .init();
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
-    rt.block_on(serve(args, token))
+    rt.block_on(serve(args, token, study))
 }
 
-async fn serve(args: ServeArgs, token: Option<AccessToken>) -> anyhow::Result<()> {
+async fn serve(
+    args: ServeArgs,
+    token: Option<AccessToken>,
+    study: Option<StudyTask>,
+) -> anyhow::Result<()> {
     let db = Db::open(&args.db)
         .await
         .with_context(|| format!("cannot open the database {}", args.db.display()))?;
     let jobs = Jobs::new(db.clone(), args.max_jobs, args.checkpoint_every);
+    // Following the job runner before it recovers, so that no job's end is missed.
+    let studies = Studies::start(db.clone(), jobs.clone());
     jobs.recover().await.context("cannot recover the jobs of the last session")?;
+    studies.advance_all().await;
     let listener = tokio::net::TcpListener::bind(SocketAddr::new(args.host, args.port))
         .await
         .with_context(|| format!("cannot bind {}:{}", args.host, args.port))?;
     let addr = listener.local_addr()?;
-    let state = AppState { db, jobs, web_dir: args.web_dir.clone(), token, listen_addr: addr };
+    let followed = match &study {
+        None => Vec::new(),
+        Some(task) => launch_study(&db, &args.db, &studies, task).await?,
+    };
+    let state = AppState {
+        db: db.clone(),
+        jobs,
+        studies,
+        web_dir: args.web_dir.clone(),
+        token,
+        listen_addr: addr,
+    };
     let app = app::build(state);
     let max_connections = listen::connection_limit(args.max_connections);
     if max_connections < args.max_connections {
@@ -77,10 +113,110 @@ async fn serve(args: ServeArgs, token: Option<AccessToken>) -> anyhow::Result<()
     };
     // Tests and scripts read this line to find the port.
     println!("listening on http://{addr}");
-    use std::io::Write;
     std::io::stdout().flush().ok();
     tracing::info!("database {}", args.db.display());
-    listen::serve(listener, app, limits, shutdown_signal()).await;
+    for id in &followed {
+        println!("study {id}: watch it at http://{addr}/#/studies/{id}");
+    }
+    std::io::stdout().flush().ok();
+    match study {
+        Some(task) if !task.keep_serving => {
+            let ended = wait_until_ended(&db, &followed, Duration::from_secs(2));
+            let stop = async {
+                tokio::select! { _ = shutdown_signal() => {}, _ = ended => {} }
+            };
+            listen::serve(listener, app, limits, stop).await;
+            finish_studies(&db, &followed, &task).await
+        }
+        Some(task) => {
+            // The reports are written as each study ends; serving goes on until a signal.
+            let d = db.clone();
+            let ids = followed.clone();
+            tokio::spawn(async move {
+                wait_until_ended(&d, &ids, Duration::from_secs(2)).await;
+                if let Err(e) = finish_studies(&d, &ids, &task).await {
+                    tracing::error!("{e:#}");
+                }
+            });
+            listen::serve(listener, app, limits, shutdown_signal()).await;
+            Ok(())
+        }
+        None => {
+            listen::serve(listener, app, limits, shutdown_signal()).await;
+            Ok(())
+        }
+    }
+}
+
+/// Launches the task's study (or, with none, finds the running ones); the ids to follow.
+async fn launch_study(
+    db: &Db,
+    db_path: &Path,
+    studies: &Studies,
+    task: &StudyTask,
+) -> anyhow::Result<Vec<i64>> {
+    match &task.create {
+        Some(req) => {
+            let planned = plan(req.clone()).map_err(|e| anyhow::anyhow!("the study: {e}"))?;
+            let n = planned.cells.len();
+            let id = studies.create(planned).await?;
+            println!("study {id}: {n} runs queued");
+            Ok(vec![id])
+        }
+        None => {
+            let ids = db.studies_with_status(StudyStatus::Running).await?;
+            if ids.is_empty() {
+                bail!("no study was left running in {}", db_path.display());
+            }
+            println!(
+                "resuming {} running stud{}",
+                ids.len(),
+                if ids.len() == 1 { "y" } else { "ies" }
+            );
+            Ok(ids)
+        }
+    }
+}
+
+/// Prints how each followed study stands and writes the reports it was asked for.
+async fn finish_studies(db: &Db, ids: &[i64], task: &StudyTask) -> anyhow::Result<()> {
+    for &id in ids {
+        let Some(study) = db.get_study(id).await? else { continue };
+        println!(
+            "study {id} {}: {} of {} runs tested, {} failed",
+            study.status.as_str(),
+            study.cells_tested,
+            study.cells_total,
+            study.cells_failed
+        );
+        if task.report_md.is_none() && task.report_html.is_none() {
+            continue;
+        }
+        let report = study_report(db, &study).await?;
+        let target = |p: &PathBuf| {
+            if ids.len() == 1 {
+                p.clone()
+            } else {
+                let stem =
+                    p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                let ext =
+                    p.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+                p.with_file_name(format!("{stem}-{id}{ext}"))
+            }
+        };
+        if let Some(p) = &task.report_md {
+            let p = target(p);
+            std::fs::write(&p, landing_study::markdown::to_markdown(&report))
+                .with_context(|| format!("cannot write {}", p.display()))?;
+            println!("report: {}", p.display());
+        }
+        if let Some(p) = &task.report_html {
+            let p = target(p);
+            std::fs::write(&p, landing_study::html::to_html(&report))
+                .with_context(|| format!("cannot write {}", p.display()))?;
+            println!("report: {}", p.display());
+        }
+    }
     Ok(())
 }
 

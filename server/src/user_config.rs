@@ -121,6 +121,30 @@ mod tests {
     }
 
     #[test]
+    fn a_recorded_path_replaces_the_scenario_trajectory_and_bad_samples_are_named() {
+        let samples = json!([
+            {"t_s": 0.0, "x_m": 10.0, "y_m": 5.0, "yaw_rad": 1.0},
+            {"t_s": 1.0, "x_m": 10.3, "y_m": 5.4, "yaw_rad": 1.0}
+        ]);
+        let cfg = parse_ok(
+            json!({"sim": {"trajectory": {"kind": "recorded", "samples": samples}}}),
+            None,
+        );
+        let TrajectorySpec::Recorded(p) = cfg.sim_config().trajectory else {
+            panic!("not recorded: {:?}", cfg.sim_config().trajectory)
+        };
+        assert_eq!((p.samples.len(), p.samples[1].x_m), (2, 10.3));
+        let bad = json!([
+            {"t_s": 0.0, "x_m": 0.0, "y_m": 0.0, "yaw_rad": 0.0},
+            {"t_s": 30.0, "x_m": 1.0, "y_m": 0.0, "yaw_rad": 0.0}
+        ]);
+        let cfg =
+            parse_ok(json!({"sim": {"trajectory": {"kind": "recorded", "samples": bad}}}), None);
+        let err = cfg.validate().unwrap_err();
+        assert_eq!(err.field, "sim.trajectory.samples[1].t_s", "{err}");
+    }
+
+    #[test]
     fn absent_fields_take_the_current_defaults_and_a_stored_config_reads_as_stored() {
         assert_eq!(parse_ok(json!({}), None), TrainConfig::default());
         assert_eq!(parse_ok(Value::Null, None), TrainConfig::default());

@@ -437,6 +437,15 @@ fn openapi_document_covers_the_routes() {
         ("/api/runs/{id}/advice", "get"),
         ("/api/compare", "get"),
         ("/api/health", "get"),
+        ("/api/studies", "post"),
+        ("/api/studies", "get"),
+        ("/api/studies/{id}", "get"),
+        ("/api/studies/{id}", "delete"),
+        ("/api/studies/{id}/cells", "get"),
+        ("/api/studies/{id}/cancel", "post"),
+        ("/api/studies/{id}/report", "get"),
+        ("/api/studies/{id}/report.md", "get"),
+        ("/api/studies/{id}/report.html", "get"),
     ];
     for (path, method) in expected {
         assert!(
@@ -465,6 +474,15 @@ fn openapi_document_covers_the_routes() {
     }
     let schemas = &doc["components"]["schemas"];
     assert!(schemas["CreateRun"].is_object());
+    // Every reference resolves (a schema left out of the components is skipped by clients).
+    let text = doc.to_string();
+    for reference in text.split("\"#/components/schemas/").skip(1) {
+        let name = reference.split('"').next().unwrap();
+        assert!(
+            schemas[name].is_object(),
+            "#/components/schemas/{name} is referenced, not defined"
+        );
+    }
     // The stored rows' enums are documented with the values the JSON carries.
     for (name, value) in [
         ("RunStatus", "interrupted"),

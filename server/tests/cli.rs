@@ -81,6 +81,38 @@ fn evaluate_on_a_trajectory_file() {
 }
 
 #[test]
+fn evaluate_on_a_recorded_csv_log() {
+    let dir = tmp("recorded");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("my-ugv.csv");
+    // Recorded in a map frame heading north-east at 0.4 m/s, with an extra column.
+    let mut csv = String::from("# from the rover\ntime,x,y,yaw,fix\n");
+    for i in 0..=30 {
+        let d = 0.4 * i as f64 / std::f64::consts::SQRT_2;
+        csv.push_str(&format!("{},{},{},0.785398,3\n", 100 + i, 500.0 + d, 20.0 + d));
+    }
+    std::fs::write(&path, csv).unwrap();
+    let out = bin()
+        .args(["evaluate", "--controller", "pd", "--trials", "2", "--trajectory"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let (stdout, stderr) =
+        (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{stderr}");
+    assert!(stdout.contains("recorded log my-ugv.csv"), "{stdout}");
+    assert!(stdout.contains("mean success rate"), "{stdout}");
+    // A bad line is named with its column.
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "t_s,x_m,y_m,yaw_rad\n0,0,0,0\n1,0.5,0,0\n2,1,0,east\n").unwrap();
+    let out = bin().args(["evaluate", "--trials", "1", "--trajectory"]).arg(&bad).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("line 4: yaw_rad: not a number"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
 fn bad_input_is_a_clear_error_not_a_panic() {
     let bad = tmp("bad.toml");
     std::fs::write(&bad, "[[segments]]\nduration_s = 2\nspeed_mps = 0.3\n\n[[segments]]\nduration_s = 2\nspeed_mps = -7\n").unwrap();

@@ -35,3 +35,25 @@ pub fn wrap_angle(a: f32) -> f32 {
     }
     a
 }
+
+/// `sin` in f64, for values (such as a recorded log's headings) kept in double precision.
+#[inline]
+pub fn sin_f64(x: f64) -> f64 {
+    libm::sin(x)
+}
+/// `cos` in f64.
+#[inline]
+pub fn cos_f64(x: f64) -> f64 {
+    libm::cos(x)
+}
+/// Wraps an f64 angle to (-pi, pi].
+pub fn wrap_angle_f64(a: f64) -> f64 {
+    let two_pi = 2.0 * core::f64::consts::PI;
+    let mut a = libm::fmod(a, two_pi);
+    if a <= -core::f64::consts::PI {
+        a += two_pi;
+    } else if a > core::f64::consts::PI {
+        a -= two_pi;
+    }
+    a
+}

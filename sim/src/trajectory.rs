@@ -1,6 +1,7 @@
 //! UGV motion: the kinematic trajectory models of the training scenarios and
-//! test conditions (VI-B, VI-C), and user-defined trajectories loaded from a
-//! small JSON or TOML file of segments.
+//! test conditions (VI-B, VI-C), user-defined trajectories loaded from a
+//! small JSON or TOML file of segments, and paths replayed from a recorded log
+//! (CSV of time, x, y, yaw; [`recorded`]).
 //!
 //! The UGV starts at the origin heading +x (ENU). Speeds are along its heading.
 
@@ -9,6 +10,9 @@ use serde::{Deserialize, Serialize};
 use crate::config::{check_range, ConfigError};
 use crate::fmath;
 use crate::rng::{SimRng, Stream};
+
+pub mod recorded;
+pub use recorded::{CsvError, PathError, PathSample, RecordedPath, SampleError};
 
 /// Scenario B: curved path with random speed changes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -156,6 +160,9 @@ pub enum TrajectoryFileError {
     /// A segment that breaks a rule, with its index and the line it starts on.
     #[error("trajectory file {path}: segments[{index}]{}: {source}", line_note(*.line))]
     Segment { path: String, index: usize, line: Option<usize>, source: SegmentError },
+    /// A recorded log (CSV) that could not be read, with the line and column.
+    #[error("trajectory file {path}: {error}")]
+    Csv { path: String, error: CsvError },
 }
 
 fn line_note(line: Option<usize>) -> String {
@@ -296,6 +303,9 @@ pub enum TrajectorySpec {
     ScenarioB(ScenarioB),
     /// A user-defined list of segments.
     Segments(TrajectoryFile),
+    /// A path replayed from a recorded log, relative to its first sample; the UGV stops
+    /// after the last sample.
+    Recorded(RecordedPath),
 }
 
 impl Default for TrajectorySpec {
@@ -338,6 +348,21 @@ impl TrajectorySpec {
                 }
                 Ok(())
             }
+            TrajectorySpec::Recorded(p) => {
+                if p.name.as_ref().is_some_and(|n| n.chars().count() > 200) {
+                    return Err(ConfigError::new("trajectory.name", "at most 200 characters"));
+                }
+                p.check().map_err(|e| match e {
+                    PathError::Sample { index, rule } => {
+                        let field = match rule.field() {
+                            Some(f) => format!("trajectory.samples[{index}].{f}"),
+                            None => format!("trajectory.samples[{index}]"),
+                        };
+                        ConfigError::new(field, rule.to_string())
+                    }
+                    other => ConfigError::new("trajectory.samples", other.to_string()),
+                })
+            }
         }
     }
 
@@ -349,6 +374,12 @@ impl TrajectorySpec {
                 format!("scenario B ({}-{} m/s, curved)", b.speed_min_mps, b.speed_max_mps)
             }
             TrajectorySpec::Segments(f) => format!("{} user segments", f.segments.len()),
+            TrajectorySpec::Recorded(p) => match &p.name {
+                Some(name) => format!("recorded log {name}"),
+                None => {
+                    format!("recorded log ({} samples, {:.1} s)", p.samples.len(), p.duration_s())
+                }
+            },
         }
     }
 }
@@ -359,17 +390,32 @@ pub struct UgvPlanarState {
     pub x_m: f32,
     pub y_m: f32,
     pub yaw_rad: f32,
+    /// Signed speed along the heading (negative: in reverse).
     pub speed_mps: f32,
     pub yaw_rate_rps: f32,
+    /// Speed to the left of the heading. Zero for the unicycle models; a recorded log's
+    /// course need not follow its heading (slip, a heading sensor apart from the GPS).
+    #[serde(default)]
+    pub lateral_speed_mps: f32,
 }
 
 impl UgvPlanarState {
+    /// World-frame (ENU) velocity.
     pub fn velocity_mps(&self) -> (f32, f32) {
-        (self.speed_mps * fmath::cos(self.yaw_rad), self.speed_mps * fmath::sin(self.yaw_rad))
+        let (c, s) = (fmath::cos(self.yaw_rad), fmath::sin(self.yaw_rad));
+        if self.lateral_speed_mps == 0.0 {
+            // The unicycle models: exactly the arithmetic they always had.
+            (self.speed_mps * c, self.speed_mps * s)
+        } else {
+            (
+                self.speed_mps * c - self.lateral_speed_mps * s,
+                self.speed_mps * s + self.lateral_speed_mps * c,
+            )
+        }
     }
 }
 
-/// Integrates a [`TrajectorySpec`] over time.
+/// Integrates a [`TrajectorySpec`] over time (a recorded path: interpolates the log).
 #[derive(Clone, Debug)]
 pub struct UgvMotion {
     spec: TrajectorySpec,
@@ -384,6 +430,8 @@ pub struct UgvMotion {
     // segments
     segment_idx: usize,
     segment_t_s: f32,
+    // recorded
+    replay: Option<recorded::Replay>,
 }
 
 impl UgvMotion {
@@ -399,6 +447,7 @@ impl UgvMotion {
             yaw_phase_rad: 0.0,
             segment_idx: 0,
             segment_t_s: 0.0,
+            replay: None,
             rng: rng.clone(),
         };
         match spec {
@@ -415,10 +464,28 @@ impl UgvMotion {
                     m.state.speed_mps = v;
                 }
             }
+            TrajectorySpec::Recorded(p) => {
+                let (replay, s) = recorded::Replay::new(p);
+                m.set_replay_state(&s);
+                m.replay = Some(replay);
+            }
         }
         m.rng = rng;
         m.state.yaw_rate_rps = m.yaw_rate_at(0.0);
         m
+    }
+
+    /// A recorded path's state, its velocity split along and across the heading.
+    fn set_replay_state(&mut self, s: &recorded::ReplayState) {
+        let (c, sn) = (fmath::cos_f64(s.yaw_rad), fmath::sin_f64(s.yaw_rad));
+        self.state = UgvPlanarState {
+            x_m: s.x_m as f32,
+            y_m: s.y_m as f32,
+            yaw_rad: fmath::wrap_angle(fmath::wrap_angle_f64(s.yaw_rad) as f32),
+            speed_mps: (s.vx_mps * c + s.vy_mps * sn) as f32,
+            yaw_rate_rps: s.yaw_rate_rps as f32,
+            lateral_speed_mps: (-s.vx_mps * sn + s.vy_mps * c) as f32,
+        };
     }
 
     pub fn state(&self) -> &UgvPlanarState {
@@ -438,11 +505,21 @@ impl UgvMotion {
             TrajectorySpec::Segments(f) => {
                 f.segments.get(self.segment_idx).map_or(0.0, |s| s.yaw_rate_rps)
             }
+            TrajectorySpec::Recorded(_) => self.state.yaw_rate_rps,
         }
     }
 
-    /// Advances by `dt_s` and returns the new state.
+    /// Advances by `dt_s` and returns the new state. On a recorded path the velocity and
+    /// yaw rate are the finite difference over this step of the interpolated log.
     pub fn step(&mut self, dt_s: f32) -> UgvPlanarState {
+        if let Some(replay) = &mut self.replay {
+            if dt_s > 0.0 {
+                let s = replay.step(f64::from(dt_s));
+                self.set_replay_state(&s);
+                self.t_s += dt_s;
+            }
+            return self.state;
+        }
         self.update_speed(dt_s);
         let yaw_rate = self.yaw_rate_at(self.t_s);
         self.state.yaw_rate_rps = yaw_rate;
@@ -499,6 +576,8 @@ impl UgvMotion {
                 }
                 self.segment_t_s += dt_s;
             }
+            // Follows the log in `step`, never through the speed.
+            TrajectorySpec::Recorded(_) => {}
         }
     }
 }

@@ -83,3 +83,30 @@ fn same_action_sequence_same_hash() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn a_recorded_path_replays_bit_identically() {
+    use landing_sim::trajectory::RecordedPath;
+    use landing_sim::TrajectorySpec;
+    // A log in a map frame far from the origin: a curve, a pause, then backing up.
+    let mut csv = String::from("time,x,y,yaw,fix\n");
+    for i in 0..=60 {
+        let t = 0.5 * i as f64;
+        let (x, y, yaw) = if t <= 20.0 {
+            (4000.0 + 0.5 * t, 2500.0 + 0.01 * t * t, 1.0 + 0.02 * t)
+        } else {
+            (4010.0 - 0.2 * (t - 20.0), 2504.0, 1.4)
+        };
+        csv.push_str(&format!("{t},{x},{y},{yaw},3\n"));
+    }
+    let path = RecordedPath::from_csv(&csv).expect("a valid log");
+    let cfg = SimConfig { trajectory: TrajectorySpec::Recorded(path), ..SimConfig::default() };
+    let run = || {
+        let mut env = LandingEnv::new(cfg.clone()).unwrap();
+        run_episode(&mut env, &mut PdLander::default(), 7, true)
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a.final_state_hash, b.final_state_hash);
+    assert_eq!(a, b);
+    assert!(a.steps > 10, "{a:?}");
+}

@@ -63,6 +63,33 @@ fn baseline_lands_in_scenario_b_with_contact_ending() {
 }
 
 #[test]
+fn baseline_lands_on_a_recorded_log_driving_north_far_from_the_origin() {
+    // 0.5 m/s north from (100, 50): replayed from the origin heading +x, so the LP's
+    // velocity the controller sees must be +x at 0.5 m/s for it to land as on a straight line.
+    let mut csv = String::from("t_s,x_m,y_m,yaw_rad\n");
+    for i in 0..=40 {
+        csv.push_str(&format!("{},100,{},1.5707963267948966\n", i, 50.0 + 0.5 * i as f64));
+    }
+    let path = landing_sim::trajectory::RecordedPath::from_csv(&csv).unwrap();
+    let settings = EvalSettings {
+        conditions: TestConditions::Trajectory(landing_sim::TrajectorySpec::Recorded(path)),
+        trials: 10,
+        seed: 3,
+    };
+    let report =
+        evaluate(&SimConfig::default(), &mut PdLander::default(), "pd", &settings, &GroundTruth)
+            .unwrap();
+    let s = &report.speeds[0];
+    assert!(s.condition.starts_with("recorded log (41 samples"), "{}", s.condition);
+    assert!(s.success_rate >= 0.9, "{:?}", s.outcomes);
+    for t in &s.example_trajectories {
+        let (first, last) = (t.points[0], *t.points.last().unwrap());
+        assert!((last.ugv_m[0] - first.ugv_m[0] - 0.5 * (last.t_s - first.t_s)).abs() < 0.05);
+        assert!(last.ugv_m[1].abs() < 1e-3);
+    }
+}
+
+#[test]
 fn descending_beside_the_ugv_is_off_center_or_missed() {
     let cfg = SimConfig {
         wind: landing_sim::wind::WindConfig { enabled: false, ..Default::default() },

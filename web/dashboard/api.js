@@ -111,6 +111,13 @@ export const api = {
   compare: (groups) => request('GET', `/api/compare?groups=${encodeURIComponent(groups)}`),
   defaultConfig: () => request('GET', '/api/sim/default-config'),
   health: () => request('GET', '/api/health'),
+  listStudies: () => request('GET', '/api/studies'),
+  getStudy: (id) => request('GET', `/api/studies/${id}`),
+  studyCells: (id) => request('GET', `/api/studies/${id}/cells`),
+  createStudy: (body) => request('POST', '/api/studies', body),
+  cancelStudy: (id) => request('POST', `/api/studies/${id}/cancel`),
+  /** Deletes an ended study and, unless `keepRuns`, its runs. */
+  deleteStudy: (id, keepRuns) => request('DELETE', `/api/studies/${id}${keepRuns ? '?keep_runs=true' : ''}`),
 };
 
 /** A run in one of these states trains no more: its event stream ends. */

@@ -1,11 +1,12 @@
 // Dashboard entry: a hash router over the pages. `#/` runs, `#/runs/ID` one
-// run, `#/compare?groups=1,2;3,4` comparison, `#/hparams?diff=1,2` hyperparameters. Each page module exports
+// run, `#/compare?groups=1,2;3,4` comparison, `#/studies` and `#/studies/ID` studies, `#/hparams?diff=1,2` hyperparameters. Each page module exports
 // `mount(root, params) -> cleanup`, which stops its polling and event streams.
 
 import * as runsPage from './runs.js';
 import * as runPage from './run.js';
 import * as comparePage from './compare.js';
 import * as hparamsPage from './hparams.js';
+import * as studiesPage from './studies.js';
 import { setToken, token } from './api.js';
 import { h } from './util.js';
 
@@ -20,6 +21,8 @@ function route() {
   const legacyId = new URLSearchParams(window.location.search).get('id');
   let match;
   if ((match = path.match(/^\/runs\/(\d+)$/))) return { page: runPage, name: 'run', params: { id: Number(match[1]), ...Object.fromEntries(params) } };
+  if ((match = path.match(/^\/studies\/(\d+)$/))) return { page: studiesPage, name: 'study', params: { id: Number(match[1]) } };
+  if (path === '/studies') return { page: studiesPage, name: 'studies', params: {} };
   if (path === '/hparams') return { page: hparamsPage, name: 'hparams', params: Object.fromEntries(params) };
   if (path === '/compare') return { page: comparePage, name: 'compare', params: Object.fromEntries(params) };
   if (legacyId && /^\d+$/.test(legacyId)) return { page: runPage, name: 'run', params: { id: Number(legacyId) } };
@@ -36,7 +39,7 @@ async function render() {
   }
   cleanup = null;
   const { page, name, params } = route();
-  for (const a of document.querySelectorAll('[data-nav]')) a.classList.toggle('active', a.dataset.nav === (name === 'run' ? 'runs' : name));
+  for (const a of document.querySelectorAll('[data-nav]')) a.classList.toggle('active', a.dataset.nav === ({ run: 'runs', study: 'studies' }[name] ?? name));
   root.replaceChildren();
   document.body.dataset.page = name;
   try {

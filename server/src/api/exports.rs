@@ -16,7 +16,12 @@ use crate::app::AppState;
 /// Episodes read from the store at a time.
 const PAGE: u32 = 5000;
 
-fn attachment(content_type: &'static str, file_name: String, body: String) -> impl IntoResponse {
+/// `body` as a download named `file_name`.
+pub(super) fn attachment(
+    content_type: &'static str,
+    file_name: String,
+    body: String,
+) -> impl IntoResponse {
     (
         [
             (header::CONTENT_TYPE, content_type.to_string()),

@@ -12,6 +12,7 @@ pub mod recordings;
 pub mod replay;
 pub mod runs;
 pub mod schemas;
+pub mod studies;
 
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
@@ -24,8 +25,8 @@ use crate::app::AppState;
     info(title = "Landing Lab API", description = "Launch, watch, compare and keep UAV landing training runs. \
         A mutating request (POST, PATCH, DELETE) needs `Content-Type: application/json`, and either the server's \
         bearer token or, from a browser, an `Origin` of the server's own host; with `--token`, the token."),
-    tags((name = "runs"), (name = "evaluations"), (name = "recordings"), (name = "meta")),
-    components(schemas(error::ErrorBody, landing_learn::Algo, landing_learn::Scenario))
+    tags((name = "runs"), (name = "evaluations"), (name = "studies"), (name = "recordings"), (name = "meta")),
+    components(schemas(error::ErrorBody, landing_learn::Algo, landing_learn::Scenario, landing_vision::config::DetectorKind, landing_vision::config::DepthKind, landing_vision::config::VelocityKind))
 )]
 struct ApiDoc;
 
@@ -123,6 +124,13 @@ pub fn router() -> (axum::Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(evaluations::start_evaluation, evaluations::list_run_evaluations))
         .routes(routes!(evaluations::get_evaluation))
         .routes(routes!(evaluations::list_evaluation_recordings))
+        .routes(routes!(studies::create_study, studies::list_studies))
+        .routes(routes!(studies::get_study, studies::delete_study))
+        .routes(routes!(studies::list_cells))
+        .routes(routes!(studies::cancel_study))
+        .routes(routes!(studies::report_json))
+        .routes(routes!(studies::report_markdown))
+        .routes(routes!(studies::report_html))
         .routes(routes!(compare::compare))
         .routes(routes!(recordings::create_recording))
         .routes(routes!(recordings::get_recording))

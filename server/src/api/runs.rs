@@ -327,12 +327,7 @@ pub async fn cancel_run(
     if run.status.is_final() {
         return Err(ApiError::Conflict(format!("run {id} is already {}", run.status.as_str())));
     }
-    let had_job = s.jobs.cancel(id);
-    // A queued run is cancelled at once (its job only wakes when a slot frees);
-    // a stored queued/running run with no job (cannot normally happen) is settled too.
-    if run.status == RunStatus::Queued || !had_job {
-        s.jobs.settle_cancelled(id).await?;
-    }
+    s.jobs.cancel_run(id, run.status).await?;
     Ok((StatusCode::ACCEPTED, Json(find_run(&s, id).await?)))
 }
 

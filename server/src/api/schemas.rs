@@ -28,6 +28,15 @@ fn integer(min: u64, max: u64) -> ObjectBuilder {
     ObjectBuilder::new().schema_type(Type::Integer).minimum(Some(min)).maximum(Some(max))
 }
 
+/// An optional seed (u64): 0 to 2^64 - 1, or null. Not the derive's `format: int64`, which
+/// tells clients 2^63 - 1 is the largest, while the server takes every u64.
+pub fn optional_seed() -> Schema {
+    integer(0, u64::MAX)
+        .schema_type(SchemaType::from_iter([Type::Integer, Type::Null]))
+        .description(Some("A seed, 0 to 18446744073709551615 (default 0)"))
+        .into()
+}
+
 /// `CreateRun.config`: an object (or `null`, the defaults) of the current
 /// `TrainConfig`'s fields, any left out taking their defaults; one with `version` is a
 /// stored config, read through its migration.

@@ -28,11 +28,9 @@ impl Jobs {
     pub fn submit_evaluation(&self, job: EvaluationJob) {
         let jobs = self.clone();
         tokio::spawn(async move {
-            let _permit = match jobs.0.permits.clone().acquire_owned().await {
-                Ok(p) => p,
-                Err(_) => return,
-            };
+            let _slot = jobs.0.slots.acquire(super::slots::JobKind::Evaluation).await;
             let id = job.evaluation_id;
+            let run_id = job.run_id;
             let db = jobs.db().clone();
             if let Err(e) = db.set_evaluation_status(id, RunStatus::Running, None, None).await {
                 tracing::error!("evaluation {id}: {e}");
@@ -109,6 +107,7 @@ impl Jobs {
             if let Err(e) = stored {
                 tracing::error!("evaluation {id}: cannot store the result: {e}");
             }
+            jobs.announce_ended(run_id);
         });
     }
 }

@@ -1,5 +1,5 @@
 //! The job runner: training runs and evaluations as background jobs with
-//! bounded concurrency, cancellation, progress published to listeners, and
+//! bounded concurrency (a waiting evaluation first: `slots`), cancellation, progress published to listeners, and
 //! recovery after a restart.
 //!
 //! States: queued -> running -> completed | failed | cancelled (| interrupted
@@ -16,6 +16,7 @@
 //! recomputed episodes).
 
 mod evaluate;
+mod slots;
 mod train;
 
 use std::collections::HashMap;
@@ -25,7 +26,7 @@ use std::time::Duration;
 
 use landing_db::{Db, DbError, DbResult, RecordingId, RunErrorKind, RunStatus};
 use serde::Serialize;
-use tokio::sync::{broadcast, Semaphore};
+use tokio::sync::broadcast;
 
 pub use evaluate::EvaluationJob;
 
@@ -86,12 +87,14 @@ struct QueuedAdvice {
 
 struct Inner {
     db: Db,
-    permits: Arc<Semaphore>,
+    slots: Arc<slots::Slots>,
     /// Cancel flags of queued and running training jobs.
     active: Mutex<HashMap<i64, Arc<AtomicBool>>>,
     channels: Mutex<HashMap<i64, broadcast::Sender<RunEvent>>>,
     /// Advised episodes from web users (advice id, transitions), fed to the run before its next episode.
     advice: Mutex<HashMap<i64, Vec<QueuedAdvice>>>,
+    /// The run id of every training or evaluation job that ended (see [`Jobs::subscribe_ended`]).
+    ended: broadcast::Sender<i64>,
     checkpoint_every: u32,
 }
 
@@ -99,10 +102,11 @@ impl Jobs {
     pub fn new(db: Db, max_concurrent: usize, checkpoint_every: u32) -> Self {
         Jobs(Arc::new(Inner {
             db,
-            permits: Arc::new(Semaphore::new(max_concurrent.max(1))),
+            slots: slots::Slots::new(max_concurrent),
             active: Mutex::new(HashMap::new()),
             channels: Mutex::new(HashMap::new()),
             advice: Mutex::new(HashMap::new()),
+            ended: broadcast::channel(256).0,
             checkpoint_every: checkpoint_every.max(1),
         }))
     }
@@ -115,6 +119,16 @@ impl Jobs {
     pub fn subscribe(&self, run_id: i64) -> broadcast::Receiver<RunEvent> {
         let mut channels = self.0.channels.lock().unwrap_or_else(|p| p.into_inner());
         channels.entry(run_id).or_insert_with(|| broadcast::channel(1024).0).subscribe()
+    }
+
+    /// The run ids of training and evaluation jobs as they end (their outcome stored):
+    /// what moves a study on. A receiver that lags behind must look at everything again.
+    pub fn subscribe_ended(&self) -> broadcast::Receiver<i64> {
+        self.0.ended.subscribe()
+    }
+
+    fn announce_ended(&self, run_id: i64) {
+        let _ = self.0.ended.send(run_id); // no study listening is fine
     }
 
     fn publish(&self, run_id: i64, event: RunEvent) {
@@ -165,11 +179,23 @@ impl Jobs {
         }
     }
 
+    /// Cancels a queued or running run (`status`, as stored): its job is told to stop, and
+    /// a queued run (whose job only wakes when a slot frees) or one left without a job
+    /// (cannot normally happen) is settled as cancelled at once.
+    pub async fn cancel_run(&self, run_id: i64, status: RunStatus) -> DbResult<()> {
+        let had_job = self.cancel(run_id);
+        if status == RunStatus::Queued || !had_job {
+            self.settle_cancelled(run_id).await?;
+        }
+        Ok(())
+    }
+
     /// Stores as cancelled a run with no job training it (queued, or left without one) and
     /// tells its live listeners, whose streams end with it.
-    pub async fn settle_cancelled(&self, run_id: i64) -> DbResult<()> {
+    async fn settle_cancelled(&self, run_id: i64) -> DbResult<()> {
         self.db().set_run_status(run_id, RunStatus::Cancelled, None).await?;
         self.publish(run_id, RunEvent::Status { status: RunStatus::Cancelled, error: None });
+        self.announce_ended(run_id);
         Ok(())
     }
 

@@ -221,10 +221,7 @@ impl Jobs {
         let cancel = self.register(run_id);
         let jobs = self.clone();
         tokio::spawn(async move {
-            let _permit = match jobs.0.permits.clone().acquire_owned().await {
-                Ok(p) => p,
-                Err(_) => return, // runner shut down
-            };
+            let _slot = jobs.0.slots.acquire(super::slots::JobKind::Training).await;
             let result = if cancel.load(Ordering::SeqCst) {
                 Ok(Ok(Ended::Cancelled))
             } else {
@@ -263,6 +260,7 @@ impl Jobs {
                 }
             }
             jobs.unregister(run_id, &cancel);
+            jobs.announce_ended(run_id);
         });
     }
 
