@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test: the formatting and lint gates, Rust unit and integration tests
-# (simulator, learner, storage, CLI, server on loopback), schemathesis over the OpenAPI
+# (simulator, learner, storage, CLI, server on loopback; the storage tests and the server
+# tests that store runs once on SQLite and once on PostgreSQL, which
+# scripts/test-postgres.sh starts), schemathesis over the OpenAPI
 # document against the real server, then the wasm build, the wasm32 golden-hash test
 # under node, and the browser tests in headless Chromium against the real server binary.
 #
@@ -28,6 +30,10 @@ else
   bash scripts/setup.sh --test
 fi
 
+echo "== PostgreSQL for the storage tests =="
+LANDING_LAB_TEST_POSTGRES="$(bash scripts/test-postgres.sh)"
+export LANDING_LAB_TEST_POSTGRES
+
 echo "== gates: cargo fmt --check, cargo clippy -D warnings =="
 rustup component list --installed 2>/dev/null | grep -q '^rustfmt' || rustup component add rustfmt clippy
 rustup component list --installed 2>/dev/null | grep -q '^clippy' || rustup component add clippy
@@ -36,6 +42,9 @@ cargo clippy --workspace --all-targets --quiet -- -D warnings
 
 echo "== cargo test (sim, learn, db, server) =="
 cargo test --workspace --no-fail-fast
+
+echo "== the server tests that store runs, again on PostgreSQL =="
+LANDING_LAB_TEST_ENGINE=postgres cargo test --workspace --test api --test advice --test studies
 
 if [ "$quick" = 1 ]; then
   echo "quick: skipped schemathesis, the wasm build, the wasm golden-hash test and the browser tests"

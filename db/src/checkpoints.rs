@@ -111,7 +111,7 @@ impl Db {
         bytes: &[u8],
     ) -> DbResult<i64> {
         let mut tx = self.pool.begin().await?;
-        let id: i64 = sqlx::query_scalar("INSERT INTO checkpoints (run_id, episode_idx, kind, bytes) VALUES (?, ?, ?, ?) RETURNING id")
+        let id: i64 = sqlx::query_scalar("INSERT INTO checkpoints (run_id, episode_idx, kind, bytes) VALUES ($1, $2, $3, $4) RETURNING id")
             .bind(run_id)
             .bind(episode_idx as i64)
             .bind(kind)
@@ -120,7 +120,7 @@ impl Db {
             .await?;
         if kind == CheckpointKind::TrainerState {
             sqlx::query(
-                "DELETE FROM checkpoints WHERE run_id = ? AND kind = 'trainer_state' AND id <> ?",
+                "DELETE FROM checkpoints WHERE run_id = $1 AND kind = 'trainer_state' AND id <> $2",
             )
             .bind(run_id)
             .bind(id)
@@ -141,7 +141,7 @@ impl Db {
     ) -> DbResult<i64> {
         let id: i64 = sqlx::query_scalar(
             "INSERT INTO checkpoints (run_id, episode_idx, kind, source, validation_success_rate, validation_landing_distance_m, bytes) \
-             VALUES (?, ?, 'policy', 'validation', ?, ?, ?) RETURNING id",
+             VALUES ($1, $2, 'policy', 'validation', $3, $4, $5) RETURNING id",
         )
         .bind(run_id)
         .bind(figures.episodes as i64)
@@ -155,7 +155,7 @@ impl Db {
 
     /// The current best policy by validation of a run (the latest stored one).
     pub async fn validation_policy(&self, run_id: i64) -> DbResult<Option<CheckpointMeta>> {
-        let row: Option<MetaTuple> = sqlx::query_as(concat!("SELECT ", meta_columns!(), " FROM checkpoints WHERE run_id = ? AND kind = 'policy' AND source = 'validation' ORDER BY id DESC LIMIT 1"))
+        let row: Option<MetaTuple> = sqlx::query_as(concat!("SELECT ", meta_columns!(), " FROM checkpoints WHERE run_id = $1 AND kind = 'policy' AND source = 'validation' ORDER BY id DESC LIMIT 1"))
         .bind(run_id)
         .fetch_optional(&self.pool)
         .await?;
@@ -170,10 +170,9 @@ impl Db {
         let rows: Vec<MetaTuple> = sqlx::query_as(concat!(
             "SELECT ",
             meta_columns!(),
-            " FROM checkpoints WHERE run_id = ? AND (? IS NULL OR kind = ?) ORDER BY id"
+            " FROM checkpoints WHERE run_id = $1 AND ($2 IS NULL OR kind = $2) ORDER BY id"
         ))
         .bind(run_id)
-        .bind(kind)
         .bind(kind)
         .fetch_all(&self.pool)
         .await?;
@@ -186,7 +185,7 @@ impl Db {
         run_id: i64,
         kind: CheckpointKind,
     ) -> DbResult<Option<(CheckpointMeta, Vec<u8>)>> {
-        let row: Option<MetaBytesTuple> = sqlx::query_as(concat!("SELECT ", meta_columns!(), ", bytes FROM checkpoints WHERE run_id = ? AND kind = ? AND source = 'periodic' ORDER BY id DESC LIMIT 1"))
+        let row: Option<MetaBytesTuple> = sqlx::query_as(concat!("SELECT ", meta_columns!(), ", bytes FROM checkpoints WHERE run_id = $1 AND kind = $2 AND source = 'periodic' ORDER BY id DESC LIMIT 1"))
         .bind(run_id)
         .bind(kind)
         .fetch_optional(&self.pool)
@@ -198,7 +197,7 @@ impl Db {
         let row: Option<MetaBytesTuple> = sqlx::query_as(concat!(
             "SELECT ",
             meta_columns!(),
-            ", bytes FROM checkpoints WHERE id = ?"
+            ", bytes FROM checkpoints WHERE id = $1"
         ))
         .bind(id)
         .fetch_optional(&self.pool)

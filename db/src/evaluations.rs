@@ -3,7 +3,7 @@
 use serde::Serialize;
 
 use crate::runs::RunStatus;
-use crate::{Db, DbError, DbResult};
+use crate::{now_text, Db, DbError, DbResult};
 
 #[derive(Clone, Debug, Serialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -65,7 +65,7 @@ impl Db {
         checkpoint_id: Option<i64>,
         settings_json: &str,
     ) -> DbResult<i64> {
-        let id = sqlx::query_scalar("INSERT INTO evaluations (run_id, checkpoint_id, status, settings_json) VALUES (?, ?, 'queued', ?) RETURNING id")
+        let id = sqlx::query_scalar("INSERT INTO evaluations (run_id, checkpoint_id, status, settings_json) VALUES ($1, $2, 'queued', $3) RETURNING id")
             .bind(run_id)
             .bind(checkpoint_id)
             .bind(settings_json)
@@ -82,15 +82,16 @@ impl Db {
         error: Option<&str>,
     ) -> DbResult<()> {
         sqlx::query(
-            "UPDATE evaluations SET status = ?2, report_json = coalesce(?3, report_json), error = ?4, \
-             started_at = CASE WHEN ?2 = 'running' THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE started_at END, \
-             finished_at = CASE WHEN ?2 IN ('completed', 'failed', 'cancelled', 'interrupted') THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE NULL END \
-             WHERE id = ?1",
+            "UPDATE evaluations SET status = $2, report_json = coalesce($3, report_json), error = $4, \
+             started_at = CASE WHEN $2 = 'running' THEN $5 ELSE started_at END, \
+             finished_at = CASE WHEN $2 IN ('completed', 'failed', 'cancelled', 'interrupted') THEN $5 ELSE NULL END \
+             WHERE id = $1",
         )
         .bind(id)
         .bind(status)
         .bind(report_json)
         .bind(error)
+        .bind(now_text())
         .execute(&self.pool)
         .await?;
         Ok(())
@@ -98,7 +99,7 @@ impl Db {
 
     pub async fn get_evaluation(&self, id: i64) -> DbResult<Option<EvaluationRow>> {
         let r: Option<EvalTuple> =
-            sqlx::query_as(concat!("SELECT ", columns!(), " FROM evaluations WHERE id = ?"))
+            sqlx::query_as(concat!("SELECT ", columns!(), " FROM evaluations WHERE id = $1"))
                 .bind(id)
                 .fetch_optional(&self.pool)
                 .await?;
@@ -109,7 +110,7 @@ impl Db {
         let rs: Vec<EvalTuple> = sqlx::query_as(concat!(
             "SELECT ",
             columns!(),
-            " FROM evaluations WHERE run_id = ? ORDER BY id"
+            " FROM evaluations WHERE run_id = $1 ORDER BY id"
         ))
         .bind(run_id)
         .fetch_all(&self.pool)
@@ -121,8 +122,9 @@ impl Db {
     pub async fn interrupt_unfinished_evaluations(&self) -> DbResult<u64> {
         let r = sqlx::query(
             "UPDATE evaluations SET status = 'interrupted', error = 'server stopped during the evaluation; start it again', \
-             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE status IN ('queued', 'running')",
+             finished_at = $1 WHERE status IN ('queued', 'running')",
         )
+        .bind(now_text())
         .execute(&self.pool)
         .await?;
         Ok(r.rows_affected())

@@ -3,7 +3,7 @@
 use serde::Serialize;
 
 use crate::text_column::text_enum;
-use crate::{Db, DbError, DbResult};
+use crate::{now_text, Db, DbError, DbResult, Engine};
 
 /// What a recorded episode was; stored as the same snake_case text as in JSON.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
@@ -56,26 +56,26 @@ impl RecordingId {
     }
 }
 
-impl sqlx::Type<sqlx::Sqlite> for RecordingId {
-    fn type_info() -> sqlx::sqlite::SqliteTypeInfo {
+impl sqlx::Type<sqlx::any::Any> for RecordingId {
+    fn type_info() -> sqlx::any::AnyTypeInfo {
         crate::text_column::text_type_info()
     }
-    fn compatible(ty: &sqlx::sqlite::SqliteTypeInfo) -> bool {
+    fn compatible(ty: &sqlx::any::AnyTypeInfo) -> bool {
         crate::text_column::text_compatible(ty)
     }
 }
 
-impl<'q> sqlx::Encode<'q, sqlx::Sqlite> for RecordingId {
+impl<'q> sqlx::Encode<'q, sqlx::any::Any> for RecordingId {
     fn encode_by_ref(
         &self,
-        buf: &mut <sqlx::Sqlite as sqlx::Database>::ArgumentBuffer,
+        buf: &mut <sqlx::any::Any as sqlx::Database>::ArgumentBuffer,
     ) -> Result<sqlx::encode::IsNull, sqlx::error::BoxDynError> {
         crate::text_column::encode_text(&self.0, buf)
     }
 }
 
-impl<'r> sqlx::Decode<'r, sqlx::Sqlite> for RecordingId {
-    fn decode(value: sqlx::sqlite::SqliteValueRef<'r>) -> Result<Self, sqlx::error::BoxDynError> {
+impl<'r> sqlx::Decode<'r, sqlx::any::Any> for RecordingId {
+    fn decode(value: sqlx::any::AnyValueRef<'r>) -> Result<Self, sqlx::error::BoxDynError> {
         Ok(RecordingId(crate::text_column::decode_text(value)?.to_owned()))
     }
 }
@@ -177,7 +177,7 @@ macro_rules! insert_recording_sql {
     ($conflict:literal) => {
         concat!(
             "INSERT INTO recordings (id, run_id, kind, seed, sim_config_json, policy_checkpoint_id, actions_json, \
-             final_state_hash, outcome, episode_idx, evaluation_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) ",
+             final_state_hash, outcome, episode_idx, evaluation_id) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11) ",
             $conflict
         )
     };
@@ -208,9 +208,9 @@ pub(crate) const UPSERT_TRAINING_RECORDING: &str = insert_recording_sql!(
 );
 
 pub(crate) fn bind_new_recording<'q>(
-    q: sqlx::query::Query<'q, sqlx::Sqlite, sqlx::sqlite::SqliteArguments>,
+    q: sqlx::query::Query<'q, sqlx::any::Any, sqlx::any::AnyArguments>,
     r: &'q NewRecording,
-) -> sqlx::query::Query<'q, sqlx::Sqlite, sqlx::sqlite::SqliteArguments> {
+) -> sqlx::query::Query<'q, sqlx::any::Any, sqlx::any::AnyArguments> {
     bind_recording!(q, r)
 }
 
@@ -233,11 +233,12 @@ impl Db {
             bind_recording!(sqlx::query(insert_recording_sql!("")), r).execute(&mut *tx).await?;
         }
         sqlx::query(
-            "UPDATE evaluations SET status = 'completed', report_json = ?2, error = NULL, \
-             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
+            "UPDATE evaluations SET status = 'completed', report_json = $2, error = NULL, \
+             finished_at = $3 WHERE id = $1",
         )
         .bind(evaluation_id)
         .bind(report_json)
+        .bind(now_text())
         .execute(&mut *tx)
         .await?;
         tx.commit().await?;
@@ -251,13 +252,17 @@ impl Db {
     ) -> DbResult<Vec<RecordingSummary>> {
         // id, kind, seed, episode_idx, outcome, number of actions
         type Row = (RecordingId, RecordingKind, i64, Option<i64>, Option<String>, i64);
-        let rows: Vec<Row> = sqlx::query_as(
-            "SELECT id, kind, seed, episode_idx, outcome, json_array_length(actions_json) FROM recordings \
-             WHERE evaluation_id = ? ORDER BY episode_idx",
-        )
-        .bind(evaluation_id)
-        .fetch_all(&self.pool)
-        .await?;
+        let sql = match self.engine {
+            Engine::Sqlite => {
+                "SELECT id, kind, seed, episode_idx, outcome, json_array_length(actions_json) \
+                 FROM recordings WHERE evaluation_id = $1 ORDER BY episode_idx"
+            }
+            Engine::Postgres => {
+                "SELECT id, kind, seed, episode_idx, outcome, json_array_length(actions_json::json) \
+                 FROM recordings WHERE evaluation_id = $1 ORDER BY episode_idx"
+            }
+        };
+        let rows: Vec<Row> = sqlx::query_as(sql).bind(evaluation_id).fetch_all(&self.pool).await?;
         Ok(rows
             .into_iter()
             .map(|(id, kind, seed, episode_idx, outcome, steps)| RecordingSummary {
@@ -274,7 +279,7 @@ impl Db {
     pub async fn get_recording(&self, id: &RecordingId) -> DbResult<Option<RecordingRow>> {
         let r: Option<RecTuple> = sqlx::query_as(
             "SELECT id, run_id, kind, seed, sim_config_json, policy_checkpoint_id, actions_json, final_state_hash, outcome, \
-             episode_idx, evaluation_id, created_at FROM recordings WHERE id = ?",
+             episode_idx, evaluation_id, created_at FROM recordings WHERE id = $1",
         )
         .bind(id)
         .fetch_optional(&self.pool)
@@ -328,7 +333,7 @@ impl Db {
         transitions_json: Option<&str>,
     ) -> DbResult<i64> {
         let id = sqlx::query_scalar(
-            "INSERT INTO advice (run_id, recording_id, advised_steps, accepted, reason, transitions_json) VALUES (?, ?, ?, ?, ?, ?) RETURNING id",
+            "INSERT INTO advice (run_id, recording_id, advised_steps, accepted, reason, transitions_json) VALUES ($1, $2, $3, $4, $5, $6) RETURNING id",
         )
         .bind(run_id)
         .bind(recording_id)
@@ -345,7 +350,7 @@ impl Db {
     pub async fn set_advice_fed(&self, ids: &[i64], episodes_done: u32) -> DbResult<()> {
         let mut tx = self.pool.begin().await?;
         for id in ids {
-            sqlx::query("UPDATE advice SET fed_before_episode = ? WHERE id = ?")
+            sqlx::query("UPDATE advice SET fed_before_episode = $1 WHERE id = $2")
                 .bind(episodes_done as i64)
                 .bind(id)
                 .execute(&mut *tx)
@@ -365,8 +370,8 @@ impl Db {
     ) -> DbResult<Vec<StoredAdvice>> {
         let rows: Vec<(i64, Option<i64>, String)> = sqlx::query_as(
             "SELECT id, fed_before_episode, transitions_json FROM advice \
-             WHERE run_id = ? AND accepted = 1 AND transitions_json IS NOT NULL \
-               AND (fed_before_episode IS NULL OR fed_before_episode >= ?) \
+             WHERE run_id = $1 AND accepted = 1 AND transitions_json IS NOT NULL \
+               AND (fed_before_episode IS NULL OR fed_before_episode >= $2) \
              ORDER BY fed_before_episode IS NULL, fed_before_episode, id",
         )
         .bind(run_id)
@@ -385,7 +390,7 @@ impl Db {
 
     /// Accepted advised episodes of a run that the trainer has not taken in yet.
     pub async fn advice_pending(&self, run_id: i64) -> DbResult<u64> {
-        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM advice WHERE run_id = ? AND accepted = 1 AND transitions_json IS NOT NULL AND fed_before_episode IS NULL")
+        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM advice WHERE run_id = $1 AND accepted = 1 AND transitions_json IS NOT NULL AND fed_before_episode IS NULL")
             .bind(run_id)
             .fetch_one(&self.pool)
             .await?;
@@ -395,7 +400,8 @@ impl Db {
     /// (accepted advised episodes, rejected ones) for a run.
     pub async fn advice_counts(&self, run_id: i64) -> DbResult<(u64, u64)> {
         let (a, r): (i64, i64) = sqlx::query_as(
-            "SELECT coalesce(sum(accepted), 0), coalesce(sum(1 - accepted), 0) FROM advice WHERE run_id = ?",
+            "SELECT CAST(coalesce(sum(accepted), 0) AS BIGINT), CAST(coalesce(sum(1 - accepted), 0) AS BIGINT) \
+             FROM advice WHERE run_id = $1",
         )
         .bind(run_id)
         .fetch_one(&self.pool)

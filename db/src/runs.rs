@@ -5,7 +5,7 @@ use sqlx::Row;
 
 use crate::recordings::{NewRecording, RecordingId};
 use crate::text_column::text_enum;
-use crate::{Db, DbError, DbResult};
+use crate::{now_text, Db, DbError, DbResult};
 
 /// The state of a run or an evaluation; stored as the same snake_case text as in JSON.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
@@ -144,26 +144,42 @@ macro_rules! run_columns {
     () => {
         "id, name, algo, scenario, seed, config_json, status, episodes_total, episodes_done, \
      accepts_web_advice, error, error_kind, notes, created_at, started_at, finished_at, updated_at, \
-     (SELECT group_concat(tag, char(31)) FROM run_tags t WHERE t.run_id = runs.id) AS tags, \
-     (SELECT avg(success) FROM episodes e WHERE e.run_id = runs.id AND e.episode_idx >= runs.episodes_done - 20) AS recent_success_rate"
+     (SELECT string_agg(tag, '\u{1f}') FROM run_tags t WHERE t.run_id = runs.id) AS tags, \
+     (SELECT avg(CAST(success AS DOUBLE PRECISION)) FROM episodes e \
+        WHERE e.run_id = runs.id AND e.episode_idx >= runs.episodes_done - 20) AS recent_success_rate"
     };
 }
+/// `$5` is a LIKE pattern (see [`like_pattern`]), over the lower-cased name and notes.
 macro_rules! run_filter {
     () => {
-        "(?1 IS NULL OR status = ?1) AND (?2 IS NULL OR algo = ?2) AND (?3 IS NULL OR scenario = ?3) \
-         AND (?4 IS NULL OR EXISTS (SELECT 1 FROM run_tags t WHERE t.run_id = runs.id AND t.tag = ?4)) \
-         AND (?5 IS NULL OR instr(lower(name), lower(?5)) > 0 OR instr(lower(notes), lower(?5)) > 0)"
+        "($1 IS NULL OR status = $1) AND ($2 IS NULL OR algo = $2) AND ($3 IS NULL OR scenario = $3) \
+         AND ($4 IS NULL OR EXISTS (SELECT 1 FROM run_tags t WHERE t.run_id = runs.id AND t.tag = $4)) \
+         AND ($5 IS NULL OR lower(name) LIKE $5 ESCAPE '\\' OR lower(notes) LIKE $5 ESCAPE '\\')"
     };
+}
+
+/// A LIKE pattern matching any text that contains `text`, case-insensitively (the column is
+/// lower-cased too): `%`, `_` and the escape character match themselves.
+fn like_pattern(text: &str) -> String {
+    let mut pattern = String::from("%");
+    for c in text.to_lowercase().chars() {
+        if matches!(c, '%' | '_' | '\\') {
+            pattern.push('\\');
+        }
+        pattern.push(c);
+    }
+    pattern.push('%');
+    pattern
 }
 
 /// Adds `tags` to run `id` (a tag it has already is kept once).
 async fn insert_tags(
-    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    tx: &mut sqlx::Transaction<'_, sqlx::any::Any>,
     id: i64,
     tags: &[String],
 ) -> DbResult<()> {
     for tag in tags {
-        sqlx::query("INSERT OR IGNORE INTO run_tags (run_id, tag) VALUES (?, ?)")
+        sqlx::query("INSERT INTO run_tags (run_id, tag) VALUES ($1, $2) ON CONFLICT DO NOTHING")
             .bind(id)
             .bind(tag)
             .execute(&mut **tx)
@@ -174,12 +190,12 @@ async fn insert_tags(
 
 /// Inserts a queued run and its tags inside `tx`; its id.
 pub(crate) async fn insert_run_in(
-    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    tx: &mut sqlx::Transaction<'_, sqlx::any::Any>,
     run: &NewRun,
 ) -> DbResult<i64> {
     let id: i64 = sqlx::query_scalar(
         "INSERT INTO runs (name, algo, scenario, seed, config_json, status, episodes_total, accepts_web_advice) \
-         VALUES (?, ?, ?, ?, ?, 'queued', ?, ?) RETURNING id",
+         VALUES ($1, $2, $3, $4, $5, 'queued', $6, $7) RETURNING id",
     )
     .bind(&run.name)
     .bind(&run.algo)
@@ -194,7 +210,7 @@ pub(crate) async fn insert_run_in(
     Ok(id)
 }
 
-fn run_from_row(row: &sqlx::sqlite::SqliteRow) -> DbResult<RunRow> {
+fn run_from_row(row: &sqlx::any::AnyRow) -> DbResult<RunRow> {
     let config: String = row.try_get("config_json")?;
     let tags: Option<String> = row.try_get("tags")?;
     let error_kind: Option<String> = row.try_get("error_kind")?;
@@ -241,7 +257,7 @@ impl Db {
     }
 
     pub async fn get_run(&self, id: i64) -> DbResult<Option<RunRow>> {
-        let row = sqlx::query(concat!("SELECT ", run_columns!(), " FROM runs WHERE id = ?"))
+        let row = sqlx::query(concat!("SELECT ", run_columns!(), " FROM runs WHERE id = $1"))
             .bind(id)
             .fetch_optional(&self.pool)
             .await?;
@@ -251,13 +267,14 @@ impl Db {
     /// Runs matching the filter, newest first, and the total count before paging.
     pub async fn list_runs(&self, f: &RunFilter) -> DbResult<(Vec<RunRow>, u64)> {
         let status = f.status;
+        let text = f.text.as_deref().map(like_pattern);
         let total: i64 =
             sqlx::query_scalar(concat!("SELECT count(*) FROM runs WHERE ", run_filter!()))
                 .bind(status)
                 .bind(&f.algo)
                 .bind(&f.scenario)
                 .bind(&f.tag)
-                .bind(&f.text)
+                .bind(&text)
                 .fetch_one(&self.pool)
                 .await?;
         let rows = sqlx::query(concat!(
@@ -265,13 +282,13 @@ impl Db {
             run_columns!(),
             " FROM runs WHERE ",
             run_filter!(),
-            " ORDER BY id DESC LIMIT ?6 OFFSET ?7"
+            " ORDER BY id DESC LIMIT $6 OFFSET $7"
         ))
         .bind(status)
         .bind(&f.algo)
         .bind(&f.scenario)
         .bind(&f.tag)
-        .bind(&f.text)
+        .bind(&text)
         .bind(f.limit as i64)
         .bind(f.offset as i64)
         .fetch_all(&self.pool)
@@ -285,12 +302,13 @@ impl Db {
     pub async fn update_run(&self, id: i64, update: &RunUpdate) -> DbResult<Option<RunRow>> {
         let mut tx = self.pool.begin().await?;
         let found = sqlx::query(
-            "UPDATE runs SET name = coalesce(?2, name), notes = coalesce(?3, notes), \
-               updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
+            "UPDATE runs SET name = coalesce($2, name), notes = coalesce($3, notes), \
+               updated_at = $4 WHERE id = $1",
         )
         .bind(id)
         .bind(&update.name)
         .bind(&update.notes)
+        .bind(now_text())
         .execute(&mut *tx)
         .await?
         .rows_affected()
@@ -299,7 +317,10 @@ impl Db {
             return Ok(None);
         }
         if let Some(tags) = &update.tags {
-            sqlx::query("DELETE FROM run_tags WHERE run_id = ?").bind(id).execute(&mut *tx).await?;
+            sqlx::query("DELETE FROM run_tags WHERE run_id = $1")
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
             insert_tags(&mut tx, id, tags).await?;
         }
         tx.commit().await?;
@@ -310,7 +331,7 @@ impl Db {
         let rows = sqlx::query(concat!(
             "SELECT ",
             run_columns!(),
-            " FROM runs WHERE status = ? ORDER BY id"
+            " FROM runs WHERE status = $1 ORDER BY id"
         ))
         .bind(status)
         .fetch_all(&self.pool)
@@ -346,15 +367,16 @@ impl Db {
         kind: Option<RunErrorKind>,
     ) -> DbResult<()> {
         sqlx::query(
-            "UPDATE runs SET status = ?2, error = ?3, error_kind = ?4, \
-               started_at = CASE WHEN ?2 = 'running' AND started_at IS NULL THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE started_at END, \
-               finished_at = CASE WHEN ?2 IN ('completed', 'failed', 'cancelled', 'interrupted') THEN strftime('%Y-%m-%dT%H:%M:%fZ', 'now') ELSE NULL END, \
-               updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
+            "UPDATE runs SET status = $2, error = $3, error_kind = $4, \
+               started_at = CASE WHEN $2 = 'running' AND started_at IS NULL THEN $5 ELSE started_at END, \
+               finished_at = CASE WHEN $2 IN ('completed', 'failed', 'cancelled', 'interrupted') THEN $5 ELSE NULL END, \
+               updated_at = $5 WHERE id = $1",
         )
         .bind(id)
         .bind(status)
         .bind(error)
         .bind(kind.map(|k| k.as_str()))
+        .bind(now_text())
         .execute(&self.pool)
         .await?;
         Ok(())
@@ -365,17 +387,18 @@ impl Db {
     pub async fn requeue_after_storage_fault(&self, id: i64) -> DbResult<bool> {
         let r = sqlx::query(
             "UPDATE runs SET status = 'queued', error = NULL, error_kind = NULL, finished_at = NULL, \
-               updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
-             WHERE id = ?1 AND status = 'failed' AND error_kind = 'storage'",
+               updated_at = $2 \
+             WHERE id = $1 AND status = 'failed' AND error_kind = 'storage'",
         )
         .bind(id)
+        .bind(now_text())
         .execute(&self.pool)
         .await?;
         Ok(r.rows_affected() == 1)
     }
 
     pub async fn delete_run(&self, id: i64) -> DbResult<bool> {
-        let r = sqlx::query("DELETE FROM runs WHERE id = ?").bind(id).execute(&self.pool).await?;
+        let r = sqlx::query("DELETE FROM runs WHERE id = $1").bind(id).execute(&self.pool).await?;
         Ok(r.rows_affected() > 0)
     }
 
@@ -402,22 +425,29 @@ impl Db {
             )
             .fetch_one(&mut *tx)
             .await
-            .map(|row: sqlx::sqlite::SqliteRow| (row.get::<RecordingId, _>(0),))?;
+            .map(|row: sqlx::any::AnyRow| (row.get::<RecordingId, _>(0),))?;
             recording_id = Some(id);
         }
-        sqlx::query("INSERT OR REPLACE INTO episodes (run_id, episode_idx, episode_return, success, metrics_json) VALUES (?, ?, ?, ?, ?)")
-            .bind(run_id)
-            .bind(episode_idx as i64)
-            .bind(episode_return)
-            .bind(success as i64)
-            .bind(metrics_json)
-            .execute(&mut *tx)
-            .await?;
         sqlx::query(
-            "UPDATE runs SET episodes_done = max(episodes_done, ?2), updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?1",
+            "INSERT INTO episodes (run_id, episode_idx, episode_return, success, metrics_json) \
+             VALUES ($1, $2, $3, $4, $5) ON CONFLICT (run_id, episode_idx) DO UPDATE SET \
+             episode_return = excluded.episode_return, success = excluded.success, \
+             metrics_json = excluded.metrics_json",
+        )
+        .bind(run_id)
+        .bind(episode_idx as i64)
+        .bind(episode_return)
+        .bind(success as i64)
+        .bind(metrics_json)
+        .execute(&mut *tx)
+        .await?;
+        sqlx::query(
+            "UPDATE runs SET episodes_done = CASE WHEN episodes_done > $2 THEN episodes_done ELSE $2 END, \
+             updated_at = $3 WHERE id = $1",
         )
         .bind(run_id)
         .bind(episode_idx as i64 + 1)
+        .bind(now_text())
         .execute(&mut *tx)
         .await?;
         tx.commit().await?;
@@ -433,7 +463,7 @@ impl Db {
         let rows: Vec<(i64, f64, i64, String, Option<RecordingId>)> = sqlx::query_as(
             "SELECT e.episode_idx, e.episode_return, e.success, e.metrics_json, r.id FROM episodes e \
              LEFT JOIN recordings r ON r.run_id = e.run_id AND r.kind = 'training' AND r.episode_idx = e.episode_idx \
-             WHERE e.run_id = ? AND e.episode_idx >= ? ORDER BY e.episode_idx LIMIT ?",
+             WHERE e.run_id = $1 AND e.episode_idx >= $2 ORDER BY e.episode_idx LIMIT $3",
         )
         .bind(run_id)
         .bind(offset as i64)
@@ -457,7 +487,7 @@ impl Db {
     /// A run's stored episodes as (return, success), in order: its learning curve.
     pub async fn episode_outcomes(&self, run_id: i64) -> DbResult<Vec<(f64, bool)>> {
         let rows: Vec<(f64, i64)> = sqlx::query_as(
-            "SELECT episode_return, success FROM episodes WHERE run_id = ? ORDER BY episode_idx",
+            "SELECT episode_return, success FROM episodes WHERE run_id = $1 ORDER BY episode_idx",
         )
         .bind(run_id)
         .fetch_all(&self.pool)
@@ -466,7 +496,7 @@ impl Db {
     }
 
     pub async fn count_episodes(&self, run_id: i64) -> DbResult<u64> {
-        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM episodes WHERE run_id = ?")
+        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM episodes WHERE run_id = $1")
             .bind(run_id)
             .fetch_one(&self.pool)
             .await?;

@@ -5,7 +5,7 @@ use serde::Serialize;
 
 use crate::runs::{insert_run_in, NewRun, RunStatus};
 use crate::text_column::text_enum;
-use crate::{Db, DbError, DbResult};
+use crate::{now_text, seconds_between, Db, DbError, DbResult, Engine};
 
 /// A study is running until every cell has ended (tested, or its run or test failed).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
@@ -150,7 +150,7 @@ impl Db {
     ) -> DbResult<(i64, Vec<i64>)> {
         let mut tx = self.pool.begin().await?;
         let study_id: i64 = sqlx::query_scalar(
-            "INSERT INTO studies (name, spec_json, status) VALUES (?, ?, 'running') RETURNING id",
+            "INSERT INTO studies (name, spec_json, status) VALUES ($1, $2, 'running') RETURNING id",
         )
         .bind(name)
         .bind(spec_json)
@@ -161,7 +161,7 @@ impl Db {
             let run_id = insert_run_in(&mut tx, &cell.run).await?;
             sqlx::query(
                 "INSERT INTO study_cells (study_id, cell_idx, variant, variant_json, run_id) \
-                 VALUES (?, ?, ?, ?, ?)",
+                 VALUES ($1, $2, $3, $4, $5)",
             )
             .bind(study_id)
             .bind(idx as i64)
@@ -178,7 +178,7 @@ impl Db {
 
     pub async fn get_study(&self, id: i64) -> DbResult<Option<StudyRow>> {
         let r: Option<StudyTuple> =
-            sqlx::query_as(concat!("SELECT ", study_columns!(), " FROM studies s WHERE s.id = ?"))
+            sqlx::query_as(concat!("SELECT ", study_columns!(), " FROM studies s WHERE s.id = $1"))
                 .bind(id)
                 .fetch_optional(&self.pool)
                 .await?;
@@ -198,7 +198,7 @@ impl Db {
     }
 
     pub async fn studies_with_status(&self, status: StudyStatus) -> DbResult<Vec<i64>> {
-        Ok(sqlx::query_scalar("SELECT id FROM studies WHERE status = ? ORDER BY id")
+        Ok(sqlx::query_scalar("SELECT id FROM studies WHERE status = $1 ORDER BY id")
             .bind(status)
             .fetch_all(&self.pool)
             .await?)
@@ -206,17 +206,27 @@ impl Db {
 
     /// A study's cells in order, each with its run's and its test's state.
     pub async fn study_cells(&self, study_id: i64) -> DbResult<Vec<StudyCellRow>> {
-        let rs: Vec<CellTuple> = sqlx::query_as(
-            "SELECT c.cell_idx, c.variant, c.variant_json, c.run_id, r.algo, r.scenario, r.seed, \
-             r.status, r.episodes_done, r.episodes_total, c.evaluation_id, e.status, \
-             CASE WHEN e.status = 'completed' THEN json_extract(e.report_json, '$.mean_success_rate') END \
-             FROM study_cells c LEFT JOIN runs r ON r.id = c.run_id \
-             LEFT JOIN evaluations e ON e.id = c.evaluation_id \
-             WHERE c.study_id = ? ORDER BY c.cell_idx",
-        )
-        .bind(study_id)
-        .fetch_all(&self.pool)
-        .await?;
+        let sql = match self.engine {
+            Engine::Sqlite => {
+                "SELECT c.cell_idx, c.variant, c.variant_json, c.run_id, r.algo, r.scenario, r.seed, \
+                 r.status, r.episodes_done, r.episodes_total, c.evaluation_id, e.status, \
+                 CASE WHEN e.status = 'completed' \
+                   THEN CAST(json_extract(e.report_json, '$.mean_success_rate') AS DOUBLE PRECISION) END \
+                 FROM study_cells c LEFT JOIN runs r ON r.id = c.run_id \
+                 LEFT JOIN evaluations e ON e.id = c.evaluation_id \
+                 WHERE c.study_id = $1 ORDER BY c.cell_idx"
+            }
+            Engine::Postgres => {
+                "SELECT c.cell_idx, c.variant, c.variant_json, c.run_id, r.algo, r.scenario, r.seed, \
+                 r.status, r.episodes_done, r.episodes_total, c.evaluation_id, e.status, \
+                 CASE WHEN e.status = 'completed' \
+                   THEN CAST(e.report_json::json ->> 'mean_success_rate' AS DOUBLE PRECISION) END \
+                 FROM study_cells c LEFT JOIN runs r ON r.id = c.run_id \
+                 LEFT JOIN evaluations e ON e.id = c.evaluation_id \
+                 WHERE c.study_id = $1 ORDER BY c.cell_idx"
+            }
+        };
+        let rs: Vec<CellTuple> = sqlx::query_as(sql).bind(study_id).fetch_all(&self.pool).await?;
         rs.into_iter()
             .map(
                 |(
@@ -258,22 +268,33 @@ impl Db {
 
     /// Seconds its runs spent training and its tests took (each started to finished, summed).
     pub async fn study_job_seconds(&self, study_id: i64) -> DbResult<(f64, f64)> {
-        let (train, test): (Option<f64>, Option<f64>) = sqlx::query_as(
-            "SELECT \
-             (SELECT sum(julianday(r.finished_at) - julianday(r.started_at)) * 86400.0 \
-                FROM study_cells c JOIN runs r ON r.id = c.run_id WHERE c.study_id = ?1), \
-             (SELECT sum(julianday(e.finished_at) - julianday(e.started_at)) * 86400.0 \
-                FROM study_cells c JOIN evaluations e ON e.id = c.evaluation_id WHERE c.study_id = ?1)",
+        let spans: Vec<(String, Option<String>, Option<String>)> = sqlx::query_as(
+            "SELECT 'train', r.started_at, r.finished_at \
+               FROM study_cells c JOIN runs r ON r.id = c.run_id WHERE c.study_id = $1 \
+             UNION ALL SELECT 'test', e.started_at, e.finished_at \
+               FROM study_cells c JOIN evaluations e ON e.id = c.evaluation_id WHERE c.study_id = $1",
         )
         .bind(study_id)
-        .fetch_one(&self.pool)
+        .fetch_all(&self.pool)
         .await?;
-        Ok((train.unwrap_or(0.0), test.unwrap_or(0.0)))
+        let (mut train_s, mut test_s) = (0.0, 0.0);
+        for (what, started, finished) in spans {
+            let (Some(started), Some(finished)) = (started, finished) else { continue };
+            let seconds = seconds_between(&started, &finished).ok_or_else(|| {
+                DbError::Corrupt(format!("study {study_id}: timestamps {started:?}, {finished:?}"))
+            })?;
+            if what == "train" {
+                train_s += seconds;
+            } else {
+                test_s += seconds;
+            }
+        }
+        Ok((train_s, test_s))
     }
 
     /// The study a run belongs to, if any.
     pub async fn study_of_run(&self, run_id: i64) -> DbResult<Option<i64>> {
-        Ok(sqlx::query_scalar("SELECT study_id FROM study_cells WHERE run_id = ? LIMIT 1")
+        Ok(sqlx::query_scalar("SELECT study_id FROM study_cells WHERE run_id = $1 LIMIT 1")
             .bind(run_id)
             .fetch_optional(&self.pool)
             .await?)
@@ -286,23 +307,25 @@ impl Db {
         cell_idx: u32,
         evaluation_id: i64,
     ) -> DbResult<()> {
-        sqlx::query("UPDATE study_cells SET evaluation_id = ? WHERE study_id = ? AND cell_idx = ?")
-            .bind(evaluation_id)
-            .bind(study_id)
-            .bind(cell_idx as i64)
-            .execute(&self.pool)
-            .await?;
+        sqlx::query(
+            "UPDATE study_cells SET evaluation_id = $1 WHERE study_id = $2 AND cell_idx = $3",
+        )
+        .bind(evaluation_id)
+        .bind(study_id)
+        .bind(cell_idx as i64)
+        .execute(&self.pool)
+        .await?;
         Ok(())
     }
 
     /// Ends a running study (completed or cancelled); false if it was not running.
     pub async fn finish_study(&self, id: i64, status: StudyStatus) -> DbResult<bool> {
         let r = sqlx::query(
-            "UPDATE studies SET status = ?, finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
-             WHERE id = ? AND status = 'running'",
+            "UPDATE studies SET status = $1, finished_at = $3 WHERE id = $2 AND status = 'running'",
         )
         .bind(status)
         .bind(id)
+        .bind(now_text())
         .execute(&self.pool)
         .await?;
         Ok(r.rows_affected() > 0)
@@ -314,13 +337,13 @@ impl Db {
         let mut tx = self.pool.begin().await?;
         if with_runs {
             sqlx::query(
-                "DELETE FROM runs WHERE id IN (SELECT run_id FROM study_cells WHERE study_id = ?)",
+                "DELETE FROM runs WHERE id IN (SELECT run_id FROM study_cells WHERE study_id = $1)",
             )
             .bind(id)
             .execute(&mut *tx)
             .await?;
         }
-        let r = sqlx::query("DELETE FROM studies WHERE id = ?").bind(id).execute(&mut *tx).await?;
+        let r = sqlx::query("DELETE FROM studies WHERE id = $1").bind(id).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(r.rows_affected() > 0)
     }

@@ -1,14 +1,14 @@
-//! SQLite TEXT columns for the crate's enums and ids: what `#[derive(sqlx::Type)]` would
-//! write, by hand, because that derive lives in sqlx's proc-macro crate (see
-//! `migrations.rs` for what that crate costs a build).
+//! TEXT columns for the crate's enums and ids: what `#[derive(sqlx::Type)]` would write, by
+//! hand, because that derive lives in sqlx's proc-macro crate (see `migrations.rs` for what
+//! that crate costs a build). Written for sqlx's `Any` driver, so for both engines.
 
+use sqlx::any::{Any, AnyTypeInfo, AnyValueRef};
 use sqlx::encode::IsNull;
 use sqlx::error::BoxDynError;
-use sqlx::sqlite::{Sqlite, SqliteTypeInfo, SqliteValueRef};
 use sqlx::{Decode, Encode, Type};
 
-/// `impl Type, Encode, Decode` for `Sqlite` on an enum stored as one text per variant,
-/// and `as_str` giving that text (the same snake_case as its JSON).
+/// `impl Type, Encode, Decode` on an enum stored as one text per variant, and `as_str`
+/// giving that text (the same snake_case as its JSON).
 macro_rules! text_enum {
     ($ty:ident { $($variant:ident => $text:literal),+ $(,)? }) => {
         impl $ty {
@@ -20,27 +20,27 @@ macro_rules! text_enum {
             }
         }
 
-        impl sqlx::Type<sqlx::Sqlite> for $ty {
-            fn type_info() -> sqlx::sqlite::SqliteTypeInfo {
+        impl sqlx::Type<sqlx::any::Any> for $ty {
+            fn type_info() -> sqlx::any::AnyTypeInfo {
                 $crate::text_column::text_type_info()
             }
-            fn compatible(ty: &sqlx::sqlite::SqliteTypeInfo) -> bool {
+            fn compatible(ty: &sqlx::any::AnyTypeInfo) -> bool {
                 $crate::text_column::text_compatible(ty)
             }
         }
 
-        impl<'q> sqlx::Encode<'q, sqlx::Sqlite> for $ty {
+        impl<'q> sqlx::Encode<'q, sqlx::any::Any> for $ty {
             fn encode_by_ref(
                 &self,
-                buf: &mut <sqlx::Sqlite as sqlx::Database>::ArgumentBuffer,
+                buf: &mut <sqlx::any::Any as sqlx::Database>::ArgumentBuffer,
             ) -> Result<sqlx::encode::IsNull, sqlx::error::BoxDynError> {
                 $crate::text_column::encode_text(self.as_str(), buf)
             }
         }
 
-        impl<'r> sqlx::Decode<'r, sqlx::Sqlite> for $ty {
+        impl<'r> sqlx::Decode<'r, sqlx::any::Any> for $ty {
             fn decode(
-                value: sqlx::sqlite::SqliteValueRef<'r>,
+                value: sqlx::any::AnyValueRef<'r>,
             ) -> Result<Self, sqlx::error::BoxDynError> {
                 match $crate::text_column::decode_text(value)? {
                     $($text => Ok($ty::$variant),)+
@@ -52,21 +52,22 @@ macro_rules! text_enum {
 }
 pub(crate) use text_enum;
 
-pub(crate) fn text_type_info() -> SqliteTypeInfo {
-    <str as Type<Sqlite>>::type_info()
+pub(crate) fn text_type_info() -> AnyTypeInfo {
+    <str as Type<Any>>::type_info()
 }
 
-pub(crate) fn text_compatible(ty: &SqliteTypeInfo) -> bool {
-    <str as Type<Sqlite>>::compatible(ty)
+pub(crate) fn text_compatible(ty: &AnyTypeInfo) -> bool {
+    <str as Type<Any>>::compatible(ty)
 }
 
+/// The text as an owned value: `Any`'s argument buffer outlives the borrow of `self`.
 pub(crate) fn encode_text(
     text: &str,
-    buf: &mut <Sqlite as sqlx::Database>::ArgumentBuffer,
+    buf: &mut <Any as sqlx::Database>::ArgumentBuffer,
 ) -> Result<IsNull, BoxDynError> {
-    <&str as Encode<'_, Sqlite>>::encode_by_ref(&text, buf)
+    <String as Encode<'_, Any>>::encode(text.to_owned(), buf)
 }
 
-pub(crate) fn decode_text(value: SqliteValueRef<'_>) -> Result<&str, BoxDynError> {
-    <&str as Decode<'_, Sqlite>>::decode(value)
+pub(crate) fn decode_text(value: AnyValueRef<'_>) -> Result<&str, BoxDynError> {
+    <&str as Decode<'_, Any>>::decode(value)
 }

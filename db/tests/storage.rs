@@ -1,10 +1,43 @@
-//! Storage round trips against a real SQLite file.
+//! Storage round trips against a real SQLite file and a real PostgreSQL server: every test
+//! but the SQLite-only ones runs on both engines (`on_both_engines!`). Without
+//! `LANDING_LAB_TEST_POSTGRES` (`scripts/test.sh` sets it) the PostgreSQL half says it is
+//! skipped.
 
 use landing_db::{
-    parse_version, CheckpointKind, CheckpointSource, Db, NewRecording, NewRun, NewStudyCell,
-    RecordingId, RecordingKind, RunErrorKind, RunFilter, RunStatus, RunUpdate, StudyStatus,
-    ValidationFigures, MIN_SQLITE_VERSION,
+    parse_version, scratch, CheckpointKind, CheckpointSource, DatabaseUrl, Db, DbError, Engine,
+    NewRecording, NewRun, NewStudyCell, RecordingId, RecordingKind, RunErrorKind, RunFilter,
+    RunStatus, RunUpdate, StudyStatus, ValidationFigures, MIN_SQLITE_VERSION,
 };
+
+/// `mod $test { sqlite(), postgres() }`, each calling `$test(url)` with a fresh database.
+macro_rules! on_both_engines {
+    ($($test:ident),+ $(,)?) => {$(
+        mod $test {
+            #[tokio::test]
+            async fn sqlite() {
+                super::$test(landing_db::scratch::sqlite(stringify!($test))).await
+            }
+            #[tokio::test]
+            async fn postgres() {
+                match landing_db::scratch::postgres(stringify!($test)).await.unwrap() {
+                    Some(url) => super::$test(url).await,
+                    None => eprintln!(
+                        "skipped: {} is not set (scripts/test.sh starts a server and sets it)",
+                        landing_db::scratch::TEST_POSTGRES_ENV
+                    ),
+                }
+            }
+        }
+    )+};
+}
+
+on_both_engines!(
+    a_run_failed_for_a_storage_fault_is_requeued_once,
+    runs_episodes_checkpoints_round_trip,
+    a_run_is_edited_and_found_by_its_text,
+    a_study_stores_its_runs_and_follows_their_tests,
+    a_database_at_a_newer_migration_is_refused,
+);
 
 /// A recording id named after `name` (its bytes, up to 12).
 fn rid(name: &str) -> RecordingId {
@@ -13,12 +46,6 @@ fn rid(name: &str) -> RecordingId {
         *b = c;
     }
     RecordingId::from_bits(bits)
-}
-
-fn temp_db_path(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("landing-db-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir.join("nested").join("runs.db")
 }
 
 fn new_run(algo: &str, tags: &[&str]) -> NewRun {
@@ -36,7 +63,9 @@ fn new_run(algo: &str, tags: &[&str]) -> NewRun {
 
 #[tokio::test]
 async fn opens_with_wal_and_a_recent_sqlite() {
-    let db = Db::open(&temp_db_path("open")).await.unwrap();
+    let DatabaseUrl::Sqlite(path) = scratch::sqlite("open") else { unreachable!() };
+    let db = Db::open(&path).await.unwrap();
+    assert_eq!(db.engine(), Engine::Sqlite);
     let v = db.sqlite_version().await.unwrap();
     assert!(parse_version(&v).unwrap() >= MIN_SQLITE_VERSION, "bundled SQLite {v} is too old");
     assert_eq!(db.journal_mode().await.unwrap(), "wal");
@@ -44,8 +73,41 @@ async fn opens_with_wal_and_a_recent_sqlite() {
 }
 
 #[tokio::test]
-async fn a_run_failed_for_a_storage_fault_is_requeued_once() {
-    let db = Db::open(&temp_db_path("error-kind")).await.unwrap();
+async fn sqlite_only_checks_say_so_on_postgres() {
+    let Some(url) = scratch::postgres("sqlite_only").await.unwrap() else {
+        eprintln!("skipped: {} is not set", scratch::TEST_POSTGRES_ENV);
+        return;
+    };
+    let db = Db::connect(&url).await.unwrap();
+    assert_eq!(db.engine(), Engine::Postgres);
+    let err = db.integrity_check().await.unwrap_err();
+    assert!(matches!(err, DbError::NotSqlite { .. }), "{err:?}");
+    assert!(err.to_string().contains("this database is postgres"), "{err}");
+}
+
+#[tokio::test]
+async fn an_unreachable_server_is_a_clear_error_not_a_hang() {
+    // Port 9 (discard) on loopback: nothing listens there.
+    let url: DatabaseUrl = "postgres://lab@127.0.0.1:9/landing".parse().unwrap();
+    let started = std::time::Instant::now();
+    let err = Db::connect(&url).await.unwrap_err();
+    assert!(err.is_storage_fault(), "{err:?}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(15), "{:?}", started.elapsed());
+    assert!(err.to_string().contains("refused"), "the reason, not a pool timeout: {err}");
+}
+
+async fn a_database_at_a_newer_migration_is_refused(url: DatabaseUrl) {
+    let db = Db::connect(&url).await.unwrap();
+    db.insert_run(&new_run("td3", &[])).await.unwrap();
+    db.close().await;
+    landing_db::scratch::stamp_future_migration(&url, 99).await.unwrap();
+    let err = Db::connect(&url).await.unwrap_err();
+    assert!(matches!(err, DbError::NewerSchema { version: 99, .. }), "{err:?}");
+    assert!(err.to_string().contains("migration 99, newer than this build knows (7)"), "{err}");
+}
+
+async fn a_run_failed_for_a_storage_fault_is_requeued_once(url: DatabaseUrl) {
+    let db = Db::connect(&url).await.unwrap();
     let run = db.insert_run(&new_run("td3", &[])).await.unwrap();
     assert_eq!(run.error_kind, None);
     assert!(!db.requeue_after_storage_fault(run.id).await.unwrap(), "a queued run is not failed");
@@ -71,10 +133,8 @@ async fn a_run_failed_for_a_storage_fault_is_requeued_once() {
     assert_eq!(db.get_run(run.id).await.unwrap().unwrap().error_kind, None);
 }
 
-#[tokio::test]
-async fn runs_episodes_checkpoints_round_trip() {
-    let path = temp_db_path("runs");
-    let db = Db::open(&path).await.unwrap();
+async fn runs_episodes_checkpoints_round_trip(url: DatabaseUrl) {
+    let db = Db::connect(&url).await.unwrap();
     let a = db.insert_run(&new_run("td3", &["baseline", "paper"])).await.unwrap();
     let b = db.insert_run(&new_run("lcs", &["paper"])).await.unwrap();
     assert_eq!(a.status, RunStatus::Queued);
@@ -252,7 +312,7 @@ async fn runs_episodes_checkpoints_round_trip() {
 
     // Survives a reopen; delete cascades.
     db.close().await;
-    let db = Db::open(&path).await.unwrap();
+    let db = Db::connect(&url).await.unwrap();
     assert_eq!(db.count_episodes(a.id).await.unwrap(), 3);
     assert!(db.delete_run(a.id).await.unwrap());
     assert_eq!(db.count_episodes(a.id).await.unwrap(), 0);
@@ -260,10 +320,8 @@ async fn runs_episodes_checkpoints_round_trip() {
     assert!(!db.delete_run(a.id).await.unwrap());
 }
 
-#[tokio::test]
-async fn a_run_is_edited_and_found_by_its_text() {
-    let path = temp_db_path("edit");
-    let db = Db::open(&path).await.unwrap();
+async fn a_run_is_edited_and_found_by_its_text(url: DatabaseUrl) {
+    let db = Db::connect(&url).await.unwrap();
     let a = db.insert_run(&new_run("td3", &["old"])).await.unwrap();
     let b = db.insert_run(&new_run("lcs", &[])).await.unwrap();
     assert_eq!(a.notes, "");
@@ -306,14 +364,14 @@ async fn a_run_is_edited_and_found_by_its_text() {
     assert_eq!(find("sweep", Some("gusts")).await, [a.id]);
     assert!(find("sweep", Some("old")).await.is_empty(), "the old tag is gone");
     assert!(find("%", None).await.is_empty(), "no LIKE wildcards");
+    assert!(find("_", None).await.is_empty(), "no LIKE wildcards");
     db.close().await;
-    let db = Db::open(&path).await.unwrap();
+    let db = Db::connect(&url).await.unwrap();
     assert_eq!(db.get_run(a.id).await.unwrap().unwrap().notes, edited.notes, "stored");
 }
 
-#[tokio::test]
-async fn a_study_stores_its_runs_and_follows_their_tests() {
-    let db = Db::open(&temp_db_path("study")).await.unwrap();
+async fn a_study_stores_its_runs_and_follows_their_tests(url: DatabaseUrl) {
+    let db = Db::connect(&url).await.unwrap();
     let cells: Vec<NewStudyCell> = ["td3", "lcs", "lcs"]
         .iter()
         .enumerate()

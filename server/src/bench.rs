@@ -16,6 +16,9 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             crate::bench_learn::run(updates.max(10), episodes, &batch_sizes)
         }
         BenchWhat::Api { rate, seconds, web_dir } => crate::bench_api::run(rate, seconds, &web_dir),
+        BenchWhat::Store { databases, episodes, rounds } => {
+            crate::bench_store::run(databases, episodes, rounds)
+        }
         BenchWhat::Vision { frames } => crate::bench_vision::run(frames),
         BenchWhat::Study { algos, scenarios, seeds, episodes, trials, max_jobs } => {
             let req = serde_json::json!({

@@ -4,6 +4,7 @@ use std::net::IpAddr;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use landing_db::DatabaseUrl;
 use landing_learn::{ActionFrame, Algo, ObservationMode, Scenario};
 
 #[derive(Parser, Debug)]
@@ -192,9 +193,15 @@ pub struct ServeArgs {
     /// Directory with the dashboard (index.html, pkg/ with the wasm build).
     #[arg(long, default_value = "web")]
     pub web_dir: PathBuf,
-    /// The SQLite database file (created if missing).
+    /// The SQLite database file (created if missing); `--database` names any store.
     #[arg(long, default_value = "data/landing-lab.db")]
     pub db: PathBuf,
+    /// The run store as a URL, instead of `--db`: `sqlite://PATH`, or
+    /// `postgres://USER[:PASSWORD]@HOST[:PORT]/DATABASE` for a server that several
+    /// machines share (migrated at start). Prefer the environment variable for a URL
+    /// with a password: a flag shows in `ps`.
+    #[arg(long, env = "LANDING_LAB_DATABASE", hide_env_values = true, conflicts_with = "db")]
+    pub database: Option<DatabaseUrl>,
     /// When set, every mutating request needs `Authorization: Bearer <token>`. A value
     /// given here shows in `ps`: prefer the environment variable or --token-file.
     #[arg(long, env = "LANDING_LAB_TOKEN", hide_env_values = true)]
@@ -221,6 +228,13 @@ pub struct ServeArgs {
     /// Save the trainer state (to resume after a restart) every this many episodes.
     #[arg(long, default_value_t = 10)]
     pub checkpoint_every: u32,
+}
+
+impl ServeArgs {
+    /// The run store: `--database`, else the SQLite file `--db`.
+    pub fn store(&self) -> DatabaseUrl {
+        self.database.clone().unwrap_or_else(|| DatabaseUrl::Sqlite(self.db.clone()))
+    }
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -337,6 +351,20 @@ pub enum BenchWhat {
         /// Jobs at once (default: one per core).
         #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
         max_jobs: usize,
+    },
+    /// What storing a training episode costs on each store given (alternated, one run), and
+    /// reading a run's episodes back: the store's overhead per episode.
+    Store {
+        /// A store to time (repeat the flag to compare; the password is never printed).
+        /// Default: a throwaway SQLite file. Every run and episode it writes is deleted after.
+        #[arg(long = "database")]
+        databases: Vec<DatabaseUrl>,
+        /// Episodes stored per round (each with a 400-step recording, as training writes).
+        #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+        episodes: u32,
+        /// Rounds, alternating the stores.
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+        rounds: u32,
     },
     /// Camera frames rendered per second on one core, at the default size and 640x480.
     Vision {

@@ -8,6 +8,7 @@ mod bench;
 mod bench_api;
 mod bench_learn;
 mod bench_roofline;
+mod bench_store;
 mod bench_study;
 mod bench_vision;
 mod cli;

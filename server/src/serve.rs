@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{bail, Context};
-use landing_db::{Db, StudyStatus};
+use landing_db::{DatabaseUrl, Db, StudyStatus};
 
 use crate::app::{self, AppState};
 use crate::cli::ServeArgs;
@@ -75,9 +75,9 @@ async fn serve(
     token: Option<AccessToken>,
     study: Option<StudyTask>,
 ) -> anyhow::Result<()> {
-    let db = Db::open(&args.db)
-        .await
-        .with_context(|| format!("cannot open the database {}", args.db.display()))?;
+    let store = args.store();
+    let db =
+        Db::connect(&store).await.with_context(|| format!("cannot open the database {store}"))?;
     let jobs = Jobs::new(db.clone(), args.max_jobs, args.checkpoint_every);
     // Following the job runner before it recovers, so that no job's end is missed.
     let studies = Studies::start(db.clone(), jobs.clone());
@@ -89,7 +89,7 @@ async fn serve(
     let addr = listener.local_addr()?;
     let followed = match &study {
         None => Vec::new(),
-        Some(task) => launch_study(&db, &args.db, &studies, task).await?,
+        Some(task) => launch_study(&db, &store, &studies, task).await?,
     };
     let state = AppState {
         db: db.clone(),
@@ -114,7 +114,7 @@ async fn serve(
     // Tests and scripts read this line to find the port.
     println!("listening on http://{addr}");
     std::io::stdout().flush().ok();
-    tracing::info!("database {}", args.db.display());
+    tracing::info!("database {store}");
     for id in &followed {
         println!("study {id}: watch it at http://{addr}/#/studies/{id}");
     }
@@ -151,7 +151,7 @@ async fn serve(
 /// Launches the task's study (or, with none, finds the running ones); the ids to follow.
 async fn launch_study(
     db: &Db,
-    db_path: &Path,
+    store: &DatabaseUrl,
     studies: &Studies,
     task: &StudyTask,
 ) -> anyhow::Result<Vec<i64>> {
@@ -166,7 +166,7 @@ async fn launch_study(
         None => {
             let ids = db.studies_with_status(StudyStatus::Running).await?;
             if ids.is_empty() {
-                bail!("no study was left running in {}", db_path.display());
+                bail!("no study was left running in {store}");
             }
             println!(
                 "resuming {} running stud{}",

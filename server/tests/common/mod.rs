@@ -35,15 +35,58 @@ pub fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
-/// Asserts that the database file at `path` is sound (SQLite's integrity check), with the
-/// server that wrote it stopped.
+/// The variable choosing the engine of the servers these tests start: unset or `sqlite`,
+/// a SQLite file at each database path a test names; `postgres`, a fresh database on the
+/// server that `LANDING_LAB_TEST_POSTGRES` names, one per such path (`scripts/test.sh` runs
+/// the storage-touching server tests once per engine).
+pub const TEST_ENGINE_ENV: &str = "LANDING_LAB_TEST_ENGINE";
+
+fn on_postgres() -> bool {
+    match std::env::var(TEST_ENGINE_ENV).as_deref() {
+        Err(_) | Ok("") | Ok("sqlite") => false,
+        Ok("postgres") => true,
+        Ok(other) => panic!("{TEST_ENGINE_ENV}={other}: give sqlite or postgres"),
+    }
+}
+
+/// The store behind a test's database path: the SQLite file itself, or (on PostgreSQL) the
+/// database made for that path the first time it was named, so that a test restarting its
+/// server on the same path finds its runs again.
+pub fn store_for(db: &Path) -> landing_db::DatabaseUrl {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    static STORES: Mutex<BTreeMap<PathBuf, landing_db::DatabaseUrl>> = Mutex::new(BTreeMap::new());
+    static NEXT: AtomicUsize = AtomicUsize::new(0);
+    if !on_postgres() {
+        return landing_db::DatabaseUrl::Sqlite(db.to_path_buf());
+    }
+    let mut stores = STORES.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(url) = stores.get(db) {
+        return url.clone();
+    }
+    let name = format!("srv{}", NEXT.fetch_add(1, Ordering::SeqCst));
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let url = rt.block_on(landing_db::scratch::postgres(&name)).unwrap().unwrap_or_else(|| {
+        panic!("{TEST_ENGINE_ENV}=postgres needs {}", landing_db::scratch::TEST_POSTGRES_ENV)
+    });
+    stores.insert(db.to_path_buf(), url.clone());
+    url
+}
+
+/// Asserts that the store a test's server wrote is sound, with that server stopped: on
+/// SQLite the file's integrity check; on PostgreSQL that it opens at the current migration
+/// (the server keeps its own consistency).
 pub fn assert_db_sound(path: &Path) {
+    let store = store_for(path);
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     let check = rt.block_on(async {
-        let db = landing_db::Db::open(path).await.unwrap();
-        db.integrity_check().await.unwrap()
+        let db = landing_db::Db::connect(&store).await.unwrap();
+        match db.engine() {
+            landing_db::Engine::Sqlite => db.integrity_check().await.unwrap(),
+            landing_db::Engine::Postgres => "ok".to_string(),
+        }
     });
-    assert_eq!(check, "ok", "the integrity check of {}", path.display());
+    assert_eq!(check, "ok", "the integrity check of {store}");
 }
 
 /// Asserts that a run's stored episodes (index -> metrics, [`Server::episodes`]) are those of
@@ -62,15 +105,20 @@ pub struct Server {
     pub port: u16,
 }
 
-/// `landing-lab serve` on a free loopback port with a database and extra arguments.
+/// `landing-lab serve` on a free loopback port with a database (see [`store_for`]) and
+/// extra arguments.
 pub fn serve_command(db: &Path, extra: &[&str]) -> Command {
     let mut cmd = bin();
-    cmd.args(["serve", "--port", "0", "--web-dir"])
-        .arg(repo_root().join("web"))
-        .arg("--db")
-        .arg(db)
-        .args(extra)
-        .env_remove("LANDING_LAB_TOKEN");
+    cmd.args(["serve", "--port", "0", "--web-dir"]).arg(repo_root().join("web"));
+    match store_for(db) {
+        landing_db::DatabaseUrl::Sqlite(path) => {
+            cmd.arg("--db").arg(path).env_remove("LANDING_LAB_DATABASE")
+        }
+        url @ landing_db::DatabaseUrl::Postgres(_) => {
+            cmd.env("LANDING_LAB_DATABASE", url.connect_url())
+        }
+    };
+    cmd.args(extra).env_remove("LANDING_LAB_TOKEN");
     cmd
 }
 
