@@ -44,7 +44,8 @@ echo "== cargo test (sim, learn, db, server) =="
 cargo test --workspace --no-fail-fast
 
 echo "== the server tests that store runs, again on PostgreSQL =="
-LANDING_LAB_TEST_ENGINE=postgres cargo test --workspace --test api --test advice --test studies
+LANDING_LAB_TEST_ENGINE=postgres cargo test --workspace \
+  --test api --test advice --test studies --test crash --test fuzz --test hostile
 
 if [ "$quick" = 1 ]; then
   echo "quick: skipped schemathesis, the wasm build, the wasm golden-hash test and the browser tests"

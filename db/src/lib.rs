@@ -248,6 +248,12 @@ impl Db {
         Ok(v)
     }
 
+    /// The connection's `synchronous` setting, 2 (FULL) on every connection (SQLite only).
+    pub async fn synchronous(&self) -> DbResult<i64> {
+        self.require_sqlite("PRAGMA synchronous")?;
+        Ok(sqlx::query_scalar("PRAGMA synchronous").fetch_one(&self.pool).await?)
+    }
+
     pub async fn close(&self) {
         self.pool.close().await;
     }

@@ -69,6 +69,8 @@ async fn opens_with_wal_and_a_recent_sqlite() {
     let v = db.sqlite_version().await.unwrap();
     assert!(parse_version(&v).unwrap() >= MIN_SQLITE_VERSION, "bundled SQLite {v} is too old");
     assert_eq!(db.journal_mode().await.unwrap(), "wal");
+    // FULL (2), set on each new connection of the pool.
+    assert_eq!(db.synchronous().await.unwrap(), 2);
     assert_eq!(db.integrity_check().await.unwrap(), "ok");
 }
 

@@ -10,6 +10,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use anyhow::{bail, Context};
+use landing_db::DatabaseUrl;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 async fn http(
@@ -42,18 +43,28 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i.min(sorted.len() - 1)]
 }
 
-pub fn run(rate: u32, seconds: u32, web_dir: &Path) -> anyhow::Result<()> {
+/// `database`: the store the server uses (default a scratch SQLite file); its runs stay.
+pub fn run(
+    rate: u32,
+    seconds: u32,
+    web_dir: &Path,
+    database: Option<&DatabaseUrl>,
+) -> anyhow::Result<()> {
     if rate == 0 || rate > 20_000 || seconds == 0 || seconds > 600 {
         bail!("--rate must be within [1, 20000] and --seconds within [1, 600]");
     }
     let dir = std::env::temp_dir().join(format!("landing-lab-bench-api-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let exe = std::env::current_exe()?;
-    let mut child = Command::new(exe)
-        .args(["serve", "--port", "0", "--max-jobs", "2", "--web-dir"])
-        .arg(web_dir)
-        .arg("--db")
-        .arg(dir.join("bench.db"))
+    let mut cmd = Command::new(exe);
+    cmd.args(["serve", "--port", "0", "--max-jobs", "2", "--web-dir"]).arg(web_dir);
+    match database {
+        Some(url) => cmd.env("LANDING_LAB_DATABASE", url.connect_url()),
+        None => cmd.arg("--db").arg(dir.join("bench.db")).env_remove("LANDING_LAB_DATABASE"),
+    };
+    let store = database.map_or_else(|| "a scratch SQLite file".to_string(), |u| u.to_string());
+    println!("landing-lab bench api: the server on {store}");
+    let mut child = cmd
         .env("RUST_LOG", "warn")
         .stdout(Stdio::piped())
         .stderr(Stdio::null())

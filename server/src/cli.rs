@@ -331,6 +331,9 @@ pub enum BenchWhat {
         seconds: u32,
         #[arg(long, default_value = "web")]
         web_dir: PathBuf,
+        /// The store the server uses (default: a scratch SQLite file).
+        #[arg(long)]
+        database: Option<DatabaseUrl>,
     },
     /// A study's wall time through the job runner (no HTTP) on a throwaway database, and
     /// its split: training, testing, and the job slots left idle.
