@@ -11,6 +11,7 @@
 #![forbid(unsafe_code)]
 
 mod checkpoints;
+mod claims;
 mod evaluations;
 mod migrations;
 mod recordings;
@@ -31,6 +32,7 @@ use sqlx::{Connection, Executor};
 
 pub use crate::url::{DatabaseUrl, DatabaseUrlError};
 pub use checkpoints::{CheckpointKind, CheckpointMeta, CheckpointSource, ValidationFigures};
+pub use claims::{JobTable, Renewal};
 pub use evaluations::EvaluationRow;
 pub use recordings::{
     NewRecording, RecordingId, RecordingIdError, RecordingKind, RecordingRow, RecordingSummary,
@@ -263,7 +265,12 @@ impl Db {
 /// the format of SQLite's `strftime('%Y-%m-%dT%H:%M:%fZ')` and of the PostgreSQL
 /// migrations' defaults), so that one query text stamps rows on both engines.
 pub(crate) fn now_text() -> String {
-    let t = time::OffsetDateTime::now_utc();
+    timestamp_text(time::OffsetDateTime::now_utc())
+}
+
+/// A UTC time as the stored text (see [`now_text`]).
+pub(crate) fn timestamp_text(t: time::OffsetDateTime) -> String {
+    let t = t.to_offset(time::UtcOffset::UTC);
     format!(
         "{:04}-{:02}-{:02}T{:02}:{:02}:{:02}.{:03}Z",
         t.year(),

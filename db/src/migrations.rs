@@ -30,6 +30,7 @@ const SQLITE_FILES: &[(&str, &str)] = &[
     ("0005_run_error_kind.sql", include_str!("../../migrations/sqlite/0005_run_error_kind.sql")),
     ("0006_run_notes.sql", include_str!("../../migrations/sqlite/0006_run_notes.sql")),
     ("0007_studies.sql", include_str!("../../migrations/sqlite/0007_studies.sql")),
+    ("0008_job_claims.sql", include_str!("../../migrations/sqlite/0008_job_claims.sql")),
 ];
 
 /// The same versions, expressed for PostgreSQL (`migrations/postgres/`).
@@ -47,6 +48,7 @@ const POSTGRES_FILES: &[(&str, &str)] = &[
     ("0005_run_error_kind.sql", include_str!("../../migrations/postgres/0005_run_error_kind.sql")),
     ("0006_run_notes.sql", include_str!("../../migrations/postgres/0006_run_notes.sql")),
     ("0007_studies.sql", include_str!("../../migrations/postgres/0007_studies.sql")),
+    ("0008_job_claims.sql", include_str!("../../migrations/postgres/0008_job_claims.sql")),
 ];
 
 /// The migrator of an engine's files.

@@ -389,6 +389,26 @@ impl Db {
     }
 
     /// Accepted advised episodes of a run that the trainer has not taken in yet.
+    /// Accepted advice for a run that no trainer has taken in yet, oldest first: what a
+    /// worker on another machine than the server that accepted it feeds its trainer.
+    pub async fn advice_unfed(&self, run_id: i64) -> DbResult<Vec<StoredAdvice>> {
+        let rows: Vec<(i64, String)> = sqlx::query_as(
+            "SELECT id, transitions_json FROM advice WHERE run_id = $1 AND accepted = 1 \
+             AND transitions_json IS NOT NULL AND fed_before_episode IS NULL ORDER BY id",
+        )
+        .bind(run_id)
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows
+            .into_iter()
+            .map(|(id, transitions_json)| StoredAdvice {
+                id,
+                fed_before_episode: None,
+                transitions_json,
+            })
+            .collect())
+    }
+
     pub async fn advice_pending(&self, run_id: i64) -> DbResult<u64> {
         let n: i64 = sqlx::query_scalar("SELECT count(*) FROM advice WHERE run_id = $1 AND accepted = 1 AND transitions_json IS NOT NULL AND fed_before_episode IS NULL")
             .bind(run_id)

@@ -105,7 +105,7 @@ async fn a_database_at_a_newer_migration_is_refused(url: DatabaseUrl) {
     landing_db::scratch::stamp_future_migration(&url, 99).await.unwrap();
     let err = Db::connect(&url).await.unwrap_err();
     assert!(matches!(err, DbError::NewerSchema { version: 99, .. }), "{err:?}");
-    assert!(err.to_string().contains("migration 99, newer than this build knows (7)"), "{err}");
+    assert!(err.to_string().contains("migration 99, newer than this build knows (8)"), "{err}");
 }
 
 async fn a_run_failed_for_a_storage_fault_is_requeued_once(url: DatabaseUrl) {

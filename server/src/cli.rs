@@ -3,6 +3,7 @@
 use std::net::IpAddr;
 use std::path::PathBuf;
 
+use clap::builder::TypedValueParser as _;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use landing_db::DatabaseUrl;
 use landing_learn::{ActionFrame, Algo, ObservationMode, Scenario};
@@ -33,6 +34,33 @@ pub enum Command {
     /// Launch a study (a matrix of runs and the test of every policy), serve the dashboard
     /// while it runs, and write its report when it ends.
     Study(StudyArgs),
+    /// Run the training runs and evaluations queued in a shared PostgreSQL store, on this
+    /// machine, beside any number of other workers (the server may run none itself).
+    Worker(WorkerArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct WorkerArgs {
+    /// The shared store: `postgres://USER[:PASSWORD]@HOST[:PORT]/DATABASE` (prefer the
+    /// environment variable for a URL with a password).
+    #[arg(long, env = "LANDING_LAB_DATABASE", hide_env_values = true)]
+    pub database: DatabaseUrl,
+    /// Jobs at once on this machine (default: one per core).
+    #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()), value_parser = clap::value_parser!(u16).range(1..=256).map(usize::from))]
+    pub max_jobs: usize,
+    /// Seconds a claim lasts without renewal: after this, a job of a worker that died is
+    /// taken over by another (renewed every third of it).
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(3..=3600))]
+    pub lease_s: u64,
+    /// Seconds between looks for queued jobs while a slot is free.
+    #[arg(long, default_value_t = 1.0)]
+    pub poll_s: f64,
+    /// Store a trainer state (resume point) every this many episodes.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+    pub checkpoint_every: u32,
+    /// This worker's name in the claims it writes (default: host name and process id).
+    #[arg(long)]
+    pub name: Option<String>,
 }
 
 #[derive(Args, Debug)]

@@ -25,6 +25,7 @@ mod token;
 mod train_cmd;
 mod user_config;
 mod vision_cmd;
+mod worker;
 
 use clap::Parser;
 
@@ -42,6 +43,7 @@ fn main() -> std::process::ExitCode {
         cli::Command::Train(a) => train_cmd::run(a),
         cli::Command::Vision(a) => vision_cmd::run(a),
         cli::Command::Study(a) => study_cmd::run(a),
+        cli::Command::Worker(a) => worker::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -148,21 +148,85 @@ pub async fn launch(
     let settings_json = serde_json::to_string(&settings)
         .map_err(|e| ApiError::Internal(anyhow::anyhow!("evaluation settings: {e}")))?;
     let eval_id = db.insert_evaluation(Some(run.id), Some(meta.id), &settings_json).await?;
-    jobs.submit_evaluation(EvaluationJob {
-        evaluation_id: eval_id,
-        run_id: run.id,
-        checkpoint_id: meta.id,
+    let settings =
+        EvalSettings { conditions: plan.conditions(), trials: plan.trials, seed: plan.seed };
+    let label = format!("{} (run {}, episode {})", run.algo, run.id, meta.episode_idx);
+    jobs.submit_evaluation(evaluation_job(
+        eval_id, run.id, &cfg, meta.id, checkpoint, perception, settings, label,
+    ));
+    Ok(eval_id)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn evaluation_job(
+    evaluation_id: i64,
+    run_id: i64,
+    cfg: &TrainConfig,
+    checkpoint_id: i64,
+    checkpoint: Vec<u8>,
+    perception: PerceptionMode,
+    settings: EvalSettings,
+    label: String,
+) -> EvaluationJob {
+    EvaluationJob {
+        evaluation_id,
+        run_id,
+        checkpoint_id,
         base: cfg.sim_config(),
         perception,
         trained_perception: cfg.perception,
         vision: cfg.vision.clone(),
         checkpoint,
-        settings: EvalSettings {
-            conditions: plan.conditions(),
-            trials: plan.trials,
-            seed: plan.seed,
-        },
-        label: format!("{} (run {}, episode {})", run.algo, run.id, meta.episode_idx),
-    });
-    Ok(eval_id)
+        settings,
+        label,
+    }
+}
+
+/// [`StoredSettings`] read back: what a worker needs to run a queued evaluation.
+#[derive(Deserialize)]
+struct StoredSettingsRead {
+    perception: PerceptionMode,
+    suite: Option<SuiteName>,
+    speeds_mps: Option<Vec<f32>>,
+    trials: u32,
+    seed: u64,
+    checkpoint_id: i64,
+    checkpoint_episode: u32,
+}
+
+/// The job of a stored evaluation, rebuilt from its row (as a worker claims it): `None`
+/// when its run, or the policy checkpoint it tests, is gone.
+pub async fn stored_evaluation_job(
+    db: &Db,
+    evaluation_id: i64,
+) -> anyhow::Result<Option<EvaluationJob>> {
+    use anyhow::Context;
+    let Some(row) = db.get_evaluation(evaluation_id).await? else { return Ok(None) };
+    let Some(run_id) = row.run_id else { return Ok(None) };
+    let Some(run) = db.get_run(run_id).await? else { return Ok(None) };
+    let stored: StoredSettingsRead = serde_json::from_value(row.settings)
+        .with_context(|| format!("evaluation {evaluation_id}'s stored settings"))?;
+    let Some((meta, checkpoint)) = db.get_checkpoint(stored.checkpoint_id).await? else {
+        return Ok(None);
+    };
+    let cfg = TrainConfig::from_stored(run.config.clone())
+        .map_err(|e| anyhow::anyhow!("run {run_id}'s stored config: {e}"))?;
+    let conditions = match stored.suite {
+        Some(suite) => TestConditions::Suite(suite.into()),
+        None => {
+            TestConditions::Speeds(stored.speeds_mps.unwrap_or_else(|| PAPER_SPEEDS_MPS.to_vec()))
+        }
+    };
+    let settings = EvalSettings { conditions, trials: stored.trials, seed: stored.seed };
+    let label = format!("{} (run {}, episode {})", run.algo, run.id, stored.checkpoint_episode);
+    Ok(Some(evaluation_job(
+        evaluation_id,
+        run.id,
+        &cfg,
+        meta.id,
+        checkpoint,
+        stored.perception,
+        settings,
+        label,
+    )))
 }

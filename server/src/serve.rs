@@ -44,8 +44,11 @@ pub fn run_with(mut args: ServeArgs, study: Option<StudyTask>) -> anyhow::Result
     if !args.web_dir.join("pkg").is_dir() {
         eprintln!("warning: {}/pkg is missing: build the wasm first (scripts/build-wasm.sh); the page cannot run without it", args.web_dir.display());
     }
-    if args.max_jobs == 0 {
-        bail!("--max-jobs must be at least 1");
+    if args.max_jobs == 0 && args.store().engine() == landing_db::Engine::Sqlite {
+        bail!(
+            "--max-jobs 0 leaves every job to workers (landing-lab worker), which share a \
+             PostgreSQL store: give --database postgres://..., or at least one job"
+        );
     }
     if !(1..=3600).contains(&args.header_timeout_s) {
         bail!("--header-timeout-s must be within [1, 3600]");
@@ -58,14 +61,7 @@ pub fn run_with(mut args: ServeArgs, study: Option<StudyTask>) -> anyhow::Result
         bail!("--max-connections must be at least 1");
     }
     let token = access_token(&mut args)?;
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        // Colour codes only for a terminal: a log file or a pipe gets plain text.
-        .with_ansi(std::io::stderr().is_terminal())
-        .init();
+    init_logging();
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     rt.block_on(serve(args, token, study))
 }
@@ -257,7 +253,20 @@ fn read_token_file(path: &Path) -> anyhow::Result<String> {
     Ok(token.to_string())
 }
 
-async fn shutdown_signal() {
+/// Logs to stderr, at `RUST_LOG` (default info).
+pub fn init_logging() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        // Colour codes only for a terminal: a log file or a pipe gets plain text.
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
+}
+
+/// Ctrl-C or SIGTERM.
+pub async fn shutdown_signal() {
     let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
     };

@@ -387,10 +387,70 @@ pub async fn run_events(
         .map_err(|e| ApiError::Internal(e.into()))?;
     let (tx, events) = tokio::sync::mpsc::channel(64);
     tx.try_send(snapshot).expect("a fresh channel has room");
-    if !run.status.is_final() {
+    if run.status.is_final() {
+        // `tx` is dropped here and the stream ends after the snapshot
+    } else if s.jobs.runs_here() {
         tokio::spawn(forward_until_final(rx, tx));
-    } // else `tx` is dropped here and the stream ends after the snapshot
+    } else {
+        tokio::spawn(poll_until_final(s.db.clone(), run, tx));
+    }
     Ok(Sse::new(ReceiverStream::new(events).map(Ok)).keep_alive(KeepAlive::default()))
+}
+
+/// How often a server whose jobs run on workers looks at a followed run in the store.
+const STORE_POLL: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// A run's live events for one client when workers elsewhere run it: its new episodes and
+/// status changes as the store shows them, polled, until the run is final or the client goes.
+async fn poll_until_final(
+    db: landing_db::Db,
+    mut run: RunRow,
+    tx: tokio::sync::mpsc::Sender<Event>,
+) {
+    let mut tick = tokio::time::interval(STORE_POLL);
+    loop {
+        tokio::select! {
+            _ = tx.closed() => return,
+            _ = tick.tick() => {}
+        }
+        let now = match db.get_run(run.id).await {
+            Ok(Some(now)) => now,
+            Ok(None) => return, // deleted
+            Err(e) => {
+                tracing::warn!("run {}: cannot follow it in the store: {e}", run.id);
+                continue;
+            }
+        };
+        let mut events = Vec::new();
+        if now.episodes_done > run.episodes_done {
+            let new = now.episodes_done - run.episodes_done;
+            match db.list_episodes(run.id, run.episodes_done, new).await {
+                Ok(episodes) => {
+                    for e in episodes {
+                        let Ok(metrics) = serde_json::value::to_raw_value(&e.metrics) else {
+                            continue;
+                        };
+                        events.push(RunEvent::Episode { metrics, recording_id: e.recording_id });
+                    }
+                }
+                Err(e) => {
+                    tracing::warn!("run {}: cannot read its new episodes: {e}", run.id);
+                    continue;
+                }
+            }
+        }
+        if now.status != run.status {
+            events.push(RunEvent::Status { status: now.status, error: now.error.clone() });
+        }
+        for ev in events {
+            let last = matches!(&ev, RunEvent::Status { status, .. } if status.is_final());
+            let Ok(event) = Event::default().event(ev.name()).json_data(&ev) else { continue };
+            if tx.send(event).await.is_err() || last {
+                return;
+            }
+        }
+        run = now;
+    }
 }
 
 /// Forwards a run's live events to one client until the event that makes the run final

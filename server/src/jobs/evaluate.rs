@@ -25,9 +25,14 @@ pub struct EvaluationJob {
 }
 
 impl Jobs {
-    pub fn submit_evaluation(&self, job: EvaluationJob) {
+    /// Queues an evaluation job: its task, or `None` when this process runs no jobs (the
+    /// evaluation waits in the store for a worker).
+    pub fn submit_evaluation(&self, job: EvaluationJob) -> Option<tokio::task::JoinHandle<()>> {
+        if !self.runs_here() {
+            return None;
+        }
         let jobs = self.clone();
-        tokio::spawn(async move {
+        Some(tokio::spawn(async move {
             let _slot = jobs.0.slots.acquire(super::slots::JobKind::Evaluation).await;
             let id = job.evaluation_id;
             let run_id = job.run_id;
@@ -108,6 +113,6 @@ impl Jobs {
                 tracing::error!("evaluation {id}: cannot store the result: {e}");
             }
             jobs.announce_ended(run_id);
-        });
+        }))
     }
 }

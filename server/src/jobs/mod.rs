@@ -19,7 +19,7 @@ mod evaluate;
 mod slots;
 mod train;
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -96,19 +96,55 @@ struct Inner {
     /// The run id of every training or evaluation job that ended (see [`Jobs::subscribe_ended`]).
     ended: broadcast::Sender<i64>,
     checkpoint_every: u32,
+    /// Whether this process runs jobs (`--max-jobs` above 0); a server with none leaves
+    /// every job queued in the store for workers.
+    runs_here: bool,
+    /// A worker's runner: advice accepted by a server elsewhere is read from the store.
+    advice_from_store: bool,
+    /// Runs stopped because this process no longer holds their claim: their end is not stored.
+    abandoned: Mutex<HashSet<i64>>,
 }
 
 impl Jobs {
+    /// The server's runner: `max_concurrent` jobs at once (0: none, workers run them).
     pub fn new(db: Db, max_concurrent: usize, checkpoint_every: u32) -> Self {
+        Jobs::build(db, max_concurrent, checkpoint_every, false)
+    }
+
+    /// A worker's runner (`landing-lab worker`): the same jobs, with advice read from the store.
+    pub fn for_worker(db: Db, max_concurrent: usize, checkpoint_every: u32) -> Self {
+        Jobs::build(db, max_concurrent.max(1), checkpoint_every, true)
+    }
+
+    fn build(db: Db, max_concurrent: usize, checkpoint_every: u32, worker: bool) -> Self {
         Jobs(Arc::new(Inner {
             db,
-            slots: slots::Slots::new(max_concurrent),
+            slots: slots::Slots::new(max_concurrent.max(1)),
             active: Mutex::new(HashMap::new()),
             channels: Mutex::new(HashMap::new()),
             advice: Mutex::new(HashMap::new()),
             ended: broadcast::channel(256).0,
             checkpoint_every: checkpoint_every.max(1),
+            runs_here: max_concurrent > 0,
+            advice_from_store: worker,
+            abandoned: Mutex::new(HashSet::new()),
         }))
+    }
+
+    /// Whether this process runs jobs; without, submitted jobs stay queued for workers.
+    pub fn runs_here(&self) -> bool {
+        self.0.runs_here
+    }
+
+    /// Stops a run's job without storing its end: another worker holds its claim now.
+    pub fn abandon(&self, run_id: i64) {
+        self.0.abandoned.lock().unwrap_or_else(|p| p.into_inner()).insert(run_id);
+        self.cancel(run_id);
+    }
+
+    /// Whether the run's job was abandoned (and forgets it).
+    fn take_abandoned(&self, run_id: i64) -> bool {
+        self.0.abandoned.lock().unwrap_or_else(|p| p.into_inner()).remove(&run_id)
     }
 
     fn db(&self) -> &Db {
@@ -273,6 +309,10 @@ impl Jobs {
     /// At start-up: resume runs that were running, start queued ones, and mark
     /// unfinished evaluations interrupted.
     pub async fn recover(&self) -> anyhow::Result<()> {
+        if !self.runs_here() {
+            // Workers take over what was left: claims whose leases expire.
+            return Ok(());
+        }
         let n = self.db().interrupt_unfinished_evaluations().await?;
         if n > 0 {
             tracing::warn!("{n} evaluation(s) were interrupted by the last stop");

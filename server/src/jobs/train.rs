@@ -127,7 +127,32 @@ impl RunSink for StoreSink<'_> {
 
     fn advice(&mut self, episodes_done: usize) -> Result<Vec<Transition>, SinkError> {
         let done = episodes_done as u32;
-        let feed = self.advice.next(done, || self.jobs.take_advice(self.run_id));
+        let jobs = self.jobs;
+        let (rt, run_id) = (self.rt, self.run_id);
+        let mut unreadable = None;
+        let feed = self.advice.next(done, || {
+            let mut live = jobs.take_advice(run_id);
+            if jobs.0.advice_from_store {
+                // Accepted by a server on another machine: only the store carries it here.
+                match rt.block_on(jobs.db().advice_unfed(run_id)) {
+                    Ok(stored) => {
+                        for a in stored {
+                            match serde_json::from_str(&a.transitions_json) {
+                                Ok(transitions) => {
+                                    live.push(QueuedAdvice { id: a.id, transitions })
+                                }
+                                Err(e) => unreadable = Some(format!("stored advice {}: {e}", a.id)),
+                            }
+                        }
+                    }
+                    Err(e) => unreadable = Some(format!("advice of run {run_id}: {e}")),
+                }
+            }
+            live
+        });
+        if let Some(why) = unreadable {
+            return Err(SinkError::Failed(anyhow::anyhow!(why)));
+        }
         if feed.is_empty() {
             return Ok(Vec::new());
         }
@@ -216,11 +241,20 @@ impl RunSink for StoreSink<'_> {
 }
 
 impl Jobs {
-    /// Queues a training run; `resume` is a trainer state to continue from.
-    pub fn submit_training(&self, run_id: i64, cfg: TrainConfig, resume: Option<Vec<u8>>) {
+    /// Queues a training run; `resume` is a trainer state to continue from. The job's task,
+    /// or `None` when this process runs no jobs (the run waits in the store for a worker).
+    pub fn submit_training(
+        &self,
+        run_id: i64,
+        cfg: TrainConfig,
+        resume: Option<Vec<u8>>,
+    ) -> Option<tokio::task::JoinHandle<()>> {
+        if !self.runs_here() {
+            return None;
+        }
         let cancel = self.register(run_id);
         let jobs = self.clone();
-        tokio::spawn(async move {
+        Some(tokio::spawn(async move {
             let _slot = jobs.0.slots.acquire(super::slots::JobKind::Training).await;
             let result = if cancel.load(Ordering::SeqCst) {
                 Ok(Ok(Ended::Cancelled))
@@ -234,6 +268,9 @@ impl Jobs {
                 .await
             };
             match result {
+                _ if jobs.take_abandoned(run_id) => {
+                    tracing::warn!("run {run_id}: stopped, its claim is another worker's now");
+                }
                 Ok(Ok(Ended::Completed)) => {
                     jobs.set_status(run_id, RunStatus::Completed, None).await
                 }
@@ -261,7 +298,7 @@ impl Jobs {
             }
             jobs.unregister(run_id, &cancel);
             jobs.announce_ended(run_id);
-        });
+        }))
     }
 
     /// Opens (or resumes) the run's trainer and drives it with a [`StoreSink`].

@@ -24,6 +24,9 @@ use plan::{StudyPlan, StudySpec, TestedPolicy};
 #[derive(Clone)]
 pub struct Studies(Arc<Inner>);
 
+/// How often a server that runs no jobs itself looks for studies that workers moved on.
+const WORKER_POLL: std::time::Duration = std::time::Duration::from_secs(2);
+
 struct Inner {
     db: Db,
     jobs: Jobs,
@@ -50,6 +53,17 @@ impl Studies {
                 }
             }
         });
+        if !studies.0.jobs.runs_here() {
+            // Workers elsewhere run the jobs: their ends are seen in the store only.
+            let s = studies.clone();
+            tokio::spawn(async move {
+                let mut tick = tokio::time::interval(WORKER_POLL);
+                loop {
+                    tick.tick().await;
+                    s.advance_all().await;
+                }
+            });
+        }
         studies
     }
 

@@ -1,0 +1,195 @@
+//! Workers on a shared PostgreSQL store: `landing-lab serve --max-jobs 0` runs no job itself,
+//! three `landing-lab worker` processes (separate processes on this machine, not separate
+//! network namespaces) drain a 12-run study while one of them is killed with -9 mid-run.
+//! Needs `LANDING_LAB_TEST_POSTGRES` (`scripts/test.sh` sets it); without it the test says
+//! it is skipped.
+
+mod common;
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{assert_same_as_cli_run, bin, repo_root, temp_dir, Server};
+use landing_db::{DatabaseUrl, Db, JobTable};
+use serde_json::json;
+
+const EPISODES: u64 = 6;
+
+fn worker(url: &DatabaseUrl, name: &str, log: &std::path::Path) -> Child {
+    bin()
+        .args(["worker", "--max-jobs", "1", "--lease-s", "3", "--poll-s", "0.2"])
+        .args(["--checkpoint-every", "2", "--name", name])
+        .env("LANDING_LAB_DATABASE", url.connect_url())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(log).unwrap())
+        .spawn()
+        .expect("spawn landing-lab worker")
+}
+
+#[test]
+fn three_workers_drain_a_study_while_one_is_killed() {
+    if common::skip_slow("three_workers_drain_a_study_while_one_is_killed") {
+        return;
+    }
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let Some(url) = rt.block_on(landing_db::scratch::postgres("workers")).unwrap() else {
+        eprintln!("skipped: {} is not set", landing_db::scratch::TEST_POSTGRES_ENV);
+        return;
+    };
+    let dir = temp_dir("workers");
+    let mut serve = bin();
+    serve
+        .args(["serve", "--port", "0", "--max-jobs", "0", "--web-dir"])
+        .arg(repo_root().join("web"))
+        .env("LANDING_LAB_DATABASE", url.connect_url())
+        .env_remove("LANDING_LAB_TOKEN");
+    let server = Server::spawn(serve);
+
+    let study = json!({
+        "name": "drained by workers",
+        "algos": ["td3", "lcs"],
+        "scenarios": ["b"],
+        "seeds": 6,
+        "episodes": EPISODES,
+        "config": {"validation": {"every_episodes": 3, "trials_per_speed": 1}},
+        "tests": {"speeds_mps": [0.5], "trials": 2, "seed": 3},
+    });
+    let r = server.post("/api/studies", &study.to_string());
+    assert_eq!(r.status, 201, "{}", r.body);
+    let study_id = r.json()["id"].as_i64().unwrap();
+    // The server runs nothing: the runs wait, queued.
+    std::thread::sleep(Duration::from_millis(1500));
+    let cells = server.json(&format!("/api/studies/{study_id}/cells"));
+    let run_ids: Vec<i64> =
+        cells.as_array().unwrap().iter().map(|c| c["run_id"].as_i64().unwrap()).collect();
+    assert_eq!(run_ids.len(), 12);
+    assert!(cells.as_array().unwrap().iter().all(|c| c["run_status"] == "queued"), "{cells}");
+
+    // A live stream of the last run, which a worker runs: the server follows it in the store.
+    let followed = *run_ids.last().unwrap();
+    let port = server.port;
+    let stream = std::thread::spawn(move || {
+        common::read_sse(
+            port,
+            &format!("/api/runs/{followed}/events"),
+            Duration::from_secs(400),
+            |name, v| name == "status" && v["status"] == "completed",
+        )
+    });
+
+    let mut workers: Vec<Option<Child>> = ["w1", "w2", "w3"]
+        .iter()
+        .map(|name| Some(worker(&url, name, &dir.join(format!("{name}.log")))))
+        .collect();
+
+    // Kill w2 once it is mid-run: holding a run with a trainer state stored (every 2
+    // episodes) and episodes after it still to come.
+    let db = rt.block_on(Db::connect(&url)).unwrap();
+    let start = Instant::now();
+    let killed_run = loop {
+        assert!(start.elapsed() < Duration::from_secs(120), "w2 never got mid-run");
+        let mut found = None;
+        for &id in &run_ids {
+            let holder = rt.block_on(db.claim_holder(JobTable::Run, id)).unwrap();
+            let run = rt.block_on(db.get_run(id)).unwrap().unwrap();
+            if holder.as_deref() == Some("w2") && (3..EPISODES as u32).contains(&run.episodes_done)
+            {
+                found = Some((id, run.episodes_done));
+            }
+        }
+        if let Some(found) = found {
+            break found;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut w2 = workers[1].take().unwrap();
+    w2.kill().unwrap(); // SIGKILL
+    w2.wait().unwrap();
+    eprintln!("killed w2 during run {} after {} episodes", killed_run.0, killed_run.1);
+
+    let done =
+        server.wait_for(&format!("/api/studies/{study_id}"), Duration::from_secs(400), |v| {
+            v["status"] != "running"
+        });
+    assert_eq!(done["status"], "completed", "{done}");
+    assert_eq!(
+        (done["cells_trained"].as_u64(), done["cells_tested"].as_u64()),
+        (Some(12), Some(12))
+    );
+    assert_eq!(done["cells_failed"], 0, "{done}");
+
+    // Another worker took the killed one's run over after its lease and resumed it.
+    let taken_over = server.json(&format!("/api/runs/{}", killed_run.0));
+    assert_eq!(taken_over["status"], "completed", "{taken_over}");
+    assert_eq!(rt.block_on(db.claim_holder(JobTable::Run, killed_run.0)).unwrap(), None);
+
+    let events = stream.join().unwrap();
+    let names: Vec<&str> = events.iter().map(|(name, _)| name.as_str()).collect();
+    assert_eq!(names.first(), Some(&"snapshot"), "{names:?}");
+    assert_eq!(names.iter().filter(|n| **n == "episode").count() as u64, EPISODES, "{names:?}");
+    assert_eq!(events.last().unwrap().1["status"], "completed", "{names:?}");
+
+    // Every run: each episode stored once, none missing, and the same metrics as an
+    // uninterrupted CLI run of its stored config.
+    for &id in &run_ids {
+        let run = server.json(&format!("/api/runs/{id}"));
+        assert_eq!(
+            (run["status"].as_str(), run["episodes_done"].as_u64()),
+            (Some("completed"), Some(EPISODES))
+        );
+        assert_eq!(rt.block_on(db.count_episodes(id)).unwrap(), EPISODES, "run {id}");
+        let stored = server.episodes(id);
+        assert_eq!(stored.keys().copied().collect::<Vec<_>>(), (0..EPISODES).collect::<Vec<_>>());
+        let cfg_path = dir.join(format!("config-{id}.json"));
+        std::fs::write(&cfg_path, run["config"].to_string()).unwrap();
+        let out = dir.join(format!("cli-{id}"));
+        let status = bin()
+            .args(["train", "--quiet", "--config"])
+            .arg(&cfg_path)
+            .arg("--out")
+            .arg(&out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(status.success(), "CLI run of run {id}'s config");
+        assert_same_as_cli_run(&stored, &out);
+    }
+
+    // SIGTERM: a worker with nothing left stops cleanly.
+    let mut w1 = workers[0].take().unwrap();
+    let stopped = Command::new("kill").args(["-TERM", &w1.id().to_string()]).status().unwrap();
+    assert!(stopped.success());
+    let exit = w1.wait().unwrap();
+    assert!(exit.success(), "worker w1 after SIGTERM: {exit:?}");
+    for w in workers.iter_mut().flatten() {
+        w.kill().ok();
+        w.wait().ok();
+    }
+}
+
+#[test]
+fn a_worker_refuses_a_sqlite_store_and_a_server_without_jobs_needs_postgres() {
+    let dir = temp_dir("workers-bad");
+    let out = bin()
+        .args(["worker", "--database"])
+        .arg(format!("sqlite://{}", dir.join("runs.db").display()))
+        .env_remove("LANDING_LAB_DATABASE")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("PostgreSQL store"), "{err}");
+
+    let out = bin()
+        .args(["serve", "--port", "0", "--max-jobs", "0", "--db"])
+        .arg(dir.join("runs.db"))
+        .args(["--web-dir"])
+        .arg(repo_root().join("web"))
+        .env_remove("LANDING_LAB_DATABASE")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--max-jobs 0 leaves every job to workers"), "{err}");
+}
