@@ -22,12 +22,26 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             crate::bench_store::run(databases, episodes, rounds)
         }
         BenchWhat::Vision { frames } => crate::bench_vision::run(frames),
-        BenchWhat::Study { algos, scenarios, seeds, episodes, trials, max_jobs } => {
+        BenchWhat::Study {
+            algos,
+            scenarios,
+            seeds,
+            episodes,
+            trials,
+            max_jobs,
+            workers,
+            pin,
+            database,
+        } => {
             let req = serde_json::json!({
                 "name": "bench", "algos": algos, "scenarios": scenarios, "seeds": seeds,
                 "episodes": episodes, "tests": {"trials": trials},
             });
-            crate::bench_study::run(req, max_jobs)
+            let runner = match (workers, database) {
+                (Some(n), Some(url)) => crate::bench_study::Runner::Workers { n, pin, url },
+                _ => crate::bench_study::Runner::InProcess { max_jobs },
+            };
+            crate::bench_study::run(req, runner)
         }
     }
 }

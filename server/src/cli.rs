@@ -382,6 +382,17 @@ pub enum BenchWhat {
         /// Jobs at once (default: one per core).
         #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
         max_jobs: usize,
+        /// Drain the study with this many `landing-lab worker` processes (one job each)
+        /// instead of the job runner in this process; needs `--database`.
+        #[arg(long, requires = "database", value_parser = clap::value_parser!(u16).range(1..=64).map(usize::from))]
+        workers: Option<usize>,
+        /// Pin worker k to core k (with `--workers`), so that each has one core.
+        #[arg(long, requires = "workers")]
+        pin: bool,
+        /// The PostgreSQL store the workers share (an empty database is best: the study
+        /// is deleted with its runs after).
+        #[arg(long)]
+        database: Option<DatabaseUrl>,
     },
     /// What storing a training episode costs on each store given (alternated, one run), and
     /// reading a run's episodes back: the store's overhead per episode.
