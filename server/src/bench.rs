@@ -15,8 +15,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         BenchWhat::Learn { updates, episodes, batch_sizes } => {
             crate::bench_learn::run(updates.max(10), episodes, &batch_sizes)
         }
-        BenchWhat::Api { rate, seconds, web_dir, database } => {
-            crate::bench_api::run(rate, seconds, &web_dir, database.as_ref())
+        BenchWhat::Api { rate, seconds, web_dir, database, workers } => {
+            crate::bench_api::run(rate, seconds, &web_dir, database.as_ref(), workers)
         }
         BenchWhat::Store { databases, episodes, rounds } => {
             crate::bench_store::run(databases, episodes, rounds)

@@ -44,26 +44,55 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 }
 
 /// `database`: the store the server uses (default a scratch SQLite file); its runs stay.
+/// `workers`: the two training jobs run on that many `landing-lab worker` processes (on a
+/// PostgreSQL store) instead of in the server.
 pub fn run(
     rate: u32,
     seconds: u32,
     web_dir: &Path,
     database: Option<&DatabaseUrl>,
+    workers: usize,
 ) -> anyhow::Result<()> {
     if rate == 0 || rate > 20_000 || seconds == 0 || seconds > 600 {
         bail!("--rate must be within [1, 20000] and --seconds within [1, 600]");
     }
+    if workers > 0 && database.is_none_or(|u| u.engine() != landing_db::Engine::Postgres) {
+        bail!("--workers needs a PostgreSQL store (--database postgres://...)");
+    }
     let dir = std::env::temp_dir().join(format!("landing-lab-bench-api-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let exe = std::env::current_exe()?;
-    let mut cmd = Command::new(exe);
-    cmd.args(["serve", "--port", "0", "--max-jobs", "2", "--web-dir"]).arg(web_dir);
+    let mut cmd = Command::new(&exe);
+    let server_jobs = if workers > 0 { "0" } else { "2" };
+    cmd.args(["serve", "--port", "0", "--max-jobs", server_jobs, "--web-dir"]).arg(web_dir);
     match database {
         Some(url) => cmd.env("LANDING_LAB_DATABASE", url.connect_url()),
         None => cmd.arg("--db").arg(dir.join("bench.db")).env_remove("LANDING_LAB_DATABASE"),
     };
     let store = database.map_or_else(|| "a scratch SQLite file".to_string(), |u| u.to_string());
-    println!("landing-lab bench api: the server on {store}");
+    println!(
+        "landing-lab bench api: the server on {store}, training {}",
+        if workers > 0 {
+            format!("on {workers} worker process(es)")
+        } else {
+            "in the server".into()
+        }
+    );
+    let mut worker_procs = Vec::new();
+    if let Some(url) = database.filter(|_| workers > 0) {
+        for k in 0..workers {
+            let w = Command::new(&exe)
+                .args(["worker", "--max-jobs", "1", "--poll-s", "0.2", "--name"])
+                .arg(format!("bench-api-w{k}"))
+                .env("LANDING_LAB_DATABASE", url.connect_url())
+                .env("RUST_LOG", "warn")
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .context("cannot start a worker")?;
+            worker_procs.push(w);
+        }
+    }
     let mut child = cmd
         .env("RUST_LOG", "warn")
         .stdout(Stdio::piped())
@@ -82,6 +111,10 @@ pub fn run(
     let result = rt.block_on(load(port, rate, seconds));
     child.kill().ok();
     child.wait().ok();
+    for mut w in worker_procs {
+        w.kill().ok();
+        w.wait().ok();
+    }
     let _ = std::fs::remove_dir_all(&dir);
     result
 }

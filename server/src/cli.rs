@@ -362,6 +362,10 @@ pub enum BenchWhat {
         /// The store the server uses (default: a scratch SQLite file).
         #[arg(long)]
         database: Option<DatabaseUrl>,
+        /// Train on this many `landing-lab worker` processes instead of in the server
+        /// (needs a PostgreSQL `--database`).
+        #[arg(long, default_value_t = 0, requires = "database", value_parser = clap::value_parser!(u16).range(0..=16).map(usize::from))]
+        workers: usize,
     },
     /// A study's wall time through the job runner (no HTTP) on a throwaway database, and
     /// its split: training, testing, and the job slots left idle.

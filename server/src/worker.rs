@@ -5,7 +5,8 @@
 //!
 //! It claims a job (`Db::claim_job`: the oldest queued one, or one whose worker's lease has
 //! expired), runs it with the server's own job runner, renews its leases every third of the
-//! lease, and clears a claim when the job is done. A run taken over from a worker that died
+//! lease, and clears a claim when the job is done (a run that failed for a storage fault,
+//! such as a lost connection to the server, is first queued again, a few times). A run taken over from a worker that died
 //! resumes from its last trainer state; training's determinism makes the recomputed episodes
 //! the stored ones. A run cancelled through the API is stopped at its next renewal; a run
 //! whose claim another worker holds now (this one stalled past its lease) is stopped without
@@ -17,7 +18,7 @@ use std::collections::HashMap;
 use std::time::Duration;
 
 use anyhow::{bail, Context};
-use landing_db::{CheckpointKind, DatabaseUrl, Db, JobTable, RunStatus};
+use landing_db::{CheckpointKind, DatabaseUrl, Db, JobTable, RunErrorKind, RunStatus};
 use tokio::task::JoinHandle;
 
 use crate::cli::WorkerArgs;
@@ -69,6 +70,7 @@ async fn work(args: WorkerArgs) -> anyhow::Result<()> {
         args.max_jobs, args.database, args.lease_s
     );
     let mut running: HashMap<(JobTable, i64), Running> = HashMap::new();
+    let mut storage_retries: HashMap<i64, u32> = HashMap::new();
     let mut poll = tokio::time::interval(Duration::from_secs_f64(args.poll_s));
     let mut heartbeat = tokio::time::interval(lease / 3);
     let shutdown = crate::serve::shutdown_signal();
@@ -78,7 +80,7 @@ async fn work(args: WorkerArgs) -> anyhow::Result<()> {
             _ = &mut shutdown => break,
             _ = heartbeat.tick() => renew(&db, &jobs, &name, &running, lease).await,
             _ = poll.tick() => {
-                reap(&db, &name, &mut running).await;
+                reap(&db, &name, &mut running, &mut storage_retries).await;
                 while running.len() < args.max_jobs {
                     match claim(&db, &jobs, &name, lease).await {
                         Ok(Some((key, handle))) => {
@@ -110,15 +112,51 @@ async fn work(args: WorkerArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Clears the claims of the jobs that ended.
-async fn reap(db: &Db, name: &str, running: &mut HashMap<(JobTable, i64), Running>) {
+/// How many times one worker puts a run that failed for a storage fault (a lost connection,
+/// the server's disk full) back in the queue; after that it waits for
+/// `POST /api/runs/{id}/resume` or a server's start.
+const STORAGE_RETRIES: u32 = 3;
+
+/// Clears the claims of the jobs that ended. A run that failed for a storage fault goes back
+/// to the queue (a few times), to be resumed from its last trainer state by whichever worker
+/// claims it next.
+async fn reap(
+    db: &Db,
+    name: &str,
+    running: &mut HashMap<(JobTable, i64), Running>,
+    retries: &mut HashMap<i64, u32>,
+) {
     let done: Vec<(JobTable, i64)> =
         running.iter().filter(|(_, r)| r.handle.is_finished()).map(|(k, _)| *k).collect();
     for (table, id) in done {
         running.remove(&(table, id));
+        if table == JobTable::Run {
+            retry_after_storage_fault(db, id, retries).await;
+        }
         if let Err(e) = db.release_claim(table, name, id).await {
             tracing::warn!("cannot clear the claim on {table:?} {id}: {e}");
         }
+    }
+}
+
+async fn retry_after_storage_fault(db: &Db, id: i64, retries: &mut HashMap<i64, u32>) {
+    let Ok(Some(run)) = db.get_run(id).await else { return };
+    if run.status != RunStatus::Failed || run.error_kind != Some(RunErrorKind::Storage) {
+        return;
+    }
+    let tries = retries.entry(id).or_insert(0);
+    if *tries >= STORAGE_RETRIES {
+        tracing::warn!("run {id}: failed for a storage fault {tries} times here; left failed");
+        return;
+    }
+    *tries += 1;
+    match db.requeue_after_storage_fault(id).await {
+        Ok(true) => tracing::warn!(
+            "run {id}: failed for a storage fault ({}); queued again to resume from its last checkpoint",
+            run.error.as_deref().unwrap_or("")
+        ),
+        Ok(false) => {}
+        Err(e) => tracing::warn!("run {id}: cannot queue it again yet: {e}"),
     }
 }
 

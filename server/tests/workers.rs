@@ -193,3 +193,76 @@ fn a_worker_refuses_a_sqlite_store_and_a_server_without_jobs_needs_postgres() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--max-jobs 0 leaves every job to workers"), "{err}");
 }
+
+#[test]
+fn a_run_whose_worker_loses_its_connections_mid_run_completes_with_the_same_episodes() {
+    if common::skip_slow("a_run_whose_worker_loses_its_connections_mid_run") {
+        return;
+    }
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let Some(url) = rt.block_on(landing_db::scratch::postgres("workers_conn")).unwrap() else {
+        eprintln!("skipped: {} is not set", landing_db::scratch::TEST_POSTGRES_ENV);
+        return;
+    };
+    let dir = temp_dir("workers-conn");
+    let mut serve = bin();
+    serve
+        .args(["serve", "--port", "0", "--max-jobs", "0", "--web-dir"])
+        .arg(repo_root().join("web"))
+        .env("LANDING_LAB_DATABASE", url.connect_url())
+        .env_remove("LANDING_LAB_TOKEN");
+    let server = Server::spawn(serve);
+    let config = json!({"algo": "td3", "scenario": "b", "episodes": 12, "seed": 4});
+    let r = server.post("/api/runs", &json!({"config": config}).to_string());
+    assert_eq!(r.status, 201, "{}", r.body);
+    let id = r.json()["id"].as_i64().unwrap();
+    let log = dir.join("w.log");
+    let mut w = worker(&url, "w-conn", &log);
+    server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(120), |v| {
+        v["episodes_done"].as_u64().unwrap_or(0) >= 3
+    });
+    // Cut every connection to the database but psql's own, again and again for 2 s: the
+    // worker's writes in flight fail, and its pool connects again.
+    for _ in 0..20 {
+        let out = Command::new("psql")
+            .arg(url.connect_url())
+            .args([
+                "-qAtc",
+                "SELECT count(pg_terminate_backend(pid)) FROM pg_stat_activity \
+                WHERE datname = current_database() AND pid <> pg_backend_pid()",
+            ])
+            .output()
+            .expect("psql");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let run = server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(180), |v| {
+        v["status"] == "completed"
+            || v["status"] == "interrupted"
+            || (v["status"] == "failed" && v["error_kind"] != "storage")
+    });
+    assert_eq!(run["status"], "completed", "{run}");
+    w.kill().ok();
+    w.wait().ok();
+    let retried = std::fs::read_to_string(&log).unwrap().contains("queued again");
+    eprintln!(
+        "the worker {} the run after a storage fault",
+        if retried { "queued again" } else { "never had to queue again" }
+    );
+
+    let stored = server.episodes(id);
+    let cfg_path = dir.join("config.json");
+    std::fs::write(&cfg_path, run["config"].to_string()).unwrap();
+    let out = dir.join("cli");
+    let status = bin()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg_path)
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert_same_as_cli_run(&stored, &out);
+}

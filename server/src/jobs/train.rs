@@ -253,6 +253,8 @@ impl Jobs {
             return None;
         }
         let cancel = self.register(run_id);
+        // A mark left by an earlier job of the run (abandoned after it had ended) is not this one's.
+        self.take_abandoned(run_id);
         let jobs = self.clone();
         Some(tokio::spawn(async move {
             let _slot = jobs.0.slots.acquire(super::slots::JobKind::Training).await;
