@@ -362,3 +362,46 @@ fn advice_survives_a_kill_nine_and_the_resumed_run_recomputes_the_same_episodes(
         "{counts}"
     );
 }
+
+/// Advice for a run that a worker trains on another machine reaches its trainer through the
+/// store: the server that accepts it runs no job (`--max-jobs 0`), the worker reads it before
+/// an episode and marks it taken in. Needs `LANDING_LAB_TEST_POSTGRES` (else skipped).
+#[test]
+fn advice_reaches_a_run_that_a_worker_trains() {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let Some(url) = rt.block_on(landing_db::scratch::postgres("advice_worker")).unwrap() else {
+        eprintln!("skipped: {} is not set", landing_db::scratch::TEST_POSTGRES_ENV);
+        return;
+    };
+    let dir = temp_dir("advice-worker");
+    let mut serve = common::bin();
+    serve
+        .args(["serve", "--port", "0", "--max-jobs", "0", "--web-dir"])
+        .arg(common::repo_root().join("web"))
+        .env("LANDING_LAB_DATABASE", url.connect_url())
+        .env_remove("LANDING_LAB_TOKEN");
+    let server = Server::spawn(serve);
+    let mut worker = common::bin()
+        .args(["worker", "--max-jobs", "1", "--poll-s", "0.2", "--checkpoint-every", "1"])
+        .env("LANDING_LAB_DATABASE", url.connect_url())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(dir.join("worker.log")).unwrap())
+        .spawn()
+        .unwrap();
+    let config = json!({"algo": "lcs", "scenario": "b", "episodes": 60, "seed": 3});
+    let (id, cfg, ck_id, ck) = advised_run(&server, config);
+    let r = server.post(
+        &format!("/api/runs/{id}/advice"),
+        &advised_episode(&cfg, 300, &ck, ck_id).to_string(),
+    );
+    assert_eq!(r.status, 202, "{}", r.body);
+    let counts = server.wait_for(&format!("/api/runs/{id}/advice"), Duration::from_secs(60), |v| {
+        v["pending_episodes"] == 0
+    });
+    assert_eq!(counts["accepted_episodes"], 1, "{counts}");
+    let log = std::fs::read_to_string(dir.join("worker.log")).unwrap();
+    assert!(log.contains("taking in 1 advised episodes"), "the worker's trainer took it in: {log}");
+    server.post(&format!("/api/runs/{id}/cancel"), "");
+    worker.kill().ok();
+    worker.wait().ok();
+}
