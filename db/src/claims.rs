@@ -32,42 +32,48 @@ pub struct Renewal {
 
 impl Db {
     /// Claims the oldest queued (or orphaned: running with an expired claim, or none) job of
-    /// `table` for `worker`, for `lease`; its id.
+    /// `table` for `worker`, for `lease`, other than those in `skip` (jobs this worker found
+    /// it cannot run); its id.
     pub async fn claim_job(
         &self,
         table: JobTable,
         worker: &str,
         lease: Duration,
+        skip: &[i64],
     ) -> DbResult<Option<i64>> {
         let sql = match (table, self.engine) {
             (JobTable::Run, Engine::Sqlite) => {
                 "UPDATE runs SET claimed_by = $1, lease_expires_at = $2 WHERE id = \
                  (SELECT id FROM runs WHERE status IN ('queued', 'running') \
-                    AND (claimed_by IS NULL OR lease_expires_at < $3) ORDER BY id LIMIT 1) \
+                    AND (claimed_by IS NULL OR lease_expires_at < $3) @SKIP@ ORDER BY id LIMIT 1) \
                  RETURNING id"
             }
             (JobTable::Run, Engine::Postgres) => {
                 "UPDATE runs SET claimed_by = $1, lease_expires_at = $2 WHERE id = \
                  (SELECT id FROM runs WHERE status IN ('queued', 'running') \
-                    AND (claimed_by IS NULL OR lease_expires_at < $3) ORDER BY id LIMIT 1 \
+                    AND (claimed_by IS NULL OR lease_expires_at < $3) @SKIP@ ORDER BY id LIMIT 1 \
                     FOR UPDATE SKIP LOCKED) \
                  RETURNING id"
             }
             (JobTable::Evaluation, Engine::Sqlite) => {
                 "UPDATE evaluations SET claimed_by = $1, lease_expires_at = $2 WHERE id = \
                  (SELECT id FROM evaluations WHERE status IN ('queued', 'running') \
-                    AND (claimed_by IS NULL OR lease_expires_at < $3) ORDER BY id LIMIT 1) \
+                    AND (claimed_by IS NULL OR lease_expires_at < $3) @SKIP@ ORDER BY id LIMIT 1) \
                  RETURNING id"
             }
             (JobTable::Evaluation, Engine::Postgres) => {
                 "UPDATE evaluations SET claimed_by = $1, lease_expires_at = $2 WHERE id = \
                  (SELECT id FROM evaluations WHERE status IN ('queued', 'running') \
-                    AND (claimed_by IS NULL OR lease_expires_at < $3) ORDER BY id LIMIT 1 \
+                    AND (claimed_by IS NULL OR lease_expires_at < $3) @SKIP@ ORDER BY id LIMIT 1 \
                     FOR UPDATE SKIP LOCKED) \
                  RETURNING id"
             }
         };
-        Ok(sqlx::query_scalar(sql)
+        // The skipped ids are this crate's own integers, written into the text (the `Any`
+        // driver binds no arrays).
+        let skip: String = skip.iter().map(|id| format!(" AND id <> {id}")).collect();
+        let sql = sql.replace("@SKIP@", &skip);
+        Ok(sqlx::query_scalar(sqlx::AssertSqlSafe(sql))
             .bind(worker)
             .bind(lease_until(lease))
             .bind(now_text())

@@ -5,8 +5,8 @@
 
 use landing_db::{
     parse_version, scratch, CheckpointKind, CheckpointSource, DatabaseUrl, Db, DbError, Engine,
-    NewRecording, NewRun, NewStudyCell, RecordingId, RecordingKind, RunErrorKind, RunFilter,
-    RunStatus, RunUpdate, StudyStatus, ValidationFigures, MIN_SQLITE_VERSION,
+    JobTable, NewRecording, NewRun, NewStudyCell, RecordingId, RecordingKind, RunErrorKind,
+    RunFilter, RunStatus, RunUpdate, StudyStatus, ValidationFigures, MIN_SQLITE_VERSION,
 };
 
 /// `mod $test { sqlite(), postgres() }`, each calling `$test(url)` with a fresh database.
@@ -37,6 +37,7 @@ on_both_engines!(
     a_run_is_edited_and_found_by_its_text,
     a_study_stores_its_runs_and_follows_their_tests,
     a_database_at_a_newer_migration_is_refused,
+    jobs_are_claimed_once_renewed_released_and_taken_over_after_their_lease,
 );
 
 /// A recording id named after `name` (its bytes, up to 12).
@@ -435,4 +436,40 @@ async fn a_study_stores_its_runs_and_follows_their_tests(url: DatabaseUrl) {
     assert!(db.delete_study(id, true).await.unwrap());
     assert!(db.get_run(run_ids[0]).await.unwrap().is_none(), "the study's runs went with it");
     assert!(db.get_study(id).await.unwrap().is_none());
+}
+
+async fn jobs_are_claimed_once_renewed_released_and_taken_over_after_their_lease(url: DatabaseUrl) {
+    use std::time::Duration;
+    let db = Db::connect(&url).await.unwrap();
+    let a = db.insert_run(&new_run("td3", &[])).await.unwrap().id;
+    let b = db.insert_run(&new_run("lcs", &[])).await.unwrap().id;
+    let c = db.insert_run(&new_run("lcs", &[])).await.unwrap().id;
+    let long = Duration::from_secs(60);
+    // Oldest first, never the same one twice, skipping what a worker cannot run.
+    assert_eq!(db.claim_job(JobTable::Run, "w1", long, &[]).await.unwrap(), Some(a));
+    assert_eq!(db.claim_job(JobTable::Run, "w2", long, &[b]).await.unwrap(), Some(c));
+    assert_eq!(db.claim_job(JobTable::Run, "w2", long, &[b]).await.unwrap(), None);
+    assert_eq!(db.claim_holder(JobTable::Run, a).await.unwrap().as_deref(), Some("w1"));
+    // Renewal: held, cancelled, or lost.
+    db.set_run_status(c, RunStatus::Cancelled, None).await.unwrap();
+    let r = db.renew_claims(JobTable::Run, "w2", &[c, a], long).await.unwrap();
+    assert_eq!((r.held, r.cancelled), (vec![], vec![c]), "a is w1's");
+    // A lease that runs out frees the job for another worker.
+    assert_eq!(db.claim_job(JobTable::Run, "w3", Duration::ZERO, &[]).await.unwrap(), Some(b));
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    assert_eq!(db.claim_job(JobTable::Run, "w4", long, &[]).await.unwrap(), Some(b));
+    let r = db.renew_claims(JobTable::Run, "w3", &[b], long).await.unwrap();
+    assert_eq!((r.held.len(), r.cancelled.len()), (0, 0), "w3 lost b to w4");
+    // Release: only by the holder; a finished run is claimed by no one.
+    assert!(!db.release_claim(JobTable::Run, "w3", b).await.unwrap());
+    assert!(db.release_claim(JobTable::Run, "w4", b).await.unwrap());
+    assert_eq!(db.claim_holder(JobTable::Run, b).await.unwrap(), None);
+    db.set_run_status(b, RunStatus::Completed, None).await.unwrap();
+    assert!(db.release_claim(JobTable::Run, "w1", a).await.unwrap());
+    db.set_run_status(a, RunStatus::Completed, None).await.unwrap();
+    assert_eq!(db.claim_job(JobTable::Run, "w5", long, &[]).await.unwrap(), None);
+    // Evaluations the same way.
+    let e = db.insert_evaluation(Some(a), None, "{}").await.unwrap();
+    assert_eq!(db.claim_job(JobTable::Evaluation, "w1", long, &[]).await.unwrap(), Some(e));
+    assert_eq!(db.claim_job(JobTable::Evaluation, "w2", long, &[]).await.unwrap(), None);
 }

@@ -71,6 +71,8 @@ async fn work(args: WorkerArgs) -> anyhow::Result<()> {
     );
     let mut running: HashMap<(JobTable, i64), Running> = HashMap::new();
     let mut storage_retries: HashMap<i64, u32> = HashMap::new();
+    // Runs whose stored config this build cannot read (a newer build's): left to others.
+    let mut cannot_run: Vec<i64> = Vec::new();
     let mut poll = tokio::time::interval(Duration::from_secs_f64(args.poll_s));
     let mut heartbeat = tokio::time::interval(lease / 3);
     let shutdown = crate::serve::shutdown_signal();
@@ -82,7 +84,7 @@ async fn work(args: WorkerArgs) -> anyhow::Result<()> {
             _ = poll.tick() => {
                 reap(&db, &name, &mut running, &mut storage_retries).await;
                 while running.len() < args.max_jobs {
-                    match claim(&db, &jobs, &name, lease).await {
+                    match claim(&db, &jobs, &name, lease, &mut cannot_run).await {
                         Ok(Some((key, handle))) => {
                             running.insert(key, Running { handle });
                         }
@@ -203,13 +205,14 @@ async fn claim(
     jobs: &Jobs,
     name: &str,
     lease: Duration,
+    cannot_run: &mut Vec<i64>,
 ) -> anyhow::Result<Option<((JobTable, i64), JoinHandle<()>)>> {
-    while let Some(id) = db.claim_job(JobTable::Run, name, lease).await? {
-        if let Some(handle) = start_run(db, jobs, name, id).await? {
+    while let Some(id) = db.claim_job(JobTable::Run, name, lease, cannot_run).await? {
+        if let Some(handle) = start_run(db, jobs, name, id, cannot_run).await? {
             return Ok(Some(((JobTable::Run, id), handle)));
         }
     }
-    while let Some(id) = db.claim_job(JobTable::Evaluation, name, lease).await? {
+    while let Some(id) = db.claim_job(JobTable::Evaluation, name, lease, &[]).await? {
         match crate::policy_test::stored_evaluation_job(db, id).await {
             Ok(Some(job)) => {
                 tracing::info!("evaluation {id}: claimed");
@@ -232,13 +235,15 @@ async fn claim(
 }
 
 /// Starts the claimed run `id` (from its last trainer state when it had begun); `None`
-/// when it cannot run (deleted, or a config this build cannot read: then it is marked
-/// interrupted, as a server does at start-up) and its claim is cleared.
+/// when it cannot run, its claim cleared: deleted, or a stored config this build cannot
+/// read (a newer build's: this worker never claims it again, and says so; a worker that can
+/// read it will run it).
 async fn start_run(
     db: &Db,
     jobs: &Jobs,
     name: &str,
     id: i64,
+    cannot_run: &mut Vec<i64>,
 ) -> anyhow::Result<Option<JoinHandle<()>>> {
     let Some(run) = db.get_run(id).await? else {
         db.release_claim(JobTable::Run, name, id).await?;
@@ -247,8 +252,11 @@ async fn start_run(
     let cfg = match landing_learn::TrainConfig::from_stored(run.config.clone()) {
         Ok(cfg) => cfg,
         Err(e) => {
-            let why = format!("stored config cannot be read by worker {name}: {e}");
-            db.set_run_status(id, RunStatus::Interrupted, Some(&why)).await?;
+            tracing::warn!(
+                "run {id}: this worker cannot run it (its stored config: {e}); left to a \
+                 worker that can (a build as new as the one that created it)"
+            );
+            cannot_run.push(id);
             db.release_claim(JobTable::Run, name, id).await?;
             return Ok(None);
         }

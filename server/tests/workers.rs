@@ -266,3 +266,46 @@ fn a_run_whose_worker_loses_its_connections_mid_run_completes_with_the_same_epis
     assert!(status.success());
     assert_same_as_cli_run(&stored, &out);
 }
+
+#[test]
+fn a_worker_leaves_a_run_of_a_newer_build_to_others_and_says_so() {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let Some(url) = rt.block_on(landing_db::scratch::postgres("workers_version")).unwrap() else {
+        eprintln!("skipped: {} is not set", landing_db::scratch::TEST_POSTGRES_ENV);
+        return;
+    };
+    let dir = temp_dir("workers-version");
+    let db = rt.block_on(Db::connect(&url)).unwrap();
+    // A config of a later version than this build writes.
+    let run = rt
+        .block_on(db.insert_run(&landing_db::NewRun {
+            name: "from a newer build".into(),
+            algo: "lcs".into(),
+            scenario: "b".into(),
+            seed: 1,
+            config_json: r#"{"version": 999, "algo": "lcs"}"#.into(),
+            episodes_total: 3,
+            accepts_web_advice: false,
+            tags: vec![],
+        }))
+        .unwrap();
+    let log = dir.join("w.log");
+    let mut w = worker(&url, "w-old", &log);
+    let start = Instant::now();
+    let said = loop {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        if text.contains("this worker cannot run it") || start.elapsed() > Duration::from_secs(30) {
+            break text;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    std::thread::sleep(Duration::from_millis(1000)); // a few more polls: it does not claim it again
+    w.kill().ok();
+    w.wait().ok();
+    assert!(said.contains(&format!("run {}: this worker cannot run it", run.id)), "{said}");
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(text.matches("this worker cannot run it").count(), 1, "claimed once: {text}");
+    let after = rt.block_on(db.get_run(run.id)).unwrap().unwrap();
+    assert_eq!(after.status, landing_db::RunStatus::Queued, "left queued for another worker");
+    assert_eq!(rt.block_on(db.claim_holder(JobTable::Run, run.id)).unwrap(), None);
+}
