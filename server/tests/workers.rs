@@ -309,3 +309,62 @@ fn a_worker_leaves_a_run_of_a_newer_build_to_others_and_says_so() {
     assert_eq!(after.status, landing_db::RunStatus::Queued, "left queued for another worker");
     assert_eq!(rt.block_on(db.claim_holder(JobTable::Run, run.id)).unwrap(), None);
 }
+
+#[test]
+fn a_worker_stopped_by_sigterm_gives_its_run_back_and_another_finishes_it() {
+    if common::skip_slow("a_worker_stopped_by_sigterm_gives_its_run_back") {
+        return;
+    }
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let Some(url) = rt.block_on(landing_db::scratch::postgres("workers_term")).unwrap() else {
+        eprintln!("skipped: {} is not set", landing_db::scratch::TEST_POSTGRES_ENV);
+        return;
+    };
+    let dir = temp_dir("workers-term");
+    let mut serve = bin();
+    serve
+        .args(["serve", "--port", "0", "--max-jobs", "0", "--web-dir"])
+        .arg(repo_root().join("web"))
+        .env("LANDING_LAB_DATABASE", url.connect_url())
+        .env_remove("LANDING_LAB_TOKEN");
+    let server = Server::spawn(serve);
+    let config = json!({"algo": "lcs", "scenario": "b", "episodes": 12, "seed": 8});
+    let r = server.post("/api/runs", &json!({"config": config}).to_string());
+    assert_eq!(r.status, 201, "{}", r.body);
+    let id = r.json()["id"].as_i64().unwrap();
+    let mut a = worker(&url, "w-a", &dir.join("a.log"));
+    server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(120), |v| {
+        v["episodes_done"].as_u64().unwrap_or(0) >= 3
+    });
+    let term = Command::new("kill").args(["-TERM", &a.id().to_string()]).status().unwrap();
+    assert!(term.success());
+    let exit = a.wait().unwrap();
+    assert!(exit.success(), "w-a after SIGTERM: {exit:?}");
+    let db = rt.block_on(Db::connect(&url)).unwrap();
+    let given_back = rt.block_on(db.get_run(id)).unwrap().unwrap();
+    assert!(!given_back.status.is_final(), "given back, not ended: {:?}", given_back.status);
+    assert_eq!(rt.block_on(db.claim_holder(JobTable::Run, id)).unwrap(), None);
+
+    let mut b = worker(&url, "w-b", &dir.join("b.log"));
+    let run = server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(180), |v| {
+        v["status"] != "running" && v["status"] != "queued"
+    });
+    b.kill().ok();
+    b.wait().ok();
+    assert_eq!(run["status"], "completed", "{run}");
+    let stored = server.episodes(id);
+    let cfg_path = dir.join("config.json");
+    std::fs::write(&cfg_path, run["config"].to_string()).unwrap();
+    let out = dir.join("cli");
+    let status = bin()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg_path)
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert_same_as_cli_run(&stored, &out);
+}
