@@ -271,7 +271,7 @@ impl Jobs {
             };
             match result {
                 _ if jobs.take_abandoned(run_id) => {
-                    tracing::warn!("run {run_id}: stopped, its claim is another worker's now");
+                    tracing::warn!("run {run_id}: stopped without storing an end (given back, or its claim lost)");
                 }
                 Ok(Ok(Ended::Completed)) => {
                     jobs.set_status(run_id, RunStatus::Completed, None).await
