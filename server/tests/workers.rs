@@ -128,6 +128,13 @@ fn three_workers_drain_a_study_while_one_is_killed() {
     assert_eq!(names.first(), Some(&"snapshot"), "{names:?}");
     assert_eq!(names.iter().filter(|n| **n == "episode").count() as u64, EPISODES, "{names:?}");
     assert_eq!(events.last().unwrap().1["status"], "completed", "{names:?}");
+    // A trainer state and policy every 2 episodes: 3 checkpoint events, in episode order.
+    let checkpoints: Vec<u64> = events
+        .iter()
+        .filter(|(name, _)| name == "checkpoint")
+        .map(|(_, v)| v["episode_idx"].as_u64().unwrap())
+        .collect();
+    assert_eq!(checkpoints, [2, 4, 6], "{names:?}");
 
     // Every run: each episode stored once, none missing, and the same metrics as an
     // uninterrupted CLI run of its stored config.

@@ -8,8 +8,8 @@ use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::IntoResponse;
 use axum::Json;
 use landing_db::{
-    CheckpointKind, CheckpointMeta, EpisodeRow, NewRun, RunErrorKind, RunFilter, RunRow, RunStatus,
-    RunUpdate,
+    CheckpointKind, CheckpointMeta, CheckpointSource, EpisodeRow, NewRun, RunErrorKind, RunFilter,
+    RunRow, RunStatus, RunUpdate,
 };
 use landing_learn::{Algo, Scenario, TrainConfig};
 use serde::{Deserialize, Serialize};
@@ -400,14 +400,21 @@ pub async fn run_events(
 /// How often a server whose jobs run on workers looks at a followed run in the store.
 const STORE_POLL: std::time::Duration = std::time::Duration::from_secs(1);
 
-/// A run's live events for one client when workers elsewhere run it: its new episodes and
-/// status changes as the store shows them, polled, until the run is final or the client goes.
+/// A run's live events for one client when workers elsewhere run it: its new episodes, policy
+/// checkpoints (periodic and validation's best) and status changes as the store shows them,
+/// polled, until the run is final or the client goes.
 async fn poll_until_final(
     db: landing_db::Db,
     mut run: RunRow,
     tx: tokio::sync::mpsc::Sender<Event>,
 ) {
     let mut tick = tokio::time::interval(STORE_POLL);
+    // The policies stored before the stream began are the snapshot's, not news.
+    let mut last_checkpoint = match db.list_checkpoints(run.id, Some(CheckpointKind::Policy)).await
+    {
+        Ok(c) => c.last().map_or(0, |c| c.id),
+        Err(_) => 0,
+    };
     loop {
         tokio::select! {
             _ = tx.closed() => return,
@@ -438,6 +445,25 @@ async fn poll_until_final(
                     continue;
                 }
             }
+        }
+        match db.list_checkpoints(run.id, Some(CheckpointKind::Policy)).await {
+            Ok(checkpoints) => {
+                let seen = last_checkpoint;
+                for c in checkpoints.into_iter().filter(|c| c.id > seen) {
+                    last_checkpoint = last_checkpoint.max(c.id);
+                    events.push(match c.source {
+                        CheckpointSource::Periodic => {
+                            RunEvent::Checkpoint { checkpoint_id: c.id, episode_idx: c.episode_idx }
+                        }
+                        CheckpointSource::Validation => RunEvent::BestPolicy {
+                            checkpoint_id: c.id,
+                            episode_idx: c.episode_idx,
+                            validation_success_rate: c.validation_success_rate.unwrap_or(0.0),
+                        },
+                    });
+                }
+            }
+            Err(e) => tracing::warn!("run {}: cannot read its checkpoints: {e}", run.id),
         }
         if now.status != run.status {
             events.push(RunEvent::Status { status: now.status, error: now.error.clone() });
