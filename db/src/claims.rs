@@ -15,6 +15,24 @@ pub enum JobTable {
     Evaluation,
 }
 
+/// The claiming statement of a table, with the row lock PostgreSQL takes (`$lock`; SQLite
+/// has one writer at a time and no such clause); `@SKIP@` is where skipped ids go.
+macro_rules! claim_sql {
+    ($table:literal, $lock:literal) => {
+        concat!(
+            "UPDATE ",
+            $table,
+            " SET claimed_by = $1, lease_expires_at = $2 WHERE id = \
+             (SELECT id FROM ",
+            $table,
+            " WHERE status IN ('queued', 'running') \
+               AND (claimed_by IS NULL OR lease_expires_at < $3) @SKIP@ ORDER BY id LIMIT 1",
+            $lock,
+            ") RETURNING id"
+        )
+    };
+}
+
 /// A lease expiry `lease` from now, as the stored text.
 fn lease_until(lease: Duration) -> String {
     let t = time::OffsetDateTime::now_utc() + lease;
@@ -42,31 +60,11 @@ impl Db {
         skip: &[i64],
     ) -> DbResult<Option<i64>> {
         let sql = match (table, self.engine) {
-            (JobTable::Run, Engine::Sqlite) => {
-                "UPDATE runs SET claimed_by = $1, lease_expires_at = $2 WHERE id = \
-                 (SELECT id FROM runs WHERE status IN ('queued', 'running') \
-                    AND (claimed_by IS NULL OR lease_expires_at < $3) @SKIP@ ORDER BY id LIMIT 1) \
-                 RETURNING id"
-            }
-            (JobTable::Run, Engine::Postgres) => {
-                "UPDATE runs SET claimed_by = $1, lease_expires_at = $2 WHERE id = \
-                 (SELECT id FROM runs WHERE status IN ('queued', 'running') \
-                    AND (claimed_by IS NULL OR lease_expires_at < $3) @SKIP@ ORDER BY id LIMIT 1 \
-                    FOR UPDATE SKIP LOCKED) \
-                 RETURNING id"
-            }
-            (JobTable::Evaluation, Engine::Sqlite) => {
-                "UPDATE evaluations SET claimed_by = $1, lease_expires_at = $2 WHERE id = \
-                 (SELECT id FROM evaluations WHERE status IN ('queued', 'running') \
-                    AND (claimed_by IS NULL OR lease_expires_at < $3) @SKIP@ ORDER BY id LIMIT 1) \
-                 RETURNING id"
-            }
+            (JobTable::Run, Engine::Sqlite) => claim_sql!("runs", ""),
+            (JobTable::Run, Engine::Postgres) => claim_sql!("runs", " FOR UPDATE SKIP LOCKED"),
+            (JobTable::Evaluation, Engine::Sqlite) => claim_sql!("evaluations", ""),
             (JobTable::Evaluation, Engine::Postgres) => {
-                "UPDATE evaluations SET claimed_by = $1, lease_expires_at = $2 WHERE id = \
-                 (SELECT id FROM evaluations WHERE status IN ('queued', 'running') \
-                    AND (claimed_by IS NULL OR lease_expires_at < $3) @SKIP@ ORDER BY id LIMIT 1 \
-                    FOR UPDATE SKIP LOCKED) \
-                 RETURNING id"
+                claim_sql!("evaluations", " FOR UPDATE SKIP LOCKED")
             }
         };
         // The skipped ids are this crate's own integers, written into the text (the `Any`

@@ -26,6 +26,40 @@ fn worker(url: &DatabaseUrl, name: &str, log: &std::path::Path) -> Child {
         .expect("spawn landing-lab worker")
 }
 
+/// `landing-lab serve` on the store `url`, running no job itself.
+fn serve_without_jobs(url: &DatabaseUrl) -> Server {
+    let mut serve = bin();
+    serve
+        .args(["serve", "--port", "0", "--max-jobs", "0", "--web-dir"])
+        .arg(repo_root().join("web"))
+        .env("LANDING_LAB_DATABASE", url.connect_url())
+        .env_remove("LANDING_LAB_TOKEN");
+    Server::spawn(serve)
+}
+
+/// Asserts that a run's stored episodes are those of an uninterrupted CLI run of its stored
+/// config (`run`, as the API shows it), written under `out`.
+fn assert_same_as_cli_run_of(
+    stored: &std::collections::BTreeMap<u64, serde_json::Value>,
+    run: &serde_json::Value,
+    out: &std::path::Path,
+) {
+    std::fs::create_dir_all(out).unwrap();
+    let cfg_path = out.join("config.json");
+    std::fs::write(&cfg_path, run["config"].to_string()).unwrap();
+    let status = bin()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg_path)
+        .arg("--out")
+        .arg(out.join("run"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success(), "the CLI run of run {}'s config", run["id"]);
+    assert_same_as_cli_run(stored, &out.join("run"));
+}
+
 #[test]
 fn three_workers_drain_a_study_while_one_is_killed() {
     if common::skip_slow("three_workers_drain_a_study_while_one_is_killed") {
@@ -37,13 +71,7 @@ fn three_workers_drain_a_study_while_one_is_killed() {
         return;
     };
     let dir = temp_dir("workers");
-    let mut serve = bin();
-    serve
-        .args(["serve", "--port", "0", "--max-jobs", "0", "--web-dir"])
-        .arg(repo_root().join("web"))
-        .env("LANDING_LAB_DATABASE", url.connect_url())
-        .env_remove("LANDING_LAB_TOKEN");
-    let server = Server::spawn(serve);
+    let server = serve_without_jobs(&url);
 
     let study = json!({
         "name": "drained by workers",
@@ -147,20 +175,7 @@ fn three_workers_drain_a_study_while_one_is_killed() {
         assert_eq!(rt.block_on(db.count_episodes(id)).unwrap(), EPISODES, "run {id}");
         let stored = server.episodes(id);
         assert_eq!(stored.keys().copied().collect::<Vec<_>>(), (0..EPISODES).collect::<Vec<_>>());
-        let cfg_path = dir.join(format!("config-{id}.json"));
-        std::fs::write(&cfg_path, run["config"].to_string()).unwrap();
-        let out = dir.join(format!("cli-{id}"));
-        let status = bin()
-            .args(["train", "--quiet", "--config"])
-            .arg(&cfg_path)
-            .arg("--out")
-            .arg(&out)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .status()
-            .unwrap();
-        assert!(status.success(), "CLI run of run {id}'s config");
-        assert_same_as_cli_run(&stored, &out);
+        assert_same_as_cli_run_of(&stored, &run, &dir.join(format!("cli-{id}")));
     }
 
     // SIGTERM: a worker with nothing left stops cleanly.
@@ -212,13 +227,7 @@ fn a_run_whose_worker_loses_its_connections_mid_run_completes_with_the_same_epis
         return;
     };
     let dir = temp_dir("workers-conn");
-    let mut serve = bin();
-    serve
-        .args(["serve", "--port", "0", "--max-jobs", "0", "--web-dir"])
-        .arg(repo_root().join("web"))
-        .env("LANDING_LAB_DATABASE", url.connect_url())
-        .env_remove("LANDING_LAB_TOKEN");
-    let server = Server::spawn(serve);
+    let server = serve_without_jobs(&url);
     let config = json!({"algo": "td3", "scenario": "b", "episodes": 12, "seed": 4});
     let r = server.post("/api/runs", &json!({"config": config}).to_string());
     assert_eq!(r.status, 201, "{}", r.body);
@@ -258,20 +267,7 @@ fn a_run_whose_worker_loses_its_connections_mid_run_completes_with_the_same_epis
     );
 
     let stored = server.episodes(id);
-    let cfg_path = dir.join("config.json");
-    std::fs::write(&cfg_path, run["config"].to_string()).unwrap();
-    let out = dir.join("cli");
-    let status = bin()
-        .args(["train", "--quiet", "--config"])
-        .arg(&cfg_path)
-        .arg("--out")
-        .arg(&out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
-    assert_same_as_cli_run(&stored, &out);
+    assert_same_as_cli_run_of(&stored, &run, &dir.join("cli"));
 }
 
 #[test]
@@ -328,13 +324,7 @@ fn a_worker_stopped_by_sigterm_gives_its_run_back_and_another_finishes_it() {
         return;
     };
     let dir = temp_dir("workers-term");
-    let mut serve = bin();
-    serve
-        .args(["serve", "--port", "0", "--max-jobs", "0", "--web-dir"])
-        .arg(repo_root().join("web"))
-        .env("LANDING_LAB_DATABASE", url.connect_url())
-        .env_remove("LANDING_LAB_TOKEN");
-    let server = Server::spawn(serve);
+    let server = serve_without_jobs(&url);
     let config = json!({"algo": "lcs", "scenario": "b", "episodes": 12, "seed": 8});
     let r = server.post("/api/runs", &json!({"config": config}).to_string());
     assert_eq!(r.status, 201, "{}", r.body);
@@ -360,18 +350,5 @@ fn a_worker_stopped_by_sigterm_gives_its_run_back_and_another_finishes_it() {
     b.wait().ok();
     assert_eq!(run["status"], "completed", "{run}");
     let stored = server.episodes(id);
-    let cfg_path = dir.join("config.json");
-    std::fs::write(&cfg_path, run["config"].to_string()).unwrap();
-    let out = dir.join("cli");
-    let status = bin()
-        .args(["train", "--quiet", "--config"])
-        .arg(&cfg_path)
-        .arg("--out")
-        .arg(&out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
-    assert_same_as_cli_run(&stored, &out);
+    assert_same_as_cli_run_of(&stored, &run, &dir.join("cli"));
 }
