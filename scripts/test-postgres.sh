@@ -12,6 +12,10 @@ ROLE=landing_test
 PASSWORD=landing_test
 PORT=5432
 
+# Standard output carries the URL alone: what the tools print (pg_ctlcluster says "Removed
+# stale pid file." on stdout) goes to standard error, and no process started here (the
+# server above all) keeps the caller's standard output open.
+{
 if ! command -v pg_ctlcluster >/dev/null || ! ls /usr/lib/postgresql/*/bin/postgres >/dev/null 2>&1; then
   log "installing PostgreSQL from Debian's packages"
   apt-get update -qq
@@ -47,4 +51,5 @@ for db in $(runuser -u postgres -- psql -p "$PORT" -qAtc "SELECT datname FROM pg
     runuser -u postgres -- psql -p "$PORT" -qc "DROP DATABASE IF EXISTS $db WITH (FORCE)" >/dev/null
   fi
 done
+} >&2
 echo "postgres://$ROLE:$PASSWORD@127.0.0.1:$PORT/postgres"

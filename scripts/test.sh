@@ -32,6 +32,10 @@ fi
 
 echo "== PostgreSQL for the storage tests =="
 LANDING_LAB_TEST_POSTGRES="$(bash scripts/test-postgres.sh)"
+case "$LANDING_LAB_TEST_POSTGRES" in
+  postgres://*) ;;
+  *) echo "scripts/test-postgres.sh printed no URL alone: [$LANDING_LAB_TEST_POSTGRES]" >&2; exit 1 ;;
+esac
 export LANDING_LAB_TEST_POSTGRES
 
 echo "== gates: cargo fmt --check, cargo clippy -D warnings =="

@@ -31,6 +31,14 @@ pub fn postgres_server() -> Option<String> {
 /// named after `name` and this process; `None` when no server is configured.
 pub async fn postgres(name: &str) -> DbResult<Option<DatabaseUrl>> {
     let Some(server) = postgres_server() else { return Ok(None) };
+    // A clear word when the variable holds something else (a tool's message caught with
+    // the URL, say) rather than sqlx's "relative URL without a base".
+    if !matches!(server.parse::<DatabaseUrl>(), Ok(DatabaseUrl::Postgres(_))) {
+        let shown: String = server.chars().take(120).collect();
+        return Err(DbError::Corrupt(format!(
+            "{TEST_POSTGRES_ENV} is not one postgres://USER:PASSWORD@HOST/DATABASE URL: {shown:?}"
+        )));
+    }
     sqlx::any::install_default_drivers();
     let database: String = format!("landing_test_{}_{name}", std::process::id())
         .chars()
