@@ -103,6 +103,11 @@ pub struct RunRow {
     pub started_at: Option<String>,
     pub finished_at: Option<String>,
     pub updated_at: String,
+    /// The worker (`landing-lab worker --name`) that holds the run's claim while it trains
+    /// the run; null when no worker holds it (queued, ended, or run by the server itself).
+    pub worker: Option<String>,
+    /// When that claim lapses unless the worker renews it (UTC); null without a claim.
+    pub lease_expires_at: Option<String>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -144,6 +149,7 @@ macro_rules! run_columns {
     () => {
         "id, name, algo, scenario, seed, config_json, status, episodes_total, episodes_done, \
      accepts_web_advice, error, error_kind, notes, created_at, started_at, finished_at, updated_at, \
+     claimed_by, lease_expires_at, \
      (SELECT string_agg(tag, '\u{1f}') FROM run_tags t WHERE t.run_id = runs.id) AS tags, \
      (SELECT avg(CAST(success AS DOUBLE PRECISION)) FROM episodes e \
         WHERE e.run_id = runs.id AND e.episode_idx >= runs.episodes_done - 20) AS recent_success_rate"
@@ -243,6 +249,8 @@ fn run_from_row(row: &sqlx::any::AnyRow) -> DbResult<RunRow> {
         started_at: row.try_get("started_at")?,
         finished_at: row.try_get("finished_at")?,
         updated_at: row.try_get("updated_at")?,
+        worker: row.try_get("claimed_by")?,
+        lease_expires_at: row.try_get("lease_expires_at")?,
     })
 }
 

@@ -330,9 +330,11 @@ fn a_worker_stopped_by_sigterm_gives_its_run_back_and_another_finishes_it() {
     assert_eq!(r.status, 201, "{}", r.body);
     let id = r.json()["id"].as_i64().unwrap();
     let mut a = worker(&url, "w-a", &dir.join("a.log"));
-    server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(120), |v| {
+    let running = server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(120), |v| {
         v["episodes_done"].as_u64().unwrap_or(0) >= 3
     });
+    assert_eq!(running["worker"], "w-a", "the API names the worker that holds the run: {running}");
+    assert!(running["lease_expires_at"].is_string(), "{running}");
     let term = Command::new("kill").args(["-TERM", &a.id().to_string()]).status().unwrap();
     assert!(term.success());
     let exit = a.wait().unwrap();
@@ -343,12 +345,14 @@ fn a_worker_stopped_by_sigterm_gives_its_run_back_and_another_finishes_it() {
     assert_eq!(rt.block_on(db.claim_holder(JobTable::Run, id)).unwrap(), None);
 
     let mut b = worker(&url, "w-b", &dir.join("b.log"));
+    // Ended, and its claim released (the worker releases it just after storing the end).
     let run = server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(180), |v| {
-        v["status"] != "running" && v["status"] != "queued"
+        v["status"] != "running" && v["status"] != "queued" && v["worker"].is_null()
     });
     b.kill().ok();
     b.wait().ok();
     assert_eq!(run["status"], "completed", "{run}");
+    assert!(run["lease_expires_at"].is_null(), "{run}");
     let stored = server.episodes(id);
     assert_same_as_cli_run_of(&stored, &run, &dir.join("cli"));
 }

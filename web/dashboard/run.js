@@ -118,6 +118,7 @@ export async function mount(root, { id }) {
         h('span', {}, h('b', {}, 'action frame '), run.config?.action_frame ?? 'world'),
         h('span', { id: 'run-perception' }, h('b', {}, 'perception '), run.config?.perception ?? 'ground-truth'),
         h('span', { id: 'run-reflection', title: 'share of the drawn transitions that MCTD3 mirrors in y (mctd3.mirror_probability)' }, h('b', {}, 'reflection '), reflectionText(run)),
+        run.worker ? h('span', { id: 'run-worker', title: run.lease_expires_at ? `its claim lapses at ${formatTime(run.lease_expires_at)} unless the worker renews it` : '' }, h('b', {}, 'worker '), run.worker) : null,
         h('span', { id: 'run-progress' }, h('b', {}, 'episodes '), `${run.episodes_done}/${run.episodes_total}`),
         h('span', { class: 'progress inline' }, h('div', { class: `progress-bar status-${run.status}`, style: `width: ${(100 * frac).toFixed(1)}%` })),
         h('span', { id: 'run-advice' }, h('b', {}, 'web advice '), run.accepts_web_advice ? 'yes' : 'no',
@@ -186,7 +187,11 @@ export async function mount(root, { id }) {
     checkpointPick.hidden = !checkpointPick.value;
     if (checkpointPick.value) checkpointLink.href = downloads.checkpoint(checkpointPick.value);
   };
-  checkpointPick.addEventListener('change', setCheckpointLink);
+  let downloadPicked = false; // until the user picks one, the newest stored policy is offered
+  checkpointPick.addEventListener('change', () => {
+    downloadPicked = true;
+    setCheckpointLink();
+  });
   const fileLink = (href, text, linkId, title) => h('a', { class: 'button small secondary', href, id: linkId, title, download: '' }, text);
   const filesCard = h(
     'section',
@@ -422,11 +427,10 @@ export async function mount(root, { id }) {
       run.status = ev.status;
       run.error = ev.error;
       renderHeader();
-      if (FINAL.includes(ev.status)) {
-        run = await api.getRun(id);
-        renderHeader();
-        syncEpisodes();
-      }
+      // The stored run says more than the event: its timestamps, and the worker that took it.
+      run = await api.getRun(id);
+      renderHeader();
+      if (FINAL.includes(ev.status)) syncEpisodes();
     },
   });
   let source = subscribe();
@@ -505,7 +509,7 @@ export async function mount(root, { id }) {
       checkpointSel.value = checkpointPicked ? current : bestPolicy ? String(bestPolicy.id) : '';
       const picked = checkpointPick.value;
       checkpointPick.replaceChildren(...[...list].reverse().map((c) => h('option', { value: c.id }, c.source === 'validation' ? `best by validation: ${label(c)}` : label(c))));
-      if (picked && list.some((c) => String(c.id) === picked)) checkpointPick.value = picked;
+      if (downloadPicked && list.some((c) => String(c.id) === picked)) checkpointPick.value = picked;
       setCheckpointLink();
       renderHeader();
     } catch {
