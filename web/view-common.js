@@ -125,6 +125,11 @@ export async function loadSimWasm(onWaiting) {
     const health = await fetch('/api/health').then((r) => r.json()).catch(() => null);
     if (health && health.wasm_built === false) {
       onWaiting('The simulator for the browser (web/pkg) is still being built: scripts/run.sh compiles it after starting the server, a few minutes on a fresh clone. This page reloads itself when it is ready.');
+      // Nothing flies yet: no empty camera frame or episode panel beside the message.
+      for (const id of ['camera-panel', 'hud']) {
+        const panel = document.getElementById(id);
+        if (panel) panel.hidden = true;
+      }
       const poll = setInterval(async () => {
         const now = await fetch('/api/health').then((r) => r.json()).catch(() => null);
         if (now?.wasm_built) {

@@ -237,6 +237,8 @@ test('the live view opened before web/pkg is built says so, then starts by itsel
     p.on('pageerror', (error) => errors.push(String(error)));
     await p.goto(`${url}/live.html`);
     await p.waitForFunction(() => /still being built/.test(document.getElementById('load-error')?.textContent ?? ''));
+    assert.equal(await p.locator('#camera-panel').isHidden(), true, 'no empty camera frame while the package is built');
+    assert.equal(await p.locator('#hud').isHidden(), true, 'no episode panel while the package is built');
     await shot('live-building', p);
     // Moved into place whole, as scripts/build-wasm.sh does.
     cpSync(`${root}web/pkg`, join(webDir, 'pkg.next'), { recursive: true });
