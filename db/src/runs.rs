@@ -357,6 +357,24 @@ impl Db {
         self.set_run_status_kind(id, status, error, None).await
     }
 
+    /// Moves a queued (or, resumed, running) run to running as its job begins; `false`, and
+    /// nothing changed, when it ended meanwhile: cancelled after a worker claimed it and
+    /// before its job began, which must not bring it back.
+    pub async fn set_run_running(&self, id: i64) -> DbResult<bool> {
+        let now = now_text();
+        let started = sqlx::query(
+            "UPDATE runs SET status = 'running', error = NULL, error_kind = NULL, \
+               started_at = coalesce(started_at, $2), finished_at = NULL, updated_at = $2 \
+             WHERE id = $1 AND status IN ('queued', 'running')",
+        )
+        .bind(id)
+        .bind(now)
+        .execute(&self.pool)
+        .await?
+        .rows_affected();
+        Ok(started == 1)
+    }
+
     /// Marks a run failed with `error`, of `kind` (a storage fault: resumable).
     pub async fn set_run_failed(
         &self,

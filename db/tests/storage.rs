@@ -450,8 +450,15 @@ async fn jobs_are_claimed_once_renewed_released_and_taken_over_after_their_lease
     assert_eq!(db.claim_job(JobTable::Run, "w2", long, &[b]).await.unwrap(), Some(c));
     assert_eq!(db.claim_job(JobTable::Run, "w2", long, &[b]).await.unwrap(), None);
     assert_eq!(db.claim_holder(JobTable::Run, a).await.unwrap().as_deref(), Some("w1"));
-    // Renewal: held, cancelled, or lost.
+    // Renewal: held, cancelled, or lost. A run cancelled after its claim is not brought
+    // back when its job begins.
     db.set_run_status(c, RunStatus::Cancelled, None).await.unwrap();
+    assert!(!db.set_run_running(c).await.unwrap());
+    assert_eq!(db.get_run(c).await.unwrap().unwrap().status, RunStatus::Cancelled);
+    assert!(db.set_run_running(a).await.unwrap(), "a queued run starts");
+    let started = db.get_run(a).await.unwrap().unwrap();
+    assert_eq!(started.status, RunStatus::Running);
+    assert!(started.started_at.is_some() && started.finished_at.is_none());
     let r = db.renew_claims(JobTable::Run, "w2", &[c, a], long).await.unwrap();
     assert_eq!((r.held, r.cancelled), (vec![], vec![c]), "a is w1's");
     // A lease that runs out frees the job for another worker.

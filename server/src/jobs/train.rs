@@ -77,6 +77,8 @@ enum Ended {
     Deleted,
     /// A stored trainer state could not be resumed.
     Unresumable(String),
+    /// The run had ended (cancelled) before its job began: its end is stored already.
+    Settled(RunStatus),
 }
 
 /// Why the store sink stopped a run.
@@ -280,6 +282,12 @@ impl Jobs {
                     jobs.set_status(run_id, RunStatus::Cancelled, None).await
                 }
                 Ok(Ok(Ended::Deleted)) => {}
+                Ok(Ok(Ended::Settled(status))) => {
+                    tracing::info!(
+                        "run {run_id}: {} before its job began; not started",
+                        status.as_str()
+                    );
+                }
                 Ok(Ok(Ended::Unresumable(why))) => {
                     jobs.set_status(run_id, RunStatus::Interrupted, Some(why)).await
                 }
@@ -331,11 +339,16 @@ impl Jobs {
             // The best policy already stored: only a later one is stored again (a resumed run
             // recomputes the bests after its state deterministically).
             let best = db.validation_policy(run_id).await?.map(|c| c.episode_idx as usize);
-            db.set_run_status(run_id, RunStatus::Running, None).await?;
-            Ok(Some((run.episodes_done, advice, best)))
+            if !db.set_run_running(run_id).await? {
+                let now = db.get_run(run_id).await?.map(|r| r.status);
+                return Ok(Some(Err(now.unwrap_or(RunStatus::Cancelled))));
+            }
+            Ok(Some(Ok((run.episodes_done, advice, best))))
         })?;
-        let Some((episodes_stored, stored_advice, best)) = loaded else {
-            return Ok(Ended::Deleted);
+        let (episodes_stored, stored_advice, best) = match loaded {
+            None => return Ok(Ended::Deleted),
+            Some(Err(status)) => return Ok(Ended::Settled(status)),
+            Some(Ok(loaded)) => loaded,
         };
         self.publish(run_id, RunEvent::Status { status: RunStatus::Running, error: None });
         let mut sink = StoreSink {
