@@ -274,6 +274,12 @@ impl Db {
 
     /// Runs matching the filter, newest first, and the total count before paging.
     pub async fn list_runs(&self, f: &RunFilter) -> DbResult<(Vec<RunRow>, u64)> {
+        // PostgreSQL's text holds no NUL character, so no stored run matches one (and the
+        // server would refuse the parameter with an error rather than match nothing).
+        let has_nul = |t: &Option<String>| t.as_deref().is_some_and(|t| t.contains('\0'));
+        if self.engine() == crate::Engine::Postgres && (has_nul(&f.text) || has_nul(&f.tag)) {
+            return Ok((Vec::new(), 0));
+        }
         let status = f.status;
         let text = f.text.as_deref().map(like_pattern);
         let total: i64 =

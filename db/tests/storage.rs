@@ -350,6 +350,14 @@ async fn a_run_is_edited_and_found_by_its_text(url: DatabaseUrl) {
         .unwrap();
     assert_eq!((renamed.notes.as_str(), renamed.tags.len()), (edited.notes.as_str(), 2));
     assert!(db.update_run(b.id + 100, &RunUpdate::default()).await.unwrap().is_none());
+    // A filter with a NUL character matches nothing on either engine, and is no error.
+    let nul = RunFilter {
+        tag: Some("\0".into()),
+        text: Some("a\0".into()),
+        limit: 10,
+        ..Default::default()
+    };
+    assert_eq!(db.list_runs(&nul).await.unwrap().1, 0);
 
     let find = |text: &str, tag: Option<&str>| {
         let f = RunFilter {

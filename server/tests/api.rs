@@ -529,6 +529,8 @@ fn edit_search_and_download_a_run() {
     let cases: Vec<(&str, &str)> = vec![
         (r#"{"name": "   "}"#, "name"),
         (r#"{"name": 5}"#, "name"),
+        (r#"{"name": "a\u0000b"}"#, "name"),
+        (r#"{"notes": "a\u0000b"}"#, "notes"),
         (&long_notes, "notes"),
         (r#"{"tags": ["ok", ""]}"#, "tags[1]"),
         (r#"{"tags": ["a\u0007b"]}"#, "tags[0]"),
