@@ -143,17 +143,25 @@ impl RunSink for StoreSink<'_> {
                                 Ok(transitions) => {
                                     live.push(QueuedAdvice { id: a.id, transitions })
                                 }
-                                Err(e) => unreadable = Some(format!("stored advice {}: {e}", a.id)),
+                                Err(e) => {
+                                    unreadable =
+                                        Some(anyhow::anyhow!("stored advice {}: {e}", a.id))
+                                }
                             }
                         }
                     }
-                    Err(e) => unreadable = Some(format!("advice of run {run_id}: {e}")),
+                    // Kept typed: a lost connection is a storage fault (the run is queued
+                    // again), not a failure of the run.
+                    Err(e) => {
+                        unreadable =
+                            Some(anyhow::Error::new(e).context(format!("advice of run {run_id}")))
+                    }
                 }
             }
             live
         });
         if let Some(why) = unreadable {
-            return Err(SinkError::Failed(anyhow::anyhow!(why)));
+            return Err(SinkError::Failed(why));
         }
         if feed.is_empty() {
             return Ok(Vec::new());
