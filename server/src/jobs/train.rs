@@ -348,8 +348,8 @@ impl Jobs {
             // recomputes the bests after its state deterministically).
             let best = db.validation_policy(run_id).await?.map(|c| c.episode_idx as usize);
             if !db.set_run_running(run_id).await? {
-                let now = db.get_run(run_id).await?.map(|r| r.status);
-                return Ok(Some(Err(now.unwrap_or(RunStatus::Cancelled))));
+                // Ended meanwhile, or deleted (`None`).
+                return Ok(db.get_run(run_id).await?.map(|r| Err(r.status)));
             }
             Ok(Some(Ok((run.episodes_done, advice, best))))
         })?;
