@@ -16,7 +16,7 @@ use crate::depth_cnn::{DepthCnn, OnlineStop};
 use crate::detection::{DepthContext, DepthEstimator, Detection, Detector};
 use crate::geometry::{self, BoxSizeDepth};
 use crate::marker::MarkerDetector;
-use crate::velocity::{self, VelocityEstimator};
+use crate::velocity::{self, AxisFix, VelocityEstimator};
 
 /// The detector a config names.
 pub fn build_detector(cfg: &VisionConfig) -> Result<Box<dyn Detector>, ConfigError> {
@@ -107,22 +107,17 @@ impl VisionPerception {
         }
     }
 
-    /// True when the box is cut by the image's edge on one side of an axis only.
-    fn leaving_view(&self, d: &Detection) -> bool {
-        let c = self.camera.config();
-        let (w, h) = (c.image_width_px as f32, c.image_height_px as f32);
-        let m = self.cfg.edge_margin_px;
-        let b = &d.box_px;
-        ((b.x_min_px <= m) != (b.x_max_px >= w - m)) || ((b.y_min_px <= m) != (b.y_max_px >= h - m))
-    }
-
-    /// The centre to back-project, per image axis: the detector's, unless the box is cut
-    /// by an image edge. Cut on one side, the centre lies half the LP's expected size (from
-    /// the depth) in from the other side; cut on both (the LP fills the image that way),
-    /// the axis is not measured, unless the detector regresses whole-LP centres.
-    fn center_px(&self, d: &Detection, height_m: f32, rotation: [f32; 4]) -> [Option<f32>; 2] {
+    /// The centre to back-project, per image axis, with its uncertainty: the detector's,
+    /// unless the box is cut by an image edge. Cut on one side, the centre lies half the
+    /// LP's expected size (from the depth) in from the other side, as uncertain as that
+    /// size. Cut on both (the LP fills the image along the axis, the UAV is over it), the
+    /// centre lies anywhere the LP still covers the whole image: the image's centre, with
+    /// the spread of that interval. `None` only when the detector's own centre is not a
+    /// number.
+    fn center_px(&self, d: &Detection, height_m: f32, rotation: [f32; 4]) -> [AxisCenter; 2] {
+        let std_px = self.cfg.center_std_px;
         if d.whole_center {
-            return d.center_px.map(Some);
+            return d.center_px.map(|c| AxisCenter { center_px: c, std_px });
         }
         let c = self.camera.config();
         let (w, h) = (c.image_width_px as f32, c.image_height_px as f32);
@@ -131,18 +126,32 @@ impl VisionPerception {
         let depth = geometry::depth_along_axis_m(&self.camera, rotation, d.center_px, height_m);
         let [l, wd] = self.camera.lp_size_m();
         let half = 0.5 * self.camera.focal_px() / depth;
-        let axis =
-            |lo: f32, hi: f32, size: f32, half: f32, center: f32| match (lo <= m, hi >= size - m) {
-                (false, false) => Some(center),
-                (true, false) => Some(hi - half),
-                (false, true) => Some(lo + half),
-                (true, true) => None,
+        let axis = |lo: f32, hi: f32, size: f32, half: f32, center: f32| {
+            let (center_px, spread_px) = match (lo <= m, hi >= size - m) {
+                (false, false) => (center, 0.0),
+                (true, false) => (hi - half, CUT_SIZE_SHARE * half),
+                (false, true) => (lo + half, CUT_SIZE_SHARE * half),
+                // Uniform over [size - half, half]: its standard deviation.
+                (true, true) => (0.5 * size, (half - 0.5 * size).max(0.0) / 3f32.sqrt()),
             };
+            AxisCenter { center_px, std_px: landing_sim::fmath::hypot2(std_px, spread_px) }
+        };
         [
             axis(b.x_min_px, b.x_max_px, w, half * l, d.center_px[0]),
             axis(b.y_min_px, b.y_max_px, h, half * wd, d.center_px[1]),
         ]
     }
+}
+
+/// The error of a clipped box's reconstructed centre, as a share of the LP's expected
+/// half-size: the carried depth that sets that size is a few per cent off.
+const CUT_SIZE_SHARE: f32 = 0.1;
+
+/// One image axis's centre of the LP, in pixels, and its standard deviation.
+#[derive(Clone, Copy, Debug)]
+struct AxisCenter {
+    center_px: f32,
+    std_px: f32,
 }
 
 impl Perception for VisionPerception {
@@ -185,11 +194,9 @@ impl Perception for VisionPerception {
         // world's axes; the UAV holds its yaw, so they are, up to the turn of its attitude:
         // the point is back-projected with the other axis at the image centre's value.
         let mut measured = [None, None];
-        let mut std_m = 0.0;
         if let Some(d) = detection {
             let c = self.center_px(&d, height_m, rotation);
-            let principal = self.camera.principal_point_px();
-            let full = [c[0].unwrap_or(principal[0]), c[1].unwrap_or(principal[1])];
+            let full = [c[0].center_px, c[1].center_px];
             if let Some(p) =
                 geometry::lp_position_world(&self.camera, uav.position_m, rotation, full, height_m)
             {
@@ -200,17 +207,15 @@ impl Perception for VisionPerception {
                 let forward_is_x = yaw_c.abs() >= yaw_s.abs();
                 let world_axis_of =
                     |image_axis: usize| if (image_axis == 0) == forward_is_x { 0 } else { 1 };
-                for (image_axis, value) in c.iter().enumerate() {
-                    if value.is_some() {
-                        let k = world_axis_of(image_axis);
-                        measured[k] = Some(p[k]);
-                    }
-                }
                 let depth = geometry::depth_along_axis_m(&self.camera, rotation, full, height_m);
-                std_m = self.cfg.center_std_px * depth / self.camera.focal_px();
+                let m_per_px = depth / self.camera.focal_px();
+                for (image_axis, axis) in c.iter().enumerate() {
+                    let k = world_axis_of(image_axis);
+                    measured[k] = Some(AxisFix { position_m: p[k], std_m: axis.std_px * m_per_px });
+                }
             }
         }
-        let track = self.velocity.update_axes(info.t_s, measured, std_m);
+        let track = self.velocity.update_axes(info.t_s, measured);
         let track_lost = measured.iter().all(Option::is_none);
         let (lp_xy, lp_v) = match track {
             Some(t) => (t.position_m, t.velocity_mps),
@@ -224,11 +229,12 @@ impl Perception for VisionPerception {
             dvy_mps: uav.velocity_mps[1] - lp_v[1],
             lp_velocity_mps: lp_v,
         };
-        // The paper's warning near the field of view's edge: the LP is cut by the image on
-        // one side (leaving the view), or not seen at all. An LP that fills the image (close
-        // up, cut on both sides) is not leaving it.
-        let leaving = detection.is_some_and(|d| self.leaving_view(&d));
-        let d_t = if track_lost || leaving {
+        // D_t as the paper defines it (eq. 7): -1 when the LP's centre is farther than
+        // d_in, here from the estimate, and -1 when the track is lost. A box cut by the
+        // image's edge does not raise it by itself: below about 0.7 m the LP is cut while
+        // the UAV is still within d_in of its centre (decision 0038), and where the centre
+        // nears the edge higher up it is already beyond d_in.
+        let d_t = if track_lost {
             -1.0
         } else {
             reward.warning_indicator(estimate.horizontal_distance_m())

@@ -17,15 +17,25 @@ pub trait VelocityEstimator: Send {
     /// with the standard deviation of that measurement. Returns the LP's estimated
     /// position and velocity after it.
     fn update(&mut self, t_s: f32, measured: Option<([f32; 2], f32)>) -> Option<LpTrack>;
-    /// Like [`VelocityEstimator::update`] when only some world axes are measured (the
-    /// LP fills the image along one of them). Estimators without per-axis updates treat
-    /// a partial measurement as none.
-    fn update_axes(&mut self, t_s: f32, measured: [Option<f32>; 2], std_m: f32) -> Option<LpTrack> {
+    /// Like [`VelocityEstimator::update`] with a measurement and an uncertainty of its own
+    /// per world axis, and maybe only some axes measured. Estimators without per-axis
+    /// updates take the larger uncertainty, and a partial measurement as none.
+    fn update_axes(&mut self, t_s: f32, measured: [Option<AxisFix>; 2]) -> Option<LpTrack> {
         match measured {
-            [Some(x), Some(y)] => self.update(t_s, Some(([x, y], std_m))),
+            [Some(x), Some(y)] => {
+                self.update(t_s, Some(([x.position_m, y.position_m], x.std_m.max(y.std_m))))
+            }
             _ => self.update(t_s, None),
         }
     }
+}
+
+/// The LP's position along one world axis as measured in a frame, and its standard
+/// deviation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AxisFix {
+    pub position_m: f32,
+    pub std_m: f32,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -168,42 +178,40 @@ impl VelocityEstimator for KalmanTrack {
 
     fn update(&mut self, t_s: f32, measured: Option<([f32; 2], f32)>) -> Option<LpTrack> {
         match measured {
-            Some((z, std)) => self.update_axes(t_s, [Some(z[0]), Some(z[1])], std),
-            None => self.update_axes(t_s, [None, None], 0.0),
+            Some((z, std_m)) => {
+                self.update_axes(t_s, z.map(|position_m| Some(AxisFix { position_m, std_m })))
+            }
+            None => self.update_axes(t_s, [None, None]),
         }
     }
 
-    fn update_axes(&mut self, t_s: f32, measured: [Option<f32>; 2], std: f32) -> Option<LpTrack> {
+    fn update_axes(&mut self, t_s: f32, measured: [Option<AxisFix>; 2]) -> Option<LpTrack> {
         let q = self.acceleration_std_mps2 * self.acceleration_std_mps2;
-        let both = match measured {
-            [Some(x), Some(y)] => Some(([x, y], std)),
-            _ => None,
-        };
-        match (&mut self.axes, both) {
+        match (&mut self.axes, measured) {
             // The track starts with a full measurement.
-            (None, None) => return None,
-            (None, Some((z, std))) => {
-                let r = std * std;
-                let axis = |p: f32| AxisState {
-                    p,
+            (None, [Some(x), Some(y)]) => {
+                let axis = |z: AxisFix| AxisState {
+                    p: z.position_m,
                     v: 0.0,
-                    pp: r,
+                    pp: z.std_m * z.std_m,
                     pv: 0.0,
                     vv: INITIAL_VELOCITY_STD_MPS * INITIAL_VELOCITY_STD_MPS,
                 };
-                self.axes = Some([axis(z[0]), axis(z[1])]);
+                self.axes = Some([axis(x), axis(y)]);
             }
+            (None, _) => return None,
             (Some(axes), _) => {
                 let dt = (t_s - self.t_s).max(0.0);
                 for ((a, z), rejected) in axes.iter_mut().zip(measured).zip(&mut self.rejected) {
                     a.predict(dt, q);
                     let Some(z) = z else { continue };
-                    if a.correct(z, std * std) {
+                    let r = z.std_m * z.std_m;
+                    if a.correct(z.position_m, r) {
                         *rejected = 0;
                     } else {
                         *rejected += 1;
                         if *rejected >= MAX_REJECTED {
-                            *a = AxisState { p: z, pp: std * std, ..*a };
+                            *a = AxisState { p: z.position_m, pp: r, ..*a };
                             *rejected = 0;
                         }
                     }
