@@ -571,6 +571,13 @@ fn edit_search_and_download_a_run() {
     assert_eq!(ids("tag=test"), [other]);
     assert!(ids("q=%25").is_empty());
     assert_eq!(server.get("/api/runs?q=").status, 400);
+    let r = server.get("/api/runs?tag=a%00b");
+    assert_eq!(r.status, 400, "{}", r.body);
+    assert!(
+        r.json()["error"].as_str().unwrap().contains("tag must not contain a NUL"),
+        "{}",
+        r.body
+    );
 
     // Downloads: config, metrics as CSV and JSON lines, a checkpoint, each an attachment.
     let r = server.get(&format!("{path}/config.json"));

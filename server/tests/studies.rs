@@ -107,6 +107,9 @@ fn a_study_cancels_and_refuses_bad_requests() {
             "seeds",
         ),
         (json!({"unknown": 1}), ""),
+        // PostgreSQL cannot store it; both engines refuse it, naming the field.
+        (json!({"name": "a\u{0}b"}), "name"),
+        (json!({"config": {"td3": {"label": ["x", "a\u{0}"]}}}), "config.td3.label[1]"),
     ] {
         let r = server.post("/api/studies", &body.to_string());
         assert!(r.status == 422 || r.status == 400, "{body}: {} {}", r.status, r.body);

@@ -46,6 +46,9 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for ApiJson<T> {
         match serde_path_to_error::deserialize::<_, T>(&mut de) {
             Ok(v) => {
                 de.end().map_err(|e| ApiError::BadRequest(format!("invalid JSON: {e}")))?;
+                if let Some(path) = nul_in_json(&bytes) {
+                    return Err(invalid(path, NUL_MESSAGE));
+                }
                 Ok(ApiJson(v))
             }
             Err(e) => {
@@ -64,13 +67,83 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for ApiJson<T> {
     }
 }
 
-/// Query parameters; a bad one is a 400 with serde's message.
+/// Text with a NUL character is refused wherever a client sends it: PostgreSQL's text
+/// cannot hold one, and both engines must take the same requests.
+const NUL_MESSAGE: &str = "must not contain a NUL character (U+0000)";
+
+/// The path (`tags[1]`, `spec.name`, `body`) of the first string or key holding a NUL
+/// character in a JSON text that has been parsed once already. JSON writes NUL only as an
+/// escape, so a text without `\u0000` outside an escaped backslash has none, and only
+/// one with it is parsed again, to name the field.
+fn nul_in_json(bytes: &[u8]) -> Option<String> {
+    let mut i = 0;
+    let mut found = false;
+    while i < bytes.len() {
+        if bytes[i] == b'\\' {
+            if bytes.get(i + 1) == Some(&b'u') && bytes.get(i + 2..i + 6) == Some(b"0000") {
+                found = true;
+                break;
+            }
+            i += 2; // the escaped character, a backslash included
+        } else {
+            i += 1;
+        }
+    }
+    if !found {
+        return None;
+    }
+    fn walk(v: &serde_json::Value, path: &mut String) -> bool {
+        let len = path.len();
+        let hit = match v {
+            serde_json::Value::String(s) => s.contains('\0'),
+            serde_json::Value::Array(items) => items.iter().enumerate().any(|(k, item)| {
+                path.truncate(len);
+                path.push_str(&format!("[{k}]"));
+                walk(item, path)
+            }),
+            serde_json::Value::Object(fields) => fields.iter().any(|(key, item)| {
+                path.truncate(len);
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(key);
+                key.contains('\0') || walk(item, path)
+            }),
+            _ => false,
+        };
+        if !hit {
+            path.truncate(len);
+        }
+        hit
+    }
+    let value: serde_json::Value = serde_json::from_slice(bytes).ok()?;
+    let mut path = String::new();
+    walk(&value, &mut path).then(|| {
+        if path.is_empty() {
+            "body".to_string()
+        } else {
+            path.replace('\0', "")
+        }
+    })
+}
+
+/// Query parameters; a bad one is a 400 with serde's message, or naming the parameter
+/// that holds a NUL character.
 pub struct ApiQuery<T>(pub T);
 
 impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
     type Rejection = ApiError;
 
     async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, ApiError> {
+        let query = parts.uri.query().unwrap_or("");
+        if query.contains("%00") {
+            let nul = form_urlencoded::parse(query.as_bytes())
+                .find(|(key, value)| key.contains('\0') || value.contains('\0'));
+            if let Some((key, _)) = nul {
+                let name: String = key.chars().filter(|&c| c != '\0').collect();
+                return Err(ApiError::BadRequest(format!("query: {name} {NUL_MESSAGE}")));
+            }
+        }
         axum::extract::Query::<T>::from_request_parts(parts, state)
             .await
             .map(|q| ApiQuery(q.0))

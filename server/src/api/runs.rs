@@ -54,18 +54,8 @@ fn config_error(e: landing_learn::ConfigError) -> ApiError {
     invalid(field, e.message)
 }
 
-/// Text with a NUL character is refused: PostgreSQL cannot store one, and the two engines
-/// must take the same requests.
-fn check_no_nul(field: &str, text: &str) -> ApiResult<()> {
-    if text.contains('\0') {
-        return Err(invalid(field, "must not contain a NUL character (U+0000)"));
-    }
-    Ok(())
-}
-
 /// A run's name: 1 to [`MAX_NAME_LEN`] characters, not all blank.
 fn check_name(name: &str) -> ApiResult<()> {
-    check_no_nul("name", name)?;
     if name.trim().is_empty() || name.chars().count() > MAX_NAME_LEN {
         return Err(invalid(
             "name",
@@ -241,7 +231,6 @@ pub fn validate_update(req: UpdateRun) -> ApiResult<RunUpdate> {
         check_tags(tags)?;
     }
     if let Some(notes) = &req.notes {
-        check_no_nul("notes", notes)?;
         let n = notes.chars().count();
         if n > MAX_NOTES_LEN {
             return Err(invalid(
