@@ -22,6 +22,38 @@ pub fn sqlite(name: &str) -> DatabaseUrl {
     DatabaseUrl::Sqlite(dir.join("nested").join("runs.db"))
 }
 
+/// Removes what [`sqlite`] or [`postgres`] made for a test that passed: the SQLite file's
+/// directory, or the PostgreSQL database (its connections closed by force).
+pub async fn discard(url: &DatabaseUrl) -> DbResult<()> {
+    match url {
+        DatabaseUrl::Sqlite(path) => {
+            // sqlite(): <temp>/landing-db-test-<pid>-<name>/nested/runs.db
+            if let Some(dir) = path.parent().and_then(|nested| nested.parent()) {
+                let _ = std::fs::remove_dir_all(dir);
+            }
+            Ok(())
+        }
+        DatabaseUrl::Postgres(_) => {
+            let Some(server) = postgres_server() else { return Ok(()) };
+            let connect = url.connect_url();
+            let database = connect
+                .split('?')
+                .next()
+                .and_then(|base| base.rsplit('/').next())
+                .filter(|d| d.starts_with("landing_test_"))
+                .ok_or_else(|| DbError::Corrupt(format!("not a scratch database: {url}")))?
+                .to_string();
+            sqlx::any::install_default_drivers();
+            let admin = AnyPoolOptions::new().max_connections(1).connect(&server).await?;
+            sqlx::query(AssertSqlSafe(format!("DROP DATABASE IF EXISTS {database} WITH (FORCE)")))
+                .execute(&admin)
+                .await?;
+            admin.close().await;
+            Ok(())
+        }
+    }
+}
+
 /// The PostgreSQL server for tests, if `LANDING_LAB_TEST_POSTGRES` names one.
 pub fn postgres_server() -> Option<String> {
     std::env::var(TEST_POSTGRES_ENV).ok().filter(|u| !u.trim().is_empty())

@@ -15,12 +15,17 @@ macro_rules! on_both_engines {
         mod $test {
             #[tokio::test]
             async fn sqlite() {
-                super::$test(landing_db::scratch::sqlite(stringify!($test))).await
+                let url = landing_db::scratch::sqlite(stringify!($test));
+                super::$test(url.clone()).await;
+                landing_db::scratch::discard(&url).await.unwrap();
             }
             #[tokio::test]
             async fn postgres() {
                 match landing_db::scratch::postgres(stringify!($test)).await.unwrap() {
-                    Some(url) => super::$test(url).await,
+                    Some(url) => {
+                        super::$test(url.clone()).await;
+                        landing_db::scratch::discard(&url).await.unwrap();
+                    }
                     None => eprintln!(
                         "skipped: {} is not set (scripts/test.sh starts a server and sets it)",
                         landing_db::scratch::TEST_POSTGRES_ENV
@@ -73,6 +78,8 @@ async fn opens_with_wal_and_a_recent_sqlite() {
     // FULL (2), set on each new connection of the pool.
     assert_eq!(db.synchronous().await.unwrap(), 2);
     assert_eq!(db.integrity_check().await.unwrap(), "ok");
+    drop(db);
+    scratch::discard(&DatabaseUrl::Sqlite(path)).await.unwrap();
 }
 
 #[tokio::test]
