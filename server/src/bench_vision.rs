@@ -95,8 +95,11 @@ fn pipeline(n_frames: usize) -> anyhow::Result<()> {
                 let d = detector.detect(&frame);
                 let t2 = Instant::now();
                 if let Some(d) = &d {
-                    let ctx =
-                        DepthContext { camera: &camera, uav_rotation_xyzw: info.uav.rotation_xyzw };
+                    let ctx = DepthContext {
+                        camera: &camera,
+                        uav_rotation_xyzw: info.uav.rotation_xyzw,
+                        lp_turn_rad: None,
+                    };
                     std::hint::black_box(depth.estimate_m(&frame, d, &ctx));
                 }
                 let t3 = Instant::now();

@@ -88,8 +88,11 @@ fn train_depth_online(seed: u64, episodes: u64, out: &Path) -> anyhow::Result<()
         for s in landing_sim::camera::record_scenes(&mut env, &mut pd, ep_seed) {
             let frame = camera.render(&s.scene, ep_seed, s.step_idx);
             let Some(d) = detector.detect(&frame) else { continue };
-            let ctx =
-                DepthContext { camera: &camera, uav_rotation_xyzw: s.scene.uav_rotation_xyzw };
+            let ctx = DepthContext {
+                camera: &camera,
+                uav_rotation_xyzw: s.scene.uav_rotation_xyzw,
+                lp_turn_rad: None,
+            };
             depth.estimate_m(&frame, &d, &ctx);
             depth.learn(s.height_above_lp_m);
             n_frames += 1;

@@ -42,6 +42,9 @@ pub trait Detector: Send {
 pub struct DepthContext<'a> {
     pub camera: &'a Camera,
     pub uav_rotation_xyzw: [f32; 4],
+    /// The LP's turn in the image (the UGV's heading less the UAV's yaw), when the track
+    /// knows the UGV's heading from its velocity.
+    pub lp_turn_rad: Option<f32>,
 }
 
 /// Estimates Δz, the height of the UAV's centre above the LP's top (section IV-A).

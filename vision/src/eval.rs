@@ -130,7 +130,11 @@ pub fn evaluate(
         band.lp_center_err_px_sum +=
             dist(d.center_px, label.center_px.unwrap_or(truth.center_px()));
         if let Some(est) = depth.as_deref_mut() {
-            let ctx = DepthContext { camera, uav_rotation_xyzw: sample.scene.uav_rotation_xyzw };
+            let ctx = DepthContext {
+                camera,
+                uav_rotation_xyzw: sample.scene.uav_rotation_xyzw,
+                lp_turn_rad: None,
+            };
             let t0 = Instant::now();
             let h = est.estimate_m(&sample.frame, &d, &ctx);
             depth_s += t0.elapsed().as_secs_f64();

@@ -46,17 +46,19 @@ pub fn depth_along_axis_m(
 }
 
 /// The classical depth estimator: a box of `s` pixels per metre is `f / s` away along
-/// the optical axis, and the LP's top is `L x W`, so `s = sqrt(w h / (L W))` (exact
-/// when the LP is aligned with the image, slightly high when it is turned). The depth
-/// becomes Δz through the ray to the box's centre.
+/// the optical axis. The LP's top is an `L x W` rectangle turned in the image by the UGV's
+/// heading against the UAV's yaw: its box is `w = s (L c + W n)` by `h = s (L n + W c)`,
+/// `c` and `n` the turn's |cos| and |sin|. With the turn known (the track's heading), `s`
+/// is the least-squares fit of those two; without it, `sqrt(w h / (L W))`, exact when the
+/// LP is aligned or square to the image and 43 % high at 45° (on scenario B's curves the
+/// height read 0.25-0.45 m low). The depth becomes Δz through the ray to the box's centre.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct BoxSizeDepth;
 
 impl DepthEstimator for BoxSizeDepth {
     fn estimate_m(&mut self, _frame: &Frame, d: &Detection, ctx: &DepthContext<'_>) -> f32 {
-        let [l, w] = ctx.camera.lp_size_m();
-        let area_px = (d.box_px.width_px() * d.box_px.height_px()).max(1.0);
-        let px_per_m = (area_px / (l * w)).sqrt();
+        let (w_px, h_px) = (d.box_px.width_px().max(1.0), d.box_px.height_px().max(1.0));
+        let px_per_m = px_per_m(ctx.camera.lp_size_m(), w_px, h_px, ctx.lp_turn_rad);
         let depth = ctx.camera.focal_px() / px_per_m;
         let (mount, ray) =
             ctx.camera.pixel_ray_world(ctx.uav_rotation_xyzw, d.center_px[0], d.center_px[1]);
@@ -65,6 +67,19 @@ impl DepthEstimator for BoxSizeDepth {
     }
     fn name(&self) -> &'static str {
         "box-size"
+    }
+}
+
+/// The scale of an `L x W` rectangle whose box is `w x h` pixels, turned by `turn_rad` in
+/// the image if known (see [`BoxSizeDepth`]).
+fn px_per_m([l, wd]: [f32; 2], w_px: f32, h_px: f32, turn_rad: Option<f32>) -> f32 {
+    match turn_rad {
+        Some(turn) => {
+            let (c, n) = (landing_sim::fmath::cos(turn).abs(), landing_sim::fmath::sin(turn).abs());
+            let (a, b) = (l * c + wd * n, l * n + wd * c);
+            (w_px * a + h_px * b) / (a * a + b * b)
+        }
+        None => (w_px * h_px / (l * wd)).sqrt(),
     }
 }
 
@@ -78,6 +93,19 @@ mod tests {
     fn about(axis: [f32; 3], angle_rad: f32) -> [f32; 4] {
         let (s, c) = (0.5 * angle_rad).sin_cos();
         [axis[0] * s, axis[1] * s, axis[2] * s, c]
+    }
+
+    #[test]
+    fn the_scale_of_a_turned_lp_does_not_depend_on_its_turn() {
+        let (l, w, s) = (0.8f32, 0.6f32, 25.0f32);
+        for turn in [0.0f32, 0.3, 0.785, 1.2, 1.571, 2.5, -0.7] {
+            let (c, n) = (turn.cos().abs(), turn.sin().abs());
+            let got = px_per_m([l, w], s * (l * c + w * n), s * (l * n + w * c), Some(turn));
+            assert!((got - s).abs() < 1e-3 * s, "turn {turn}: {got} px/m, not {s}");
+        }
+        // Without the turn, the area form reads a 45° turn 43 % high.
+        let side = s * (l + w) * std::f32::consts::FRAC_1_SQRT_2;
+        assert!(px_per_m([l, w], side, side, None) > 1.4 * s);
     }
 
     #[test]

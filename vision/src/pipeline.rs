@@ -4,6 +4,7 @@
 
 use landing_sim::camera::{Camera, Frame, SceneState};
 use landing_sim::env::{Observation, StepInfo};
+use landing_sim::fmath;
 use landing_sim::perception::{
     MakePerception, Perception, PerceptionMode, PerceptionSnapshot, RelativeState,
 };
@@ -43,13 +44,43 @@ pub fn build_depth(cfg: &VisionConfig) -> Result<Box<dyn DepthEstimator>, Config
     })
 }
 
-/// The height estimate carried between frames, for frames where it cannot be measured.
+/// The LP top's altitude, filtered over the frames: it does not change (the UGV drives on
+/// flat ground), and the UAV knows its own altitude's changes (its navigation), so every
+/// depth measurement is one more look at the same number, and Δz is the UAV's altitude
+/// less it. Frames whose box cannot give a depth (clipped) keep the estimate.
 #[derive(Clone, Copy, Debug)]
-struct Height {
-    height_m: f32,
-    /// The UAV's own altitude when it was measured: the height follows the UAV's own
-    /// vertical motion (its navigation knows it) until it is measured again.
-    uav_z_m: f32,
+struct LpTopAltitude {
+    z_m: f32,
+    var_m2: f32,
+}
+
+/// The track's speed above which its velocity gives the UGV's heading. A reversing UGV
+/// points the other way, which turns its rectangle by half a turn: the same box.
+const HEADING_MIN_SPEED_MPS: f32 = 0.3;
+
+/// A depth measurement's standard deviation as a share of the depth: the box's size is
+/// a few tens of pixels, known to about a pixel, and the LP's turn comes from the track's
+/// heading (geometry.rs).
+const DEPTH_STD_SHARE: f32 = 0.1;
+/// How far the LP top's altitude may wander between frames (a little, for a depth
+/// estimator's bias that changes with the height).
+const LP_TOP_DRIFT_STD_M: f32 = 0.03;
+
+impl LpTopAltitude {
+    /// Folds in the LP top's altitude `z_m` seen with standard deviation `std_m`.
+    fn update(this: &mut Option<Self>, z_m: f32, std_m: f32) -> f32 {
+        let r = std_m * std_m;
+        let next = match *this {
+            None => LpTopAltitude { z_m, var_m2: r },
+            Some(prev) => {
+                let var = prev.var_m2 + LP_TOP_DRIFT_STD_M * LP_TOP_DRIFT_STD_M;
+                let k = var / (var + r);
+                LpTopAltitude { z_m: prev.z_m + k * (z_m - prev.z_m), var_m2: (1.0 - k) * var }
+            }
+        };
+        *this = Some(next);
+        next.z_m
+    }
 }
 
 pub struct VisionPerception {
@@ -59,7 +90,11 @@ pub struct VisionPerception {
     depth: Box<dyn DepthEstimator>,
     velocity: Box<dyn VelocityEstimator>,
     seed: u64,
-    height: Option<Height>,
+    lp_top: Option<LpTopAltitude>,
+    /// The UGV's heading (world yaw) from the track's velocity on the last frame, when it
+    /// moved fast enough to tell; it turns the LP in the image, which the box-size depth
+    /// needs.
+    lp_heading_rad: Option<f32>,
     snapshot: PerceptionSnapshot,
 }
 
@@ -96,7 +131,8 @@ impl VisionPerception {
             detector,
             depth,
             seed: 0,
-            height: None,
+            lp_top: None,
+            lp_heading_rad: None,
             snapshot: PerceptionSnapshot {
                 frame,
                 detection_px: None,
@@ -157,7 +193,8 @@ struct AxisCenter {
 impl Perception for VisionPerception {
     fn reset(&mut self, seed: u64) {
         self.seed = seed;
-        self.height = None;
+        self.lp_top = None;
+        self.lp_heading_rad = None;
         self.velocity.reset();
     }
 
@@ -171,24 +208,32 @@ impl Perception for VisionPerception {
         let clipped = detection.is_some_and(|d| {
             d.is_clipped(frame.width_px, frame.height_px, self.cfg.edge_margin_px)
         });
-        let carried = self.height.map(|h| h.height_m + (uav.position_m[2] - h.uav_z_m));
-        // A clipped box understates the LP's size: its depth is carried instead, once
-        // there is one to carry.
+        let uav_z_m = uav.position_m[2];
+        let carried = self.lp_top.map(|top| uav_z_m - top.z_m);
+        // A clipped box understates the LP's size: the estimate is kept instead, once there
+        // is one to keep (the first one, clipped, counts four times as uncertain).
         let measurable = detection.filter(|_| !clipped || carried.is_none());
         let height_m = if let Some(d) = measurable {
-            let ctx = DepthContext { camera: &self.camera, uav_rotation_xyzw: rotation };
+            let (yaw_c, yaw_s) = yaw_cos_sin(rotation);
+            let uav_yaw_rad = fmath::atan2(yaw_s, yaw_c);
+            let ctx = DepthContext {
+                camera: &self.camera,
+                uav_rotation_xyzw: rotation,
+                lp_turn_rad: self.lp_heading_rad.map(|h| h - uav_yaw_rad),
+            };
             let estimate = self.depth.estimate_m(frame, &d, &ctx);
             self.depth.learn(info.truth.dz_m);
-            let estimate = if estimate.is_finite() {
-                estimate.clamp(0.0, 50.0)
+            if estimate.is_finite() {
+                let estimate = estimate.clamp(0.0, 50.0);
+                let share = if clipped { 4.0 * DEPTH_STD_SHARE } else { DEPTH_STD_SHARE };
+                let std_m = (share * estimate).max(0.01);
+                uav_z_m - LpTopAltitude::update(&mut self.lp_top, uav_z_m - estimate, std_m)
             } else {
                 carried.unwrap_or(0.0)
-            };
-            self.height = Some(Height { height_m: estimate, uav_z_m: uav.position_m[2] });
-            estimate
+            }
         } else {
             // Nothing seen yet: the altitude above the ground is the best guess there is.
-            carried.unwrap_or(uav.position_m[2])
+            carried.unwrap_or(uav_z_m)
         };
         // Each image axis measured gives one world axis when the image is aligned with the
         // world's axes; the UAV holds its yaw, so they are, up to the turn of its attitude:
@@ -217,6 +262,12 @@ impl Perception for VisionPerception {
         }
         let track = self.velocity.update_axes(info.t_s, measured);
         let track_lost = measured.iter().all(Option::is_none);
+        // The heading of a slow track is mostly its noise: none then.
+        self.lp_heading_rad = track.and_then(|t| {
+            let [vx, vy] = t.velocity_mps;
+            (vx * vx + vy * vy >= HEADING_MIN_SPEED_MPS * HEADING_MIN_SPEED_MPS)
+                .then(|| fmath::atan2(vy, vx))
+        });
         let (lp_xy, lp_v) = match track {
             Some(t) => (t.position_m, t.velocity_mps),
             None => ([uav.position_m[0], uav.position_m[1]], [0.0, 0.0]),
