@@ -43,7 +43,8 @@ async function waitFor(what, fn, timeoutMs = 120_000) {
 
 before(async () => {
   assert.ok(existsSync(`${root}web/pkg/sim_wasm_bg.wasm`), 'web/pkg is missing: run scripts/build-wasm.sh first');
-  server = startServer(['--checkpoint-every', '2']);
+  // Two job slots even on one core: the evaluation below runs beside the endless training run.
+  server = startServer(['--checkpoint-every', '2', '--max-jobs', '2']);
   baseUrl = await server.url;
   browser = await launchBrowser();
   // A run that keeps training while the test coaches it: short episodes, few updates.
