@@ -21,6 +21,10 @@ pub struct AdviceRequest {
     pub episode_idx: usize,
     pub step_idx: u32,
     pub observation: Observation,
+    /// The true relative state, as a person watching the UAV and the UGV sees it: equal to
+    /// `observation` on ground truth; with `vision` the agent's observation is the
+    /// pipeline's estimate, and this is what the scripted expert reacts to.
+    pub scene: Observation,
     /// The velocity command the policy proposes for this step (exploration included).
     pub policy_action: Action,
     /// The command executed on the previous step (zero on the first).
@@ -50,7 +54,8 @@ const EXPERT_SEED_SALT: u64 = 0xe4_9e27;
 
 /// A simulated operator (VI-B: an expert guided the UAV "for the initial ten
 /// training episodes" through a keyboard). It flies the PD landing law of
-/// [`landing_sim::baseline`], but like a person: it reacts to what it saw
+/// [`landing_sim::baseline`] on what a person watching the flight sees (the true state,
+/// [`AdviceRequest::scene`], whatever the agent's perception), but like a person: it reacts to what it saw
 /// `expert_delay_steps` ago, corrects only when the policy's command is off by
 /// more than `expert_threshold_mps`, and then only on a fraction `expert_rate`
 /// of those steps, and its commands carry Gaussian noise. Its randomness is reseeded from
@@ -100,7 +105,7 @@ impl Advisor for ScriptedAdvisor {
         if self.episode_idx >= self.cfg.advised_episodes {
             return None;
         }
-        self.seen.push_back((req.observation, req.previous_executed));
+        self.seen.push_back((req.scene, req.previous_executed));
         if self.seen.len() <= self.cfg.expert_delay_steps {
             return None; // still reacting
         }
@@ -199,13 +204,13 @@ mod tests {
     use super::*;
 
     fn req(episode_idx: usize, step_idx: u32) -> AdviceRequest {
+        let observation =
+            Observation { values: [1.0, 0.5, 3.0, 0.0, 0.0, -1.0], ..Default::default() };
         AdviceRequest {
             episode_idx,
             step_idx,
-            observation: Observation {
-                values: [1.0, 0.5, 3.0, 0.0, 0.0, -1.0],
-                ..Default::default()
-            },
+            observation,
+            scene: observation,
             policy_action: Action::default(),
             previous_executed: Action::default(),
         }
@@ -228,6 +233,20 @@ mod tests {
         a.begin_episode(0);
         let again: Vec<Option<Action>> = (0..200).map(|t| a.advise(&req(0, t))).collect();
         assert_eq!(advice, again);
+    }
+
+    #[test]
+    fn scripted_expert_reacts_to_the_scene_not_to_the_agents_estimate() {
+        let cfg = AcoachConfig::default();
+        let mut a = ScriptedAdvisor::new(&cfg, 7, 0.05);
+        a.begin_episode(0);
+        // The agent's estimate says the LP is behind (dx < 0); the scene, ahead (dx > 0).
+        let mut r = req(0, 0);
+        r.observation.values[0] = -1.0;
+        let advice: Vec<Action> =
+            (0..200).filter_map(|t| a.advise(&AdviceRequest { step_idx: t, ..r })).collect();
+        assert!(!advice.is_empty());
+        assert!(advice.iter().all(|x| x.vx_mps < 0.0), "it follows the scene's dx > 0");
     }
 
     #[test]

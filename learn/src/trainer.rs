@@ -2,6 +2,7 @@
 //! simulator (exploration, advice, ACOACH updates), then the TD3/MCTD3 updates;
 //! plus saving and resuming everything it holds.
 
+use landing_sim::perception::{ExactPerception, Perception as _};
 use landing_sim::rng::derive_seed;
 use landing_sim::{Action, LandingEnv, Outcome, StateHash};
 use rand::distr::Bernoulli;
@@ -406,10 +407,14 @@ impl Trainer {
                 std::array::from_fn(|i| (a[i] + self.normal(exploration_std)).clamp(-1.0, 1.0))
             };
             let advice = if acoach {
+                // What a person watching the flight sees: the truth, whatever the agent's
+                // perception (on ground truth, the agent's own observation).
+                let scene = ExactPerception.observe(&self.env.info(), &self.env.config().reward);
                 let req = AdviceRequest {
                     episode_idx,
                     step_idx,
                     observation: obs,
+                    scene,
                     policy_action: self.scale.to_action(policy, &obs),
                     previous_executed: prev_executed,
                 };
