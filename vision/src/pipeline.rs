@@ -148,8 +148,7 @@ impl VisionPerception {
     /// LP's expected size (from the depth) in from the other side, as uncertain as that
     /// size. Cut on both (the LP fills the image along the axis, the UAV is over it), the
     /// centre lies anywhere the LP still covers the whole image: the image's centre, with
-    /// the spread of that interval. `None` only when the detector's own centre is not a
-    /// number.
+    /// the spread of that interval.
     fn center_px(&self, d: &Detection, height_m: f32, rotation: [f32; 4]) -> [AxisCenter; 2] {
         let std_px = self.cfg.center_std_px;
         if d.whole_center {
@@ -170,7 +169,7 @@ impl VisionPerception {
                 // Uniform over [size - half, half]: its standard deviation.
                 (true, true) => (0.5 * size, (half - 0.5 * size).max(0.0) / 3f32.sqrt()),
             };
-            AxisCenter { center_px, std_px: landing_sim::fmath::hypot2(std_px, spread_px) }
+            AxisCenter { center_px, std_px: fmath::hypot2(std_px, spread_px) }
         };
         [
             axis(b.x_min_px, b.x_max_px, w, half * l, d.center_px[0]),
