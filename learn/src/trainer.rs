@@ -387,6 +387,12 @@ impl Trainer {
         let seed = derive_seed(self.cfg.seed, TRAIN_SEED_SALT, episode_idx as u64);
         let mut obs = self.env.reset(seed);
         let acoach = self.cfg.algo.uses_acoach();
+        // What a person watching the flight sees, for the advisor: the truth, whatever the
+        // agent's perception (on ground truth, the agent's own observation). After the
+        // first step it comes from each step's own info.
+        let reward_cfg = self.env.config().reward.clone();
+        let mut scene =
+            if acoach { ExactPerception.observe(&self.env.info(), &reward_cfg) } else { obs };
         if acoach {
             self.advisor.begin_episode(episode_idx);
         }
@@ -407,9 +413,6 @@ impl Trainer {
                 std::array::from_fn(|i| (a[i] + self.normal(exploration_std)).clamp(-1.0, 1.0))
             };
             let advice = if acoach {
-                // What a person watching the flight sees: the truth, whatever the agent's
-                // perception (on ground truth, the agent's own observation).
-                let scene = ExactPerception.observe(&self.env.info(), &self.env.config().reward);
                 let req = AdviceRequest {
                     episode_idx,
                     step_idx,
@@ -459,6 +462,9 @@ impl Trainer {
             self.total_steps += 1;
             prev = self.scale.executed_normalised(action, &obs);
             prev_executed = executed;
+            if acoach {
+                scene = ExactPerception.observe(&r.info, &reward_cfg);
+            }
             obs = r.observation;
             step_idx += 1;
             if done {
