@@ -24,7 +24,7 @@ const elements = {
   clock: el('clock'),
 };
 
-const state = { view: null, recording: null, playing: true, t: 0, duration: 0, lastMs: null, frames: 0, error: null, hud: null };
+const state = { view: null, ready: false, recording: null, playing: true, t: 0, duration: 0, lastMs: null, frames: 0, error: null, hud: null };
 
 
 function recordingId() {
@@ -139,8 +139,9 @@ function describe(rec, seedText) {
 
 // What the browser tests can read.
 window.landingLabReplay = {
+  /** The page is set up: the recording re-simulated, its verdict shown, the controls wired. */
   get ready() {
-    return state.view !== null;
+    return state.ready;
   },
   get error() {
     return state.error;
@@ -198,6 +199,7 @@ async function main() {
     ? `re-simulated ${state.view.steps()} steps here; final state ${state.view.replayed_hash()} = recorded`
     : `re-simulated final state ${state.view.replayed_hash()}, recorded ${state.view.recorded_hash()}: this build's simulator differs from the recorder's`;
   wire();
+  state.ready = true;
   requestAnimationFrame(frame);
 }
 
