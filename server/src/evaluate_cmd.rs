@@ -112,9 +112,10 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
         }
     };
     print_table(&report);
+    let episodes = report.speeds.iter().map(|s| s.trials).sum::<u32>();
     eprintln!(
-        "({} episodes in {:.1} s)",
-        report.speeds.iter().map(|s| s.trials).sum::<u32>(),
+        "({episodes} episode{} in {:.1} s)",
+        if episodes == 1 { "" } else { "s" },
         started.elapsed().as_secs_f64()
     );
     if let Some(path) = &args.json {
