@@ -159,6 +159,10 @@ test('a finished run: episodes from 1, the best policy by default, a closed stre
   await page.waitForFunction(() => window.dashboard?.events?.().readyState === EventSource.CLOSED);
   assert.equal(await page.locator('#live-link').textContent(), 'Fly policy live');
   assert.match(await page.locator('#live-link').getAttribute('title'), /no advice is sent/);
+  // The landing-distance chart says why it is empty, exactly when no episode or validation landed.
+  const stored = (await apiCall(baseUrl, 'GET', `/api/runs/${id}/episodes?limit=100`)).body;
+  const landed = stored.some((e) => e.success || e.metrics?.validation_landing_distance_m != null);
+  assert.equal(await page.locator('#distance-empty').isVisible(), !landed, JSON.stringify(stored.map((e) => [e.success, e.metrics?.validation_landing_distance_m])));
   await shot('03-run-finished');
   assert.deepEqual(pageErrors, []);
 });

@@ -303,6 +303,9 @@ export async function mount(root, { id }) {
       { label: 'validation (no noise)', stroke: PALETTE[3], width: 0, points: true, pointSize: 7 },
     ],
   });
+  // Until an episode lands, the chart has no point and no scale: say why it is empty.
+  const distanceEmpty = h('p', { class: 'muted chart-note', id: 'distance-empty' }, 'No landing yet: each successful training episode, and each validation with a landing, adds a point.');
+  distanceChart.plotHolder.append(distanceEmpty);
   let metricChart = null;
   let metricShown = null;
   const DEFAULT_METRIC = 'mean_critic_loss';
@@ -360,6 +363,7 @@ export async function mount(root, { id }) {
     const distances = rows.map((r) => (r.success ? cm(r.metrics?.landing_distance_m) : null));
     const validationDistances = rows.map((r) => cm(r.metrics?.validation_landing_distance_m));
     distanceChart.setData([xs, distances, movingAverage(distances, state.window), validationDistances]);
+    distanceEmpty.hidden = [...distances, ...validationDistances].some((d) => d !== null);
     drawMetric(rows);
     const last = rows.slice(-20);
     const rate = last.length ? last.filter((r) => r.success).length / last.length : null;
