@@ -166,6 +166,13 @@ window.landingLabReplay = {
   recording: () => state.recording,
 };
 
+// The camera panel always runs the vision pipeline over the recorded flight; what it says
+// depends on what the recorded run's pilot flew on (replay.html's text when no run is known).
+const CAMERA_HINTS = {
+  vision: "The downward camera during this flight, and what the vision pipeline, with the run's own settings, made of it: the estimates this pilot flew on.",
+  'ground-truth': "The downward camera during this flight, and what the vision pipeline would make of it. This run's pilot read the exact state (ground truth), not these estimates.",
+};
+
 async function main() {
   const id = recordingId();
   if (!id) throw new Error('no recording id in the link');
@@ -187,6 +194,8 @@ async function main() {
   if (state.recording.run_id) {
     const run = await fetch(`/api/runs/${state.recording.run_id}`).then((r) => (r.ok ? r.json() : null)).catch(() => null);
     if (run?.config?.vision) state.view.set_vision_config(JSON.stringify(run.config.vision));
+    const hint = CAMERA_HINTS[run?.config?.perception];
+    if (hint) document.querySelector('#camera-panel .hint').textContent = hint;
   }
   state.camera = new CameraPanel(document.getElementById('camera'), document.getElementById('camera-caption'));
   state.duration = state.view.duration_s();

@@ -177,6 +177,8 @@ test('training episodes and evaluation trials are replay links too', async () =>
   assert.ok(episodes.length > 0 && episodes.every((e) => /^[0-9a-f]{24}$/.test(e.recording_id)), JSON.stringify(episodes));
   const training = await openReplay(`${baseUrl}/replay/${episodes[2].recording_id}`);
   assert.equal(await training.evaluate(() => window.landingLabReplay.recording().episode_idx), 2);
+  // The run trained on ground truth: the camera panel says its estimates were not what the pilot flew on.
+  assert.match(await training.locator('#camera-panel .hint').textContent(), /read the exact state \(ground truth\), not these estimates/);
   await checkPlayback(training, '13-replay-training');
 
   const started = await apiCall(baseUrl, 'POST', `/api/runs/${runId}/evaluations`, { speeds_mps: [0.5], trials: 2, seed: 1 });

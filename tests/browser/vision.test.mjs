@@ -129,6 +129,15 @@ test("a linked vision run is flown through the pipeline it trained with", async 
   await page.goto(`${baseUrl}/live.html?perception=vision`);
   await page.waitForFunction(() => window.landingLab?.ready === true);
   assert.equal((await page.evaluate(() => window.landingLab.visionConfig())).velocity, 'kalman');
+  // Its training episodes replay with the pipeline's estimates named as what the pilot flew on.
+  let stored = [];
+  for (const t0 = Date.now(); stored.length === 0; await new Promise((res) => setTimeout(res, 250))) {
+    assert.ok(Date.now() - t0 < 120_000, 'no training episode stored in 120 s');
+    stored = (await apiCall(baseUrl, 'GET', `/api/runs/${r.body.id}/episodes?limit=1`)).body;
+  }
+  await page.goto(`${baseUrl}/replay/${stored[0].recording_id}`);
+  await page.waitForFunction(() => window.landingLabReplay?.ready, null, { timeout: 30_000 });
+  assert.match(await page.locator('#camera-panel .hint').textContent(), /the estimates this pilot flew on/);
   await apiCall(baseUrl, 'POST', `/api/runs/${r.body.id}/cancel`);
   assert.deepEqual(pageErrors, []);
 });
