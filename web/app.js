@@ -160,6 +160,13 @@ function resetEpisode(seed) {
   state.hud = parseJson(state.view.hud_json());
 }
 
+/** Counts episodes from 1 again: the episode in flight is the first. */
+function restartTally() {
+  state.episodeIdx = 1;
+  state.episodesFinished = 0;
+  state.successes = 0;
+}
+
 function setPaused(paused) {
   state.paused = paused;
   elements.pause.textContent = paused ? 'Resume' : 'Pause';
@@ -232,6 +239,8 @@ function updateRunPanel() {
     state.wantPolicy = false;
     elements.pilot.value = 'policy';
     resetEpisode(currentSeed());
+    // Another pilot from here on: the baseline's episodes (and the one cut short) are not its.
+    restartTally();
   }
   const parts = [`run ${r.id}: ${r.algo}, scenario ${r.scenario.toUpperCase()}, ${r.status}, ${r.episodes_done}/${r.episodes_total} episodes`];
   const hud = state.hud;
@@ -276,9 +285,7 @@ async function linkRun(id) {
       applyPerception();
     }
     // A linked run is a new setup (its scenario, its pilot): the tally starts again.
-    state.episodeIdx = 1;
-    state.episodesFinished = 0;
-    state.successes = 0;
+    restartTally();
   } catch (error) {
     elements.runInfo.textContent = `cannot link run ${id}: ${error.message ?? error}`;
   }

@@ -223,6 +223,10 @@ test("the live view opened before a run's first checkpoint flies it when it arri
   const texts = await page.evaluate(() => window.runInfoTexts);
   assert.ok(texts.every((t) => !/#null|#undefined/.test(t)), texts.join('\n'));
   assert.ok(texts.every((t) => (t.match(/no policy checkpoint yet/g) ?? []).length <= 1), texts.join('\n'));
+  // The policy's tally starts at its first episode: the episode flown is the next after those
+  // it finished (or, between an end and the next start, the last of them).
+  const [, flying, finished] = (await page.locator('#episodes').textContent()).match(/^episode (\d+) · \d+\/(\d+) landed/);
+  assert.ok([0, 1].includes(Number(flying) - Number(finished)), `episode ${flying} with ${finished} finished`);
   await shot('06-live-checkpoint-arrived');
   await apiCall(baseUrl, 'POST', `/api/runs/${queued.id}/cancel`);
   assert.deepEqual(pageErrors, []);
