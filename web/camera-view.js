@@ -15,6 +15,11 @@ export class CameraPanel {
     this.ctx = canvas.getContext('2d');
     this.image = null;
     this.scratch = document.createElement('canvas');
+    /**
+     * What the pilot flew on, where it differs from what the view runs: a replay runs the
+     * pipeline beside every recorded flight, a ground-truth run's too.
+     */
+    this.pilotPerception = null;
   }
 
   /** Draws the camera now; `truth` is the HUD's observation when the pilot sees the truth. */
@@ -54,16 +59,16 @@ export class CameraPanel {
     box(info.detection_px, '#ffb000', []);
     ctx.setLineDash([]);
     const e = info.estimate;
-    const o = hud?.observation;
     if (info.perception !== 'vision') {
       this.caption.textContent = 'perception: ground-truth · the pilot reads the exact state (dashed: the LP\'s true box)';
     } else if (e) {
       const truth = hud?.truth;
       const lost = info.track_lost ? ' · track lost: predicting' : '';
+      const flewOn = this.pilotPerception ?? info.perception;
+      const estimate = flewOn === 'vision' ? 'estimate' : 'pipeline estimate (not flown)';
       this.caption.textContent =
-        `perception: vision${lost} · estimate dx ${fmt(e.dx_m)} dy ${fmt(e.dy_m)} dz ${fmt(e.dz_m)} m, LP ${fmt(e.lp_velocity_mps[0])}, ${fmt(e.lp_velocity_mps[1])} m/s` +
-        (truth ? ` · truth dx ${fmt(truth.dx_m)} dy ${fmt(truth.dy_m)} dz ${fmt(truth.dz_m)} m` : '') +
-        (o ? '' : '');
+        `perception: ${flewOn}${lost} · ${estimate} dx ${fmt(e.dx_m)} dy ${fmt(e.dy_m)} dz ${fmt(e.dz_m)} m, LP ${fmt(e.lp_velocity_mps[0])}, ${fmt(e.lp_velocity_mps[1])} m/s` +
+        (truth ? ` · truth dx ${fmt(truth.dx_m)} dy ${fmt(truth.dy_m)} dz ${fmt(truth.dz_m)} m` : '');
     }
     return info;
   }

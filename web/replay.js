@@ -191,13 +191,18 @@ async function main() {
   state.view = new wasm.ReplayView('view', text);
   // The camera panel runs the recorded run's own pipeline settings (the defaults when the
   // episode has no run, or the run is gone).
+  let pilotPerception = null;
   if (state.recording.run_id) {
     const run = await fetch(`/api/runs/${state.recording.run_id}`).then((r) => (r.ok ? r.json() : null)).catch(() => null);
     if (run?.config?.vision) state.view.set_vision_config(JSON.stringify(run.config.vision));
     const hint = CAMERA_HINTS[run?.config?.perception];
-    if (hint) document.querySelector('#camera-panel .hint').textContent = hint;
+    if (hint) {
+      document.querySelector('#camera-panel .hint').textContent = hint;
+      pilotPerception = run.config.perception;
+    }
   }
   state.camera = new CameraPanel(document.getElementById('camera'), document.getElementById('camera-caption'));
+  state.camera.pilotPerception = pilotPerception;
   state.duration = state.view.duration_s();
   elements.scrub.max = String(state.duration);
   elements.meta.textContent = describe(state.recording, text.match(/"seed":\s*(\d+)/)?.[1]);

@@ -31,6 +31,12 @@ async function newPage() {
 
 const shot = (page, name) => page.screenshot({ path: `${screenshotDir}/${name}.png` });
 
+/**
+ * Leaves a page that has been checked: its live view or replay would go on simulating and
+ * drawing every frame beside the pages still being tested, on the same two cores.
+ */
+const retire = (page) => page.goto('about:blank');
+
 async function waitFor(what, fn, timeoutMs = 120_000) {
   const start = Date.now();
   for (;;) {
@@ -170,6 +176,9 @@ test('a shared live episode opens as /replay/<id>, verifies and plays', async ()
   const replay = await openReplay(url);
   assert.equal(await replay.evaluate(() => window.landingLabReplay.recording().kind), 'live');
   await checkPlayback(replay, '12-replay-live');
+  // The coaching is over: the rest reads what the run stored.
+  await apiCall(baseUrl, 'POST', `/api/runs/${runId}/cancel`);
+  for (const p of [pages[0], pages[1], replay]) await retire(p);
 });
 
 test('training episodes and evaluation trials are replay links too', async () => {
@@ -179,7 +188,10 @@ test('training episodes and evaluation trials are replay links too', async () =>
   assert.equal(await training.evaluate(() => window.landingLabReplay.recording().episode_idx), 2);
   // The run trained on ground truth: the camera panel says its estimates were not what the pilot flew on.
   assert.match(await training.locator('#camera-panel .hint').textContent(), /read the exact state \(ground truth\), not these estimates/);
+  await training.waitForFunction(() => /estimate.* dx -?\d/.test(document.querySelector('#camera-caption').textContent));
+  assert.match(await training.locator('#camera-caption').textContent(), /^perception: ground-truth · pipeline estimate \(not flown\) dx /);
   await checkPlayback(training, '13-replay-training');
+  await retire(training);
 
   const started = await apiCall(baseUrl, 'POST', `/api/runs/${runId}/evaluations`, { speeds_mps: [0.5], trials: 2, seed: 1 });
   assert.equal(started.status, 202, JSON.stringify(started.body));
@@ -190,6 +202,7 @@ test('training episodes and evaluation trials are replay links too', async () =>
   const trial = await openReplay(`${baseUrl}/replay/${trials[1].id}`);
   assert.equal(await trial.evaluate(() => window.landingLabReplay.recording().kind), 'evaluation');
   await checkPlayback(trial, '14-replay-evaluation');
+  await retire(trial);
 
   // The run page lists episodes with replay links and the trials as squares.
   const page = pages[0];
@@ -213,6 +226,4 @@ test('an unknown replay link says so', async () => {
   // The page asked for it, got a 404, and said so (also on the console): expected.
   pageErrors.splice(0, pageErrors.length, ...pageErrors.filter((e) => !/there is no recording/.test(e)));
   assert.deepEqual(pageErrors, []);
-  // Cancel the endless run so the server stops cleanly.
-  await apiCall(baseUrl, 'POST', `/api/runs/${runId}/cancel`);
 });

@@ -138,6 +138,8 @@ test("a linked vision run is flown through the pipeline it trained with", async 
   await page.goto(`${baseUrl}/replay/${stored[0].recording_id}`);
   await page.waitForFunction(() => window.landingLabReplay?.ready, null, { timeout: 30_000 });
   assert.match(await page.locator('#camera-panel .hint').textContent(), /the estimates this pilot flew on/);
+  await page.waitForFunction(() => /estimate.* dx -?\d/.test(document.querySelector('#camera-caption').textContent));
+  assert.match(await page.locator('#camera-caption').textContent(), /^perception: vision · (track lost: predicting · )?estimate dx /);
   await apiCall(baseUrl, 'POST', `/api/runs/${r.body.id}/cancel`);
   assert.deepEqual(pageErrors, []);
 });
