@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs every test: the formatting and lint gates, Rust unit and integration tests
+# Runs every test: the formatting and lint gates (clippy lints the tests' own build), Rust
+# unit and integration tests under cargo-nextest
 # (simulator, learner, storage, CLI, server on loopback; the storage tests and the server
 # tests that store runs once on SQLite and once on PostgreSQL, which
 # scripts/test-postgres.sh starts), schemathesis over the OpenAPI
@@ -29,6 +30,11 @@ if [ "$quick" = 1 ]; then
 else
   bash scripts/setup.sh --test
 fi
+# The Rust tests' runner: on this kind of machine already, built from crates.io where not.
+if ! cargo nextest --version >/dev/null 2>&1; then
+  echo "== installing cargo-nextest (cargo install --locked, a few minutes, once) =="
+  cargo install cargo-nextest --locked
+fi
 
 echo "== PostgreSQL for the storage tests =="
 LANDING_LAB_TEST_POSTGRES="$(bash scripts/test-postgres.sh)"
@@ -38,17 +44,28 @@ case "$LANDING_LAB_TEST_POSTGRES" in
 esac
 export LANDING_LAB_TEST_POSTGRES
 
-echo "== gates: cargo fmt --check, cargo clippy -D warnings =="
+echo "== gates: cargo fmt --check; clippy -D warnings on every target, as the tests compile =="
 rustup component list --installed 2>/dev/null | grep -q '^rustfmt' || rustup component add rustfmt clippy
 rustup component list --installed 2>/dev/null | grep -q '^clippy' || rustup component add clippy
 cargo fmt --all --check
-cargo clippy --workspace --all-targets --quiet -- -D warnings
+# clippy-driver compiles the workspace's own crates for the tests and lints them on the way,
+# every target that `cargo clippy --all-targets` checks (libraries, binaries, tests,
+# examples): what `cargo clippy` does, which sets these two variables for `cargo check`.
+# A check build would type-check every dependency once more (check-mode metadata, which
+# the dependencies built by scripts/run.sh cannot stand in for); this build reuses them.
+# A lint fails the build below, and with it this script. Only the test builds take these
+# (the wasm build below must not: a changed wrapper rebuilds a crate).
+linted=(env RUSTC_WORKSPACE_WRAPPER="$(rustup which clippy-driver)"
+  CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__")
 
-echo "== cargo test (sim, learn, db, server) =="
-cargo test --workspace --no-fail-fast
+# One process per test, every test binary in one pool (.config/nextest.toml); the workspace
+# has no doc tests, which nextest does not run.
+threads=$(( $(nproc) * 2 ))
+echo "== cargo nextest (sim, vision, learn, db, study, server), $threads at a time =="
+"${linted[@]}" cargo nextest run --workspace --test-threads "$threads"
 
 echo "== the server tests that store runs, again on PostgreSQL =="
-LANDING_LAB_TEST_ENGINE=postgres cargo test --workspace \
+LANDING_LAB_TEST_ENGINE=postgres "${linted[@]}" cargo nextest run --workspace --test-threads "$threads" \
   --test api --test advice --test studies --test crash --test fuzz --test hostile
 
 if [ "$quick" = 1 ]; then
