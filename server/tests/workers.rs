@@ -37,6 +37,24 @@ fn serve_without_jobs(url: &DatabaseUrl) -> Server {
     Server::spawn(serve)
 }
 
+/// An uninterrupted CLI run of a run's stored config (`run`, as the API shows it), writing
+/// under `out`, started: the caller waits for it and compares
+/// ([`assert_same_as_cli_run_started`]). Several may run at once.
+fn start_cli_run_of(run: &serde_json::Value, out: &std::path::Path) -> Child {
+    std::fs::create_dir_all(out).unwrap();
+    let cfg_path = out.join("config.json");
+    std::fs::write(&cfg_path, run["config"].to_string()).unwrap();
+    bin()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg_path)
+        .arg("--out")
+        .arg(out.join("run"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
 /// Asserts that a run's stored episodes are those of an uninterrupted CLI run of its stored
 /// config (`run`, as the API shows it), written under `out`.
 fn assert_same_as_cli_run_of(
@@ -44,18 +62,18 @@ fn assert_same_as_cli_run_of(
     run: &serde_json::Value,
     out: &std::path::Path,
 ) {
-    std::fs::create_dir_all(out).unwrap();
-    let cfg_path = out.join("config.json");
-    std::fs::write(&cfg_path, run["config"].to_string()).unwrap();
-    let status = bin()
-        .args(["train", "--quiet", "--config"])
-        .arg(&cfg_path)
-        .arg("--out")
-        .arg(out.join("run"))
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .unwrap();
+    assert_same_as_cli_run_started(stored, run, start_cli_run_of(run, out), out);
+}
+
+/// Asserts that a run's stored episodes are those of the CLI run `cli`, started by
+/// [`start_cli_run_of`] with the same `out`, once it has ended.
+fn assert_same_as_cli_run_started(
+    stored: &std::collections::BTreeMap<u64, serde_json::Value>,
+    run: &serde_json::Value,
+    mut cli: Child,
+    out: &std::path::Path,
+) {
+    let status = cli.wait().unwrap();
     assert!(status.success(), "the CLI run of run {}'s config", run["id"]);
     assert_same_as_cli_run(stored, &out.join("run"));
 }
@@ -165,9 +183,15 @@ fn three_workers_drain_a_study_while_one_is_killed() {
     assert_eq!(checkpoints, [2, 4, 6], "{names:?}");
 
     // Every run: each episode stored once, none missing, and the same metrics as an
-    // uninterrupted CLI run of its stored config.
-    for &id in &run_ids {
-        let run = server.json(&format!("/api/runs/{id}"));
+    // uninterrupted CLI run of its stored config (the twelve CLI runs train at once).
+    let runs: Vec<serde_json::Value> =
+        run_ids.iter().map(|id| server.json(&format!("/api/runs/{id}"))).collect();
+    let cli_runs: Vec<Child> = runs
+        .iter()
+        .map(|run| start_cli_run_of(run, &dir.join(format!("cli-{}", run["id"]))))
+        .collect();
+    for (run, cli) in runs.iter().zip(cli_runs) {
+        let id = run["id"].as_i64().unwrap();
         assert_eq!(
             (run["status"].as_str(), run["episodes_done"].as_u64()),
             (Some("completed"), Some(EPISODES))
@@ -175,7 +199,7 @@ fn three_workers_drain_a_study_while_one_is_killed() {
         assert_eq!(rt.block_on(db.count_episodes(id)).unwrap(), EPISODES, "run {id}");
         let stored = server.episodes(id);
         assert_eq!(stored.keys().copied().collect::<Vec<_>>(), (0..EPISODES).collect::<Vec<_>>());
-        assert_same_as_cli_run_of(&stored, &run, &dir.join(format!("cli-{id}")));
+        assert_same_as_cli_run_started(&stored, run, cli, &dir.join(format!("cli-{id}")));
     }
 
     // SIGTERM: a worker with nothing left stops cleanly.
