@@ -7,14 +7,21 @@
 #   bash scripts/test-openapi.sh                 the binary in target/debug
 #   SCHEMATHESIS_EXAMPLES=100 SCHEMATHESIS_SEED=7 bash scripts/test-openapi.sh
 #                                                more cases, another draw
+#   bash scripts/test-openapi.sh --install       only install schemathesis (scripts/test.sh
+#                                                does it while the tests compile)
 set -euo pipefail
+install_only=0
+case "${1:-}" in
+  "") ;;
+  --install) install_only=1 ;;
+  *) echo "usage: bash scripts/test-openapi.sh [--install]" >&2; exit 2 ;;
+esac
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 BIN="${LANDING_LAB_BIN:-$ROOT/target/debug/landing-lab}"
 VENV="$ROOT/target/schemathesis-venv"
 REQ="$ROOT/tests/api/requirements.txt"
 log() { printf '[openapi] %s\n' "$*" >&2; }
 
-[ -x "$BIN" ] || { log "no server binary at $BIN (cargo build first)"; exit 1; }
 want="$(sed -n 's/^schemathesis==//p' "$REQ")"
 if ! "$VENV/bin/schemathesis" --version 2>/dev/null | grep -qF "$want"; then
   if ! python3 -m venv --help >/dev/null 2>&1; then
@@ -26,6 +33,8 @@ if ! "$VENV/bin/schemathesis" --version 2>/dev/null | grep -qF "$want"; then
   python3 -m venv "$VENV"
   "$VENV/bin/pip" install -q --disable-pip-version-check -r "$REQ"
 fi
+[ "$install_only" = 1 ] && exit 0
+[ -x "$BIN" ] || { log "no server binary at $BIN (cargo build first)"; exit 1; }
 
 work="$(mktemp -d)"
 pid=""

@@ -36,6 +36,14 @@ if ! cargo nextest --version >/dev/null 2>&1; then
   cargo install cargo-nextest --locked
 fi
 
+if [ "$quick" = 0 ]; then
+  # schemathesis's virtual environment is installed while the tests compile (pip waits on
+  # the registry and the disk); its step below waits for it.
+  mkdir -p target
+  bash scripts/test-openapi.sh --install >target/schemathesis-install.log 2>&1 &
+  openapi_install=$!
+fi
+
 echo "== PostgreSQL for the storage tests =="
 LANDING_LAB_TEST_POSTGRES="$(bash scripts/test-postgres.sh)"
 case "$LANDING_LAB_TEST_POSTGRES" in
@@ -74,6 +82,7 @@ if [ "$quick" = 1 ]; then
 fi
 
 echo "== schemathesis over /api/openapi.json (every check, every operation) =="
+wait "$openapi_install" || { cat target/schemathesis-install.log >&2; exit 1; }
 bash scripts/test-openapi.sh
 
 echo "== wasm build =="
