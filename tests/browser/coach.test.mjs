@@ -9,7 +9,7 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { existsSync, rmSync } from 'node:fs';
-import { apiCall, launchBrowser, root, screenshotDir, startServer, VIEWPORT } from './helpers.mjs';
+import { apiCall, launchBrowser, root, screenshotDir, startServer, VIEWPORT, waitFor } from './helpers.mjs';
 
 let server;
 let browser;
@@ -36,16 +36,6 @@ const shot = (page, name) => page.screenshot({ path: `${screenshotDir}/${name}.p
  * drawing every frame beside the pages still being tested, on the same two cores.
  */
 const retire = (page) => page.goto('about:blank');
-
-async function waitFor(what, fn, timeoutMs = 120_000) {
-  const start = Date.now();
-  for (;;) {
-    const v = await fn();
-    if (v) return v;
-    if (Date.now() - start > timeoutMs) throw new Error(`timed out waiting for ${what}`);
-    await new Promise((r) => setTimeout(r, 250));
-  }
-}
 
 before(async () => {
   assert.ok(existsSync(`${root}web/pkg/sim_wasm_bg.wasm`), 'web/pkg is missing: run scripts/build-wasm.sh first');

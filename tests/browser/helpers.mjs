@@ -70,3 +70,14 @@ export async function apiCall(baseUrl, method, path, body) {
   const text = await response.text();
   return { status: response.status, body: text ? JSON.parse(text) : null };
 }
+
+/** Polls `fn` every 250 ms until it returns something truthy, which it returns. */
+export async function waitFor(what, fn, timeoutMs = 120_000) {
+  const start = Date.now();
+  for (;;) {
+    const v = await fn();
+    if (v) return v;
+    if (Date.now() - start > timeoutMs) throw new Error(`timed out waiting for ${what}`);
+    await new Promise((r) => setTimeout(r, 250));
+  }
+}

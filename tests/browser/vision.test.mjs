@@ -8,7 +8,7 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { existsSync, rmSync } from 'node:fs';
-import { apiCall, launchBrowser, root, screenshotDir, startServer, VIEWPORT } from './helpers.mjs';
+import { apiCall, launchBrowser, root, screenshotDir, startServer, VIEWPORT, waitFor } from './helpers.mjs';
 
 let server;
 let browser;
@@ -130,11 +130,10 @@ test("a linked vision run is flown through the pipeline it trained with", async 
   await page.waitForFunction(() => window.landingLab?.ready === true);
   assert.equal((await page.evaluate(() => window.landingLab.visionConfig())).velocity, 'kalman');
   // Its training episodes replay with the pipeline's estimates named as what the pilot flew on.
-  let stored = [];
-  for (const t0 = Date.now(); stored.length === 0; await new Promise((res) => setTimeout(res, 250))) {
-    assert.ok(Date.now() - t0 < 120_000, 'no training episode stored in 120 s');
-    stored = (await apiCall(baseUrl, 'GET', `/api/runs/${r.body.id}/episodes?limit=1`)).body;
-  }
+  const stored = await waitFor('a stored training episode', async () => {
+    const episodes = (await apiCall(baseUrl, 'GET', `/api/runs/${r.body.id}/episodes?limit=1`)).body;
+    return episodes.length > 0 && episodes;
+  });
   await page.goto(`${baseUrl}/replay/${stored[0].recording_id}`);
   await page.waitForFunction(() => window.landingLabReplay?.ready, null, { timeout: 30_000 });
   assert.match(await page.locator('#camera-panel .hint').textContent(), /the estimates this pilot flew on/);
