@@ -8,18 +8,16 @@ export class CameraPanel {
   /**
    * @param canvas a <canvas> for the image
    * @param caption an element for the estimate's text
+   * @param pilotPerception what the pilot flew on, where it differs from what the view runs:
+   *   a replay runs the pipeline beside every recorded flight, a ground-truth run's too
    */
-  constructor(canvas, caption) {
+  constructor(canvas, caption, pilotPerception = null) {
     this.canvas = canvas;
     this.caption = caption;
     this.ctx = canvas.getContext('2d');
     this.image = null;
     this.scratch = document.createElement('canvas');
-    /**
-     * What the pilot flew on, where it differs from what the view runs: a replay runs the
-     * pipeline beside every recorded flight, a ground-truth run's too.
-     */
-    this.pilotPerception = null;
+    this.pilotPerception = pilotPerception;
   }
 
   /** Draws the camera now; `truth` is the HUD's observation when the pilot sees the truth. */

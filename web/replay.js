@@ -201,8 +201,7 @@ async function main() {
       pilotPerception = run.config.perception;
     }
   }
-  state.camera = new CameraPanel(document.getElementById('camera'), document.getElementById('camera-caption'));
-  state.camera.pilotPerception = pilotPerception;
+  state.camera = new CameraPanel(document.getElementById('camera'), document.getElementById('camera-caption'), pilotPerception);
   state.duration = state.view.duration_s();
   elements.scrub.max = String(state.duration);
   elements.meta.textContent = describe(state.recording, text.match(/"seed":\s*(\d+)/)?.[1]);
