@@ -146,13 +146,20 @@ impl VisionPerception {
     /// The centre to back-project, per image axis, with its uncertainty: the detector's,
     /// unless the box is cut by an image edge. Cut on one side, the centre lies half the
     /// LP's expected size (from the depth) in from the other side, as uncertain as that
-    /// size. Cut on both (the LP fills the image along the axis, the UAV is over it), the
-    /// centre lies anywhere the LP still covers the whole image: the image's centre, with
-    /// the spread of that interval.
-    fn center_px(&self, d: &Detection, height_m: f32, rotation: [f32; 4]) -> [AxisCenter; 2] {
+    /// size. `None` where the white box's edges along the axis say nothing of the centre:
+    /// cut on both sides (the LP fills the image along it, the UAV is over it), or close
+    /// up, where even the LP's shorter side would span the image, so that an edge inside
+    /// it is the marker's black (which splits the white in parts), not the LP's. There the
+    /// track goes on from its velocity, unless the marker's own centre is in view.
+    fn center_px(
+        &self,
+        d: &Detection,
+        height_m: f32,
+        rotation: [f32; 4],
+    ) -> [Option<AxisCenter>; 2] {
         let std_px = self.cfg.center_std_px;
         if d.whole_center {
-            return d.center_px.map(|c| AxisCenter { center_px: c, std_px });
+            return d.center_px.map(|c| Some(AxisCenter { center_px: c, std_px }));
         }
         let c = self.camera.config();
         let (w, h) = (c.image_width_px as f32, c.image_height_px as f32);
@@ -161,15 +168,16 @@ impl VisionPerception {
         let depth = geometry::depth_along_axis_m(&self.camera, rotation, d.center_px, height_m);
         let [l, wd] = self.camera.lp_size_m();
         let half = 0.5 * self.camera.focal_px() / depth;
+        let short_side_px = 2.0 * half * l.min(wd);
         let axis = |lo: f32, hi: f32, size: f32, half: f32, center: f32| {
             let (center_px, spread_px) = match (lo <= m, hi >= size - m) {
+                _ if short_side_px > size => return None,
                 (false, false) => (center, 0.0),
                 (true, false) => (hi - half, CUT_SIZE_SHARE * half),
                 (false, true) => (lo + half, CUT_SIZE_SHARE * half),
-                // Uniform over [size - half, half]: its standard deviation.
-                (true, true) => (0.5 * size, (half - 0.5 * size).max(0.0) / 3f32.sqrt()),
+                (true, true) => return None,
             };
-            AxisCenter { center_px, std_px: fmath::hypot2(std_px, spread_px) }
+            Some(AxisCenter { center_px, std_px: fmath::hypot2(std_px, spread_px) })
         };
         [
             axis(b.x_min_px, b.x_max_px, w, half * l, d.center_px[0]),
@@ -238,9 +246,16 @@ impl Perception for VisionPerception {
         // world's axes; the UAV holds its yaw, so they are, up to the turn of its attitude:
         // the point is back-projected with the other axis at the image centre's value.
         let mut measured = [None, None];
+        let mut covered = false;
         if let Some(d) = detection {
             let c = self.center_px(&d, height_m, rotation);
-            let full = [c[0].center_px, c[1].center_px];
+            covered = c.iter().any(Option::is_none);
+            let (w, h) =
+                (self.camera.config().image_width_px, self.camera.config().image_height_px);
+            let full = [
+                c[0].map_or(0.5 * w as f32, |a| a.center_px),
+                c[1].map_or(0.5 * h as f32, |a| a.center_px),
+            ];
             if let Some(p) =
                 geometry::lp_position_world(&self.camera, uav.position_m, rotation, full, height_m)
             {
@@ -254,13 +269,15 @@ impl Perception for VisionPerception {
                 let depth = geometry::depth_along_axis_m(&self.camera, rotation, full, height_m);
                 let m_per_px = depth / self.camera.focal_px();
                 for (image_axis, axis) in c.iter().enumerate() {
+                    let Some(axis) = axis else { continue };
                     let k = world_axis_of(image_axis);
                     measured[k] = Some(AxisFix { position_m: p[k], std_m: axis.std_px * m_per_px });
                 }
             }
         }
         let track = self.velocity.update_axes(info.t_s, measured);
-        let track_lost = measured.iter().all(Option::is_none);
+        // An LP this close, or covering the image, is in view though nothing measures its centre.
+        let track_lost = measured.iter().all(Option::is_none) && !covered;
         // The heading of a slow track is mostly its noise: none then.
         self.lp_heading_rad = track.and_then(|t| {
             let [vx, vy] = t.velocity_mps;

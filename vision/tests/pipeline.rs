@@ -12,6 +12,8 @@ struct Errors {
     above: [f64; 3],
     /// Between 0.2 and 1 m, where the LP is cut by the image or fills it: the position's.
     below_position_m: f64,
+    /// Between 0.2 and 0.4 m, the last steps before the landing: the position's.
+    closest_position_m: f64,
     /// The share of the steps below 1 m whose D_t warns (-1) while the UAV is within d_in
     /// of the LP's centre.
     below_false_warnings: f64,
@@ -26,6 +28,7 @@ fn errors(speed_mps: f32, velocity: VelocityKind) -> Errors {
     let mut pd = PdLander::for_env(&env);
     let (mut n, mut pos, mut height, mut vel) = (0.0, 0.0, 0.0, 0.0);
     let (mut n_below, mut pos_below, mut false_warnings) = (0.0, 0.0, 0.0);
+    let (mut n_closest, mut pos_closest) = (0.0, 0.0);
     for seed in 0..4 {
         pd.reset();
         let mut obs = env.reset(seed);
@@ -42,6 +45,10 @@ fn errors(speed_mps: f32, velocity: VelocityKind) -> Errors {
             } else if t.dz_m > 0.2 {
                 n_below += 1.0;
                 pos_below += position_error;
+                if t.dz_m < 0.4 {
+                    n_closest += 1.0;
+                    pos_closest += position_error;
+                }
                 if o.values[5] < -0.5 && t.dx_m.hypot(t.dy_m) <= d_in_m {
                     false_warnings += 1.0;
                 }
@@ -55,6 +62,7 @@ fn errors(speed_mps: f32, velocity: VelocityKind) -> Errors {
     Errors {
         above: [pos / n, height / n, vel / n],
         below_position_m: pos_below / n_below,
+        closest_position_m: pos_closest / n_closest,
         below_false_warnings: false_warnings / n_below,
     }
 }
@@ -86,6 +94,20 @@ fn estimates_hold_close_to_the_lp_where_it_fills_the_image() {
             100.0 * e.below_false_warnings
         );
     }
+}
+
+/// In the last 0.2 m before the landing even the LP's shorter side spans the image, and
+/// the marker's black splits the white in parts whose edges are not the LP's: the track
+/// goes on from its velocity there instead of measuring them. Measuring them, the estimate
+/// was 4.0 / 6.9 / 8.8 cm off on these steps under the PD (0.9 / 3.6 / 1.0 cm since), and
+/// 14 cm under a learned policy, which landed off-centre for it.
+#[test]
+fn the_marker_splitting_the_white_does_not_throw_the_last_steps_off() {
+    let closest: Vec<f64> =
+        [0.0, 0.5, 1.0].map(|speed| errors(speed, VelocityKind::Kalman).closest_position_m).into();
+    eprintln!("position error 0.2-0.4 m above the LP at 0, 0.5, 1.0 m/s: {closest:.4?} m");
+    let mean = closest.iter().sum::<f64>() / closest.len() as f64;
+    assert!(mean < 0.03 && closest.iter().all(|&e| e < 0.05), "{closest:?}");
 }
 
 #[test]
