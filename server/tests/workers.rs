@@ -261,15 +261,18 @@ fn a_run_whose_worker_loses_its_connections_mid_run_completes_with_the_same_epis
     server.wait_for(&format!("/api/runs/{id}"), Duration::from_secs(120), |v| {
         v["episodes_done"].as_u64().unwrap_or(0) >= 3
     });
-    // Cut every connection to the database but psql's own, again and again for 2 s: the
-    // worker's writes in flight fail, and its pool connects again.
+    // Cut every client connection to the database but psql's own, again and again for 2 s:
+    // the worker's writes in flight fail, and its pool connects again. Only clients of this
+    // role: an autovacuum worker on the database is the superuser's, which a test role may
+    // not terminate.
     for _ in 0..20 {
         let out = Command::new("psql")
             .arg(url.connect_url())
             .args([
                 "-qAtc",
                 "SELECT count(pg_terminate_backend(pid)) FROM pg_stat_activity \
-                WHERE datname = current_database() AND pid <> pg_backend_pid()",
+                WHERE datname = current_database() AND pid <> pg_backend_pid() \
+                AND backend_type = 'client backend' AND usename = current_user",
             ])
             .output()
             .expect("psql");
