@@ -213,6 +213,10 @@ pub struct LandingPointStats {
     pub sigma_m: Option<f64>,
     pub safe_landings: u32,
     pub points_m: Vec<[f32; 2]>,
+    /// Per point of `points_m`, whether that episode landed (a success); the others came
+    /// down to the LP's height off its centre. Empty in reports stored before it was kept.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub landed: Vec<bool>,
 }
 
 /// Table V: errors along the trajectories of up to 10 successful landings.
@@ -381,6 +385,8 @@ pub fn summarise(
         *outcomes.entry(e.outcome.as_str().to_string()).or_insert(0) += 1;
     }
     let points: Vec<[f32; 2]> = episodes.iter().filter_map(|e| e.landing_point_lp_m).collect();
+    let landed: Vec<bool> =
+        episodes.iter().filter(|e| e.landing_point_lp_m.is_some()).map(|e| e.success).collect();
     let xs: Vec<f64> = points.iter().map(|p| p[0].abs() as f64).collect();
     let ys: Vec<f64> = points.iter().map(|p| p[1].abs() as f64).collect();
     let dists: Vec<f64> =
@@ -400,6 +406,7 @@ pub fn summarise(
         sigma_m: sigma,
         safe_landings,
         points_m: points,
+        landed,
     };
     SpeedReport {
         speed_mps,

@@ -105,6 +105,30 @@ fn descending_beside_the_ugv_is_off_center_or_missed() {
     assert_eq!(ep.outcome, Outcome::Missed);
 }
 
+/// The landing points figure tells the points that landed from those that came down to
+/// the LP's height off its centre: a flag per point, true exactly for the successes.
+#[test]
+fn each_landing_point_says_whether_it_landed() {
+    let settings =
+        EvalSettings { conditions: TestConditions::Speeds(vec![0.0]), trials: 6, seed: 3 };
+    let cfg = SimConfig::default();
+    let pd = evaluate(&cfg, &mut PdLander::default(), "pd", &settings, &GroundTruth).unwrap();
+    // Straight down from behind the UGV: every episode comes down behind the LP.
+    let mut down = Constant(Action::new(-0.3, 0.0, -1.0));
+    let off = evaluate(&cfg, &mut down, "down", &settings, &GroundTruth).unwrap();
+    for (report, landed) in [(&pd, true), (&off, false)] {
+        let s = &report.speeds[0];
+        let lp = &s.landing_points;
+        assert_eq!(lp.landed.len(), lp.points_m.len());
+        assert_eq!(lp.landed.iter().filter(|&&l| l).count() as u32, s.successes);
+        assert!(
+            !lp.landed.is_empty() && lp.landed.iter().all(|&l| l == landed),
+            "{:?}",
+            s.outcomes
+        );
+    }
+}
+
 #[test]
 fn flying_away_is_lost_and_hovering_times_out() {
     let mut env = LandingEnv::new(SimConfig::test_speed(0.0)).unwrap();

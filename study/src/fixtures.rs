@@ -39,6 +39,8 @@ pub fn speed_report(speed: f32, successes: u32, spread_m: f64) -> SpeedReport {
             sigma_m: Some(0.6 * spread_m),
             safe_landings: successes * 8 / 10,
             points_m: points,
+            // Every fifth came down off the centre.
+            landed: (0..n).map(|i| i % 5 != 4).collect(),
         },
         trajectory_errors: Some(TrajectoryErrorStats {
             episodes: 10,

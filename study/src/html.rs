@@ -258,8 +258,13 @@ fn landing_points(out: &mut String, g: &GroupReport, colour: &str) {
     svg::open(out, 320.0, 262.0, &format!("Landing points, {}", panel_name(g)));
     svg::label(out, 180.0, 16.0, &panel_name(g), "middle");
     platform(out, &f, 0.0, 0.0, "#eee");
-    for &(x, y) in &pts {
-        f.dot(out, x, y, 2.2, colour);
+    // Filled: landed; hollow: came down to the LP's height off its centre.
+    for (i, &(x, y)) in pts.iter().enumerate() {
+        if l.landed.get(i).copied().unwrap_or(true) {
+            f.dot(out, x, y, 2.2, colour);
+        } else {
+            f.ring(out, x, y, 2.2, colour);
+        }
     }
     if let (Some(s), false) = (l.pooled_sigma_m, pts.is_empty()) {
         let n = pts.len() as f64;
@@ -377,7 +382,7 @@ pub fn to_html(r: &StudyReport) -> String {
         per_speed(&mut out, r, &s);
     }
     table(&mut out, &tables::table_iv(r), "h2");
-    out.push_str("<h3>Fig. 13: landing points at 0.5 m/s on the 0.8 m × 0.6 m LP (dashed: safe zone; circle: 2σ)</h3>\n<div class=\"figs\">\n");
+    out.push_str("<h3>Fig. 13: landing points at 0.5 m/s on the 0.8 m × 0.6 m LP (dashed: safe zone; circle: 2σ; hollow: not landed)</h3>\n<div class=\"figs\">\n");
     for (i, g) in r.groups.iter().enumerate() {
         landing_points(&mut out, g, svg::colour(i));
     }
@@ -451,6 +456,8 @@ mod tests {
         }
         assert!(html.contains("83.75 %"));
         assert!(html.contains("<polygon"), "the 95 % bands");
+        // Hollow: the landing points that did not land (every fifth in the fixture).
+        assert!(count(&html, r#"stroke-width="1.2"/>"#) > 0 && html.contains("hollow: not landed"));
         assert!(!html.contains("NaN") && !html.contains("inf"));
     }
 

@@ -181,6 +181,9 @@ pub struct LandingSummary {
     pub safe_landing_rate: f64,
     /// Landing points of all seeds (LP frame), at most [`MAX_POOLED_POINTS`].
     pub points_m: Vec<[f32; 2]>,
+    /// Per point of `points_m`, whether it landed; empty when a report did not say.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub landed: Vec<bool>,
     /// Points before the cap.
     pub points_total: usize,
     /// Radial sigma of the pooled points (the figure's 2-sigma circle).
@@ -495,6 +498,11 @@ fn landing_summary(at_05: &[&SpeedReport]) -> Option<LandingSummary> {
     let abs_x_m = mean_std_over(&xs);
     let abs_y_m = mean_std_over(&ys);
     let all: Vec<[f32; 2]> = lps.iter().flat_map(|l| l.points_m.iter().copied()).collect();
+    let landed: Vec<bool> = if lps.iter().all(|l| l.landed.len() == l.points_m.len()) {
+        lps.iter().flat_map(|l| l.landed.iter().copied()).collect()
+    } else {
+        Vec::new()
+    };
     let pooled_sigma_m = {
         let col = |i: usize| all.iter().map(|p| p[i] as f64).collect::<Vec<_>>();
         match (MeanStd::of(&col(0)), MeanStd::of(&col(1))) {
@@ -524,6 +532,7 @@ fn landing_summary(at_05: &[&SpeedReport]) -> Option<LandingSummary> {
         .unwrap_or(0.0),
         points_total: all.len(),
         points_m: all.iter().step_by(stride).take(MAX_POOLED_POINTS).copied().collect(),
+        landed: landed.iter().step_by(stride).take(MAX_POOLED_POINTS).copied().collect(),
         pooled_sigma_m,
     })
 }
@@ -797,6 +806,8 @@ mod tests {
         // spread 0.1 + 0.01 seed, |x| mean 0.6 spread: mean over seeds 0.6 * 0.115.
         assert!((l.abs_x_m.unwrap().mean - 0.069).abs() < 1e-9);
         assert!(l.points_total > 0 && l.points_m.len() == l.points_total);
+        assert_eq!(l.landed.len(), l.points_m.len(), "a flag per pooled point");
+        assert!(l.landed.contains(&false) && l.landed.contains(&true));
         let t = lcs.trajectory.as_ref().unwrap();
         assert_eq!((t.seeds, t.episodes), (4, 40));
         assert!((t.paper_style_distance_m.mean - 0.25).abs() < 1e-9);

@@ -184,6 +184,16 @@ impl Frame {
     }
 
     /// A circle of data radius `r` (same scale on both axes assumed).
+    /// A hollow dot of radius `r` pixels: a point of another kind than [`Frame::dot`]'s.
+    pub fn ring(&self, out: &mut String, x: f64, y: f64, r: f64, colour: &str) {
+        let _ = write!(
+            out,
+            r#"<circle cx="{:.1}" cy="{:.1}" r="{r:.1}" fill="none" stroke="{colour}" stroke-width="1.2"/>"#,
+            self.px(x),
+            self.py(y)
+        );
+    }
+
     pub fn circle(&self, out: &mut String, x: f64, y: f64, r: f64, style: &str) {
         let _ = write!(
             out,

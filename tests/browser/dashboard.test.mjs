@@ -239,7 +239,7 @@ test('an evaluation with 2 trials renders the paper tables and figures', async (
     window.dashboard.report.figures.slice(2).map((f) => {
       const u = f.plot;
       const inside = u.data.slice(1).every(([xs, ys]) => xs.every((x, i) => x >= u.scales.x.min - 1e-9 && x <= u.scales.x.max + 1e-9 && ys[i] >= u.scales.y.min - 1e-9 && ys[i] <= u.scales.y.max + 1e-9));
-      return { title: f.title, height: u.height, xPx: u.valToPos(1, 'x') - u.valToPos(0, 'x'), yPx: u.valToPos(0, 'y') - u.valToPos(1, 'y'), inside };
+      return { title: f.title, height: u.height, xPx: u.valToPos(1, 'x') - u.valToPos(0, 'x'), yPx: u.valToPos(0, 'y') - u.valToPos(1, 'y'), inside, labels: u.series.slice(1).map((s) => s.label) };
     }),
   );
   for (const g of geometry) {
@@ -252,6 +252,14 @@ test('an evaluation with 2 trials renders the paper tables and figures', async (
   assert.ok(landing.every((g) => Math.abs(g.xPx - landing[0].xPx) < 0.5), 'landing-point panels at one scale');
   const evals = (await apiCall(baseUrl, 'GET', `/api/runs/${launchedRunId}/evaluations`)).body;
   assert.equal(evals[0].report.trials_per_condition, 2);
+  // Each panel tells the points that landed from those that came down off the centre.
+  evals[0].report.speeds.forEach((r, i) => {
+    const flags = r.landing_points.landed ?? [];
+    const landedCount = flags.filter(Boolean).length;
+    assert.equal(flags.length, r.landing_points.points_m.length);
+    assert.equal(landedCount, r.successes);
+    assert.deepEqual(landing[i].labels.slice(0, 2), [`landed (${landedCount})`, `off the centre (${flags.length - landedCount})`]);
+  });
   assert.equal(evals[0].checkpoint_id, best.id);
   assert.match(await page.locator('.eval-list tbody tr').first().textContent(), new RegExp(`ep\\. ${best.episode_idx} \\(best\\)`));
 

@@ -266,9 +266,15 @@ function pointSpread(points) {
  * 2-sigma circle (radial sigma), both centred on the mean landing point. Drawn to
  * scale; `extent` (landingPointsExtent's box) defaults to this panel's own.
  */
-export function landingPointsChart(container, { title, points, sigma, lpLength = 0.8, lpWidth = 0.6, safeFraction = 0.75, extent = null }) {
-  const px = points.map((p) => p[0]);
-  const py = points.map((p) => p[1]);
+export function landingPointsChart(container, { title, points, landed = null, sigma, lpLength = 0.8, lpWidth = 0.6, safeFraction = 0.75, extent = null }) {
+  // `landed[i]` says whether point i landed; reports stored before it was kept have none.
+  const flags = landed && landed.length === points.length ? landed : null;
+  const kinds = flags
+    ? [
+        { label: 'landed', colour: '#1f77b4', pts: points.filter((_, i) => flags[i]) },
+        { label: 'off the centre', colour: '#d62728', pts: points.filter((_, i) => !flags[i]) },
+      ]
+    : [{ label: 'landing points', colour: '#1f77b4', pts: points }];
   const { mx, my, sx, sy } = pointSpread(points);
   const shapes = [
     { label: `LP ${lpLength} × ${lpWidth} m`, stroke: '#333', width: 2, data: rectangle(lpLength / 2, lpWidth / 2) },
@@ -288,11 +294,11 @@ export function landingPointsChart(container, { title, points, sigma, lpLength =
     cursor: { show: false },
     series: [
       {},
-      { label: `landing points (${points.length})`, stroke: '#1f77b4', fill: withAlpha('#1f77b4', 0.6), paths: uPlot.paths.points(), points: { show: false, size: 8, width: 1 } },
+      ...kinds.map((k) => ({ label: `${k.label} (${k.pts.length})`, stroke: k.colour, fill: withAlpha(k.colour, 0.6), paths: uPlot.paths.points(), points: { show: false, size: 8, width: 1 } })),
       ...shapes.map((s) => ({ label: s.label, stroke: s.stroke, width: s.width, dash: s.dash, paths: uPlot.paths.linear(), points: { show: false } })),
     ],
   };
-  const data = [null, [px, py], ...shapes.map((s) => s.data)];
+  const data = [null, ...kinds.map((k) => [k.pts.map((p) => p[0]), k.pts.map((p) => p[1])]), ...shapes.map((s) => s.data)];
   const box = extent ?? landingPointsExtent({ points, sigma, lpLength, lpWidth });
   return new Figure(container, title, opts, data, { aspect: 0.8, minHeight: 220, maxHeight: 420, equalScale: box });
 }

@@ -154,6 +154,7 @@ export function renderReport(holder, evaluation, basename, run) {
     const fig = landingPointsChart(col, {
       title: `Landing points, ${speedLabel(r)}`,
       points: r.landing_points?.points_m ?? [],
+      landed: r.landing_points?.landed ?? [],
       sigma: r.landing_points?.sigma_m ?? null,
       lpLength,
       lpWidth,
