@@ -183,7 +183,6 @@ impl Frame {
         );
     }
 
-    /// A circle of data radius `r` (same scale on both axes assumed).
     /// A hollow dot of radius `r` pixels: a point of another kind than [`Frame::dot`]'s.
     pub fn ring(&self, out: &mut String, x: f64, y: f64, r: f64, colour: &str) {
         let _ = write!(
@@ -194,6 +193,7 @@ impl Frame {
         );
     }
 
+    /// A circle of data radius `r` (same scale on both axes assumed).
     pub fn circle(&self, out: &mut String, x: f64, y: f64, r: f64, style: &str) {
         let _ = write!(
             out,
