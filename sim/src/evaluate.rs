@@ -384,9 +384,8 @@ pub fn summarise(
     for e in episodes {
         *outcomes.entry(e.outcome.as_str().to_string()).or_insert(0) += 1;
     }
-    let points: Vec<[f32; 2]> = episodes.iter().filter_map(|e| e.landing_point_lp_m).collect();
-    let landed: Vec<bool> =
-        episodes.iter().filter(|e| e.landing_point_lp_m.is_some()).map(|e| e.success).collect();
+    let (points, landed): (Vec<[f32; 2]>, Vec<bool>) =
+        episodes.iter().filter_map(|e| e.landing_point_lp_m.map(|p| (p, e.success))).unzip();
     let xs: Vec<f64> = points.iter().map(|p| p[0].abs() as f64).collect();
     let ys: Vec<f64> = points.iter().map(|p| p[1].abs() as f64).collect();
     let dists: Vec<f64> =

@@ -170,8 +170,10 @@ impl VisionPerception {
         let half = 0.5 * self.camera.focal_px() / depth;
         let short_side_px = 2.0 * half * l.min(wd);
         let axis = |lo: f32, hi: f32, size: f32, half: f32, center: f32| {
+            if short_side_px > size {
+                return None;
+            }
             let (center_px, spread_px) = match (lo <= m, hi >= size - m) {
-                _ if short_side_px > size => return None,
                 (false, false) => (center, 0.0),
                 (true, false) => (hi - half, CUT_SIZE_SHARE * half),
                 (false, true) => (lo + half, CUT_SIZE_SHARE * half),
